@@ -1,0 +1,1 @@
+"""Co-simulation master for the throwing robot: steps the controller FMU and the Exudyn plant."""

@@ -1,0 +1,1 @@
+"""The throwing robot's plant in Exudyn."""
