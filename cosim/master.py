@@ -1,0 +1,247 @@
+"""The co-simulation master: steps the controller FMU and the Exudyn plant at the sample period.
+
+Call order per sample k (t_k = k * Ts), see docs/design.md section 1:
+
+1. ``plant.sensors()``                      measured motor angles and rates at t_k
+2. ``setReal(theta1_m, theta2_m, omega1_m, omega2_m)``
+3. ``doStep(t_k, Ts)``                      the controller samples them and computes sample k
+4. ``getReal(tau1, tau2)``, ``getBoolean(release)``
+5. ``plant.step(tau, release, Ts)``         torque held over [t_k, t_k+1)
+
+So the torque over [t_k, t_k+1) comes from the measurements at t_k (Gauss-Seidel, no extra delay).
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
+    fmi2CallbackFreeMemoryTYPE, calloc, free
+
+INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class ControllerError(RuntimeError):
+    """An FMI call of the controller failed; the message carries the FMU's own log lines."""
+
+
+class ControllerFMU:
+    """One instance of the controller FMU (FMI 2.0 co-simulation) in fmpy, with its log captured.
+
+    The FMU is unpacked once; `start_throw` resets the instance, sets parameters and initialises
+    it, so many throws reuse one instance (estimates are carried by the caller as parameters).
+    """
+
+    def __init__(self, fmu_path: str | Path | None = None, instance_name: str = "controller"):
+        if fmu_path is None:
+            from cosim.fmu import build_fmu
+            fmu_path = build_fmu()
+        fmu_path = Path(fmu_path)
+        if not fmu_path.is_file():
+            raise FileNotFoundError(f"controller FMU not found: {fmu_path} (build it with `cosim build`)")
+        self.path = fmu_path
+        self.model_description = read_model_description(str(fmu_path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="throwctl_"))
+        self.messages: list[str] = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.stepFinished = None
+        self._callbacks.componentEnvironment = None
+        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
+                               modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._fresh = True
+        self.Ts = float(self.variables["Ts"].start)
+        # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
+        self._vr_in = self._vr_array(INPUTS)
+        self._u = (ctypes.c_double * 4)()
+        self._vr_tau = self._vr_array(("tau1", "tau2"))
+        self._tau = (ctypes.c_double * 2)()
+        self._vr_rel = self._vr_array(("release",))
+        self._rel = (ctypes.c_int * 1)()
+        outs = [v for v in self.model_description.modelVariables if v.causality == "output"]
+        self.output_real = [v.name for v in outs if v.type == "Real"]
+        self.output_int = [v.name for v in outs if v.type in ("Integer", "Boolean")]
+        self._vr_out_r = self._vr_array(self.output_real)
+        self._out_r = (ctypes.c_double * len(self.output_real))()
+        self._vr_out_i = self._vr_array([n for n in self.output_int if self.variables[n].type == "Integer"])
+        self._out_i = (ctypes.c_int * len(self._vr_out_i))()
+        self._vr_out_b = self._vr_array([n for n in self.output_int if self.variables[n].type == "Boolean"])
+        self._out_b = (ctypes.c_int * len(self._vr_out_b))()
+        self.output_names = (self.output_real
+                             + [n for n in self.output_int if self.variables[n].type == "Integer"]
+                             + [n for n in self.output_int if self.variables[n].type == "Boolean"])
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+        self.messages.append(f"[{name}] {category.decode() if category else ''}: {text}")
+
+    def _vr_array(self, names):
+        vrs = [self.variables[n].valueReference for n in names]
+        return (ctypes.c_uint * len(vrs))(*vrs)
+
+    def _call(self, what, fn, *args):
+        n0 = len(self.messages)
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            log = "\n  ".join(self.messages[n0:]) or "(the FMU logged nothing)"
+            raise ControllerError(f"controller FMU: {what} failed: {exc}\n  {log}") from None
+
+    def parameter_names(self) -> list[str]:
+        return [v.name for v in self.model_description.modelVariables if v.causality == "parameter"]
+
+    def set_values(self, values: dict):
+        for name, value in values.items():
+            v = self.variables.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise ValueError(f"unknown controller parameter '{name}'; allowed: {', '.join(self.parameter_names())}")
+            vr = [v.valueReference]
+            if v.type == "Real":
+                self._call(f"setting {name} = {value}", self.slave.setReal, vr, [float(value)])
+            elif v.type == "Integer":
+                self._call(f"setting {name} = {value}", self.slave.setInteger, vr, [int(value)])
+            elif v.type == "Boolean":
+                self._call(f"setting {name} = {value}", self.slave.setBoolean, vr, [bool(value)])
+            else:
+                raise ValueError(f"controller parameter '{name}' has unsupported type {v.type}")
+
+    def get(self, names):
+        """Values of any variables by name (Real, Integer, Boolean), in the given order."""
+        out = []
+        for name in names:
+            v = self.variables[name]
+            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                      "Boolean": self.slave.getBoolean}[v.type]
+            out.append(getter([v.valueReference])[0])
+        return out
+
+    # --- a throw ---------------------------------------------------------------------------
+    def start_throw(self, parameters: dict, inputs, start_time: float = 0.0):
+        """Reset, set the parameters and the initial inputs, initialise (the FMU plans here)."""
+        if not self._fresh:
+            self._call("reset", self.slave.reset)
+        self._fresh = False
+        self.messages.clear()
+        self._call("setupExperiment", self.slave.setupExperiment, None, start_time)
+        self._call("enterInitializationMode", self.slave.enterInitializationMode)
+        self.set_values(parameters)
+        self.set_values(dict(zip(INPUTS, inputs)))
+        self._call("exitInitializationMode (the FMU plans the throw here)", self.slave.exitInitializationMode)
+        self.Ts = self.get(["Ts"])[0]
+
+    def sample(self, t: float, inputs) -> tuple[float, float, bool]:
+        """One controller sample at t with the measured inputs: returns (tau1, tau2, release)."""
+        s = self.slave
+        self._u[:] = inputs
+        try:
+            s.fmi2SetReal(s.component, self._vr_in, 4, self._u)
+            s.fmi2DoStep(s.component, t, self.Ts, 1)
+            s.fmi2GetReal(s.component, self._vr_tau, 2, self._tau)
+            s.fmi2GetBoolean(s.component, self._vr_rel, 1, self._rel)
+        except FMICallException as exc:
+            raise ControllerError(f"controller FMU failed at t = {t:.4f} s: {exc}\n  "
+                                  + "\n  ".join(self.messages[-5:])) from None
+        return self._tau[0], self._tau[1], bool(self._rel[0])
+
+    def outputs(self) -> list[float]:
+        """All outputs (in `output_names` order) as floats."""
+        s = self.slave
+        if len(self._vr_out_r):
+            s.fmi2GetReal(s.component, self._vr_out_r, len(self._vr_out_r), self._out_r)
+        if len(self._vr_out_i):
+            s.fmi2GetInteger(s.component, self._vr_out_i, len(self._vr_out_i), self._out_i)
+        if len(self._vr_out_b):
+            s.fmi2GetBoolean(s.component, self._vr_out_b, len(self._vr_out_b), self._out_b)
+        return list(self._out_r) + list(self._out_i) + list(self._out_b)
+
+    def close(self):
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - terminate may be illegal in the current state
+            pass
+        self.slave.freeInstance()
+        shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+ESTIMATES = ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
+             "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")
+
+
+@dataclass
+class ThrowResult:
+    """What one co-simulated throw gives: the trace (columns with units) and the outcome."""
+    columns: list[str]
+    units: list[str]
+    data: np.ndarray                  # one row per sample
+    release_time: float               # s, time of the release edge (nan if never released)
+    predicted_error: float            # m, the controller's predicted target error at release
+    target_error: float               # m, measured e = y_e - y_hit (nan if the mark plane was not reached)
+    flight: dict = field(default_factory=dict)   # the plant's flight result
+    final_estimates: dict = field(default_factory=dict)
+    planned_release_time: float = math.nan
+    log: list[str] = field(default_factory=list)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+    def write_csv(self, path: str | Path):
+        header = ",".join(f"{c} [{u}]" if u else c for c, u in zip(self.columns, self.units))
+        np.savetxt(path, self.data, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,
+              record: bool = True) -> ThrowResult:
+    """Co-simulate one throw: from rest until the object crosses the mark plane, lands, or t_max."""
+    from plant import trace_columns  # the plant names its own trace columns and units
+
+    plant.reset()
+    controller.start_throw(parameters, plant.sensors())
+    Ts = controller.Ts
+    n_max = int(math.floor(t_max / Ts + 1e-9))
+    out_names = controller.output_names
+    plant_cols, plant_units = trace_columns()
+    columns = ["time", *INPUTS, *out_names, *plant_cols]
+    units = ["s", "rad", "rad", "rad/s", "rad/s",
+             *[controller.variables[n].unit or "" for n in out_names], *plant_units]
+    rows = []
+    released_at = math.nan
+    for k in range(n_max):
+        t = k * Ts
+        y = plant.sensors()
+        tau1, tau2, release = controller.sample(t, y)
+        if release and math.isnan(released_at):
+            released_at = t
+        if record:
+            rows.append([t, *y, *controller.outputs(), *plant.trace_row()])
+        plant.step((tau1, tau2), release, Ts)
+        if plant.flight_done():
+            break
+    flight = plant.flight_result()
+    est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
+    e_pred = controller.get(["e_y_pred"])[0]
+    t_plan = controller.get(["t_r_plan"])[0]
+    return ThrowResult(columns=columns, units=units, data=np.array(rows) if rows else np.zeros((0, len(columns))),
+                       release_time=released_at, predicted_error=e_pred,
+                       target_error=flight.get("target_error", math.nan), flight=flight,
+                       final_estimates=est, planned_release_time=t_plan, log=list(controller.messages))
