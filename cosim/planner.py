@@ -25,8 +25,8 @@ Choices made here beyond docs/design.md (see also the module constants):
 * Real roots: the cubic is solved in closed form (Cardano / trigonometric, classified by the sign
   of the discriminant), then polished by Newton steps on the original polynomial so that Eq. 18
   holds to ~1e-15 s.
-* The reachable set is 0 < |p_r| with |D| < 1 (an exactly straight or folded arm has a singular
-  Jacobian, so no release rate can be computed there).
+* The reachable set is |D| < 1 with |sin(theta2 - theta1)| >= 1e-9 (a stretched or folded arm
+  has a singular Jacobian, so no release rate can be computed there); both are "unreachable".
 """
 from __future__ import annotations
 
@@ -49,24 +49,13 @@ STATUS_NAMES = {
 
 TOL = 1e-12  # design.md section 2: tolerance on the validity comparisons and for merging roots
 NEWTON_STEPS = 4
+SINGULAR_TOL = 1e-9  # |sin(theta2 - theta1)| below this: stretched/folded arm, treated as unreachable
 
 # Nominal rigid-model parameters a = [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2] (SPEC.md section 2) used
-# for the torque check when the caller gives none.  They are a rough estimate for the paper's
-# arm (two 1 kg, 0.304 m links as uniform rods, a 0.01 kg object, light friction), not the
-# plant's identified values: pass `phi=plant.rigid_parameters(config)` for those.
-_L = 0.304
-_M = 1.0
-NOMINAL_PHI = (
-    _M * _L * _L / 2,                                   # M12  [kg m^2] m2 l1 lc2
-    _M * _L**2 / 12 + _M * (_L / 2) ** 2 + _M * _L**2,  # M11  [kg m^2] I1 + m1 lc1^2 + m2 l1^2
-    (_M * _L / 2 + _M * _L) * 9.81,                     # Mg1  [N m]
-    0.05,                                               # D1   [N m s/rad]
-    0.1,                                                # F1   [N m]
-    _M * _L**2 / 12 + _M * (_L / 2) ** 2 + 0.01 * _L**2,  # M22 [kg m^2] I2 + m2 lc2^2 + object
-    (_M * _L / 2 + 0.01 * _L) * 9.81,                   # Mg2  [N m]
-    0.05,                                               # D2   [N m s/rad]
-    0.1,                                                # F2   [N m]
-)
+# for the torque check when the caller gives none: the controller FMU's default initial
+# estimates (two 1 kg, 0.304 m links as uniform rods, 0.01 kg rotor inertia, light friction).
+# Pass `phi=` (e.g. from plant.rigid_parameters) for other values.
+NOMINAL_PHI = (0.0462, 0.1332, 4.47, 0.05, 0.1, 0.0408, 1.49, 0.05, 0.1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -196,7 +185,7 @@ def solve(x_r, y_r, *, x_e=-2.0, y_e=0.5, t_t=0.8, t_c=0.02, l1=0.304, l2=0.304,
     th1 = np.where(reach, th1, 0.0)
     th2 = np.where(reach, th2, 0.0)
     det = l1 * l2 * np.sin(th2 - th1)
-    reach &= det != 0
+    reach &= np.abs(det) >= SINGULAR_TOL * l1 * l2
     det = np.where(reach, det, 1.0)
     # rows of J^-1, J = [[-l1 s1, -l2 s2], [l1 c1, l2 c2]]
     a = np.stack([l2 * np.cos(th2) / det, -l1 * np.cos(th1) / det], axis=-1)
@@ -328,24 +317,33 @@ def batch_reference(batch: Batch, t):
 
 
 def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
-    """max_t |tau_j| along each planned trajectory, shape S + (2,).
+    """max_t |tau_j| along each planned trajectory with the rigid model `phi`, shape S + (2,).
 
     n_nodes=None: at every sample and midpoint (step Ts/2) from 0 to the end of the
-    deceleration (docs/design.md section 2); otherwise on n_nodes equally spaced times from 0 to
-    the end (the cheaper option for the maps)."""
-    t_end = np.nanmax(batch.t_S2[..., None] + batch.T_dec, axis=-1)
+    deceleration (docs/design.md section 2).  Otherwise the cheaper option for the maps:
+    n_nodes // 2 equally spaced times over the acceleration [0, t_S1] and as many over the
+    deceleration [t_S2, t_S3] (the release stage has qd'' = 0 and lasts only 2 t_c), so short
+    stages are resolved as well as long ones.  NaN where the plan is not ok."""
     ok = batch.status == STATUS_OK
+    res = np.full(batch.t_r.shape + (2,), np.nan)
+    if not ok.any():
+        return res
+    th0, ts, ta, om, td = (getattr(batch, f)[ok] for f in ("theta0", "t_start", "T_acc", "omega_r", "T_dec"))
+    s2 = batch.t_S2[ok]
+    t_end = s2 + np.max(td, axis=-1)
     if n_nodes is None:
-        n = int(np.ceil(np.nanmax(np.where(ok, t_end, 0.0)) / (Ts / 2))) + 1
-        t = (np.arange(n) * (Ts / 2)).reshape((1,) * t_end.ndim + (n,))
-        t = np.where(t <= t_end[..., None] + 1e-12, t, np.nan)
+        n = int(np.ceil(t_end.max() / (Ts / 2))) + 1
+        t = np.broadcast_to(np.arange(n) * (Ts / 2), t_end.shape + (n,))
+        t = np.where(t <= t_end[:, None] + 1e-12, t, t_end[:, None])   # pad with the last node
     else:
-        t = np.linspace(0, 1, n_nodes) * t_end[..., None]
-    q, qd, qdd = batch_reference(batch, t)
-    tau = np.abs(rigid_torque(q, qd, qdd, phi))
-    tau = np.where(np.isnan(t)[..., None], 0.0, tau)
-    res = np.max(tau, axis=-2)
-    return np.where(ok[..., None], res, np.nan)
+        u = np.linspace(0, 1, max(n_nodes // 2, 2))
+        t = np.concatenate([u * (s2 - batch.t_S2[ok] + batch.t_S1[ok])[:, None],
+                            s2[:, None] + u * (t_end - s2)[:, None]], axis=-1)
+    out = [reference_arrays(th0[:, j, None], ts[:, j, None], ta[:, j, None], om[:, j, None],
+                            s2[:, None], td[:, j, None], t) for j in range(2)]
+    q, qd, qdd = (np.stack([out[0][i], out[1][i]], axis=-1) for i in range(3))
+    res[ok] = np.max(np.abs(rigid_torque(q, qd, qdd, phi)), axis=-2)
+    return res
 
 
 # --------------------------------------------------------------------------------------------
