@@ -1,0 +1,96 @@
+#include "predictor.h"
+
+#include <math.h>
+
+static void matmul4(const double A[16], const double B[16], double C[16]) {
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++)
+            C[4 * i + j] = A[4 * i] * B[j] + A[4 * i + 1] * B[4 + j] + A[4 * i + 2] * B[8 + j] + A[4 * i + 3] * B[12 + j];
+}
+
+void expm4(const double A[16], double E[16]) {
+    double norm = 0.0; /* infinity norm */
+    for (int i = 0; i < 4; i++) {
+        const double r = fabs(A[4 * i]) + fabs(A[4 * i + 1]) + fabs(A[4 * i + 2]) + fabs(A[4 * i + 3]);
+        if (r > norm) norm = r;
+    }
+    int s = 0;
+    if (norm > 0.5) s = (int)ceil(log2(norm / 0.5));
+    if (s > 60) s = 60;
+    const double scale = ldexp(1.0, -s);
+    double X[16], T[16];
+    for (int i = 0; i < 16; i++) X[i] = A[i] * scale;
+    /* Horner: E = I + X (I + X/2 (I + X/3 (...))); ||X|| <= 0.5, remainder of degree 18 < 1e-23 */
+    for (int i = 0; i < 16; i++) E[i] = (i % 5 == 0) ? 1.0 : 0.0;
+    for (int k = 18; k >= 1; k--) {
+        matmul4(X, E, T);
+        for (int i = 0; i < 16; i++) E[i] = T[i] / k + ((i % 5 == 0) ? 1.0 : 0.0);
+    }
+    for (int k = 0; k < s; k++) {
+        matmul4(E, E, T);
+        for (int i = 0; i < 16; i++) E[i] = T[i];
+    }
+}
+
+int target_error(const PredictorInput *in, const double q[2], const double q_dot[2], double *e_y) {
+    const double c1 = cos(q[0]), s1 = sin(q[0]), c2 = cos(q[1]), s2 = sin(q[1]);
+    const double x = in->l1 * c1 + in->l2 * c2, y = in->l1 * s1 + in->l2 * s2;
+    const double xd = -in->l1 * s1 * q_dot[0] - in->l2 * s2 * q_dot[1];
+    const double yd = in->l1 * c1 * q_dot[0] + in->l2 * c2 * q_dot[1];
+    if (xd == 0.0) return 0;
+    const double tf = (in->x_e - x) / xd;
+    if (!(tf > 0.0)) return 0;
+    *e_y = in->y_e - (y + yd * tf - 0.5 * in->g * tf * tf);
+    return 1;
+}
+
+int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const double q[2], double A[16]) {
+    const double m12 = 0.5 * (phi[0][0] + phi[1][0]) * cos(q[1] - q[0]);
+    const double m11 = phi[0][1], m22 = phi[1][1];
+    const double det = m11 * m22 - m12 * m12;
+    if (!(m11 > 0.0 && det > 0.0)) return 0;
+    /* Minv KD */
+    const double MK[4] = { m22 * in->KD[0] / det, -m12 * in->KD[1] / det, -m12 * in->KD[0] / det, m11 * in->KD[1] / det };
+    for (int i = 0; i < 16; i++) A[i] = 0.0;
+    A[2] = 1.0; A[7] = 1.0;
+    /* e'' = -Lambda e' - Minv KD (e' + Lambda e) */
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2; j++) {
+            A[4 * (2 + i) + j] = -MK[2 * i + j] * in->Lambda[j];
+            A[4 * (2 + i) + 2 + j] = -MK[2 * i + j] - (i == j ? in->Lambda[i] : 0.0);
+        }
+    return 1;
+}
+
+void predict_release(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
+                     const double q[2], const double q_dot[2], long k, long k_last, PredictorResult *res) {
+    double A[16], Phi[16], x[4], qd[2], qd_dot[2], qd_ddot[2];
+    res->best = -1;
+    res->e_y = NAN;
+    res->e_y_now = NAN;
+    res->n_valid = 0;
+    res->ok = error_dynamics(in, phi, q, A);
+    plan_eval(plan, k * in->Ts, qd, qd_dot, qd_ddot);
+    x[0] = qd[0] - q[0]; x[1] = qd[1] - q[1]; x[2] = qd_dot[0] - q_dot[0]; x[3] = qd_dot[1] - q_dot[1];
+    if (res->ok) {
+        for (int i = 0; i < 16; i++) A[i] *= in->Ts;
+        expm4(A, Phi);
+    }
+    double best_abs = INFINITY;
+    for (long n = k; n <= k_last; n++) {
+        if (n > k) {
+            if (!res->ok) break;
+            double xn[4];
+            for (int i = 0; i < 4; i++) xn[i] = Phi[4 * i] * x[0] + Phi[4 * i + 1] * x[1] + Phi[4 * i + 2] * x[2] + Phi[4 * i + 3] * x[3];
+            for (int i = 0; i < 4; i++) x[i] = xn[i];
+            plan_eval(plan, n * in->Ts, qd, qd_dot, qd_ddot);
+        }
+        const double qp[2] = { qd[0] - x[0], qd[1] - x[1] };
+        const double qp_dot[2] = { qd_dot[0] - x[2], qd_dot[1] - x[3] };
+        double ey;
+        if (!target_error(in, qp, qp_dot, &ey)) continue;
+        res->n_valid++;
+        if (n == k) res->e_y_now = ey;
+        if (fabs(ey) < best_abs) { best_abs = fabs(ey); res->best = n; res->e_y = ey; }
+    }
+}
