@@ -115,7 +115,7 @@ PlanResult plan_compute(const PlanInput *in, Plan *plan, char *msg, size_t msg_l
     }
     const double T = in->t_t + in->t_c;
     double best_tf = 0.0, best_speed = INFINITY;
-    int best_joint = 0, n_valid = 0, n_real = 0;
+    int best_joint = 0, n_valid = 0, n_real = 0, n_eq18 = 0;
     double seen[6];
     for (int j = 0; j < 2; j++) {
         double roots[3];
@@ -125,13 +125,15 @@ PlanResult plan_compute(const PlanInput *in, Plan *plan, char *msg, size_t msg_l
             int dup = 0;
             for (int s = 0; s < n_real; s++) if (fabs(seen[s] - tf) <= TOL) dup = 1;
             if (!dup) seen[n_real++] = tf;
-            if (!(tf > TOL && tf < in->t_t - TOL)) continue;
+            if (!(tf > TOL)) continue;
             double w[2], r[2];
             for (int k = 0; k < 2; k++) w[k] = (cc[k] + dd[k] * tf * tf) / tf;
             if (w[0] == 0.0 || w[1] == 0.0) continue;
             for (int k = 0; k < 2; k++) r[k] = dth[k] / w[k];
             const int o = 1 - j;
             if (!(r[j] >= r[o] - TOL)) continue;          /* j must have the larger ratio */
+            n_eq18++;                                     /* a root of the max{} branch of Eq. 18 */
+            if (!(tf < in->t_t - TOL)) continue;
             if (!(r[0] > TOL && r[1] > TOL)) continue;    /* moving towards the release angle */
             if (!(r[0] - in->t_c > TOL && r[1] - in->t_c > TOL)) continue; /* Ta_j > 0 */
             if (dup) continue; /* same t_f already judged from the other cubic */
@@ -143,15 +145,15 @@ PlanResult plan_compute(const PlanInput *in, Plan *plan, char *msg, size_t msg_l
     plan->n_real_roots = n_real;
     plan->n_solutions = n_valid;
     if (n_valid == 0) {
-        if (n_real == 0) {
-            snprintf(buf, sizeof buf, "no real solution t_f of Eq. 18 for p_r = (%g, %g) m, p_e = (%g, %g) m, t_t = %g s, t_c = %g s",
+        if (n_eq18 == 0) {
+            snprintf(buf, sizeof buf, "no real solution t_f > 0 of Eq. 18 (no root of the cubic with the joint of the larger ratio) for p_r = (%g, %g) m, p_e = (%g, %g) m, t_t = %g s, t_c = %g s",
                      in->x_r, in->y_r, in->x_e, in->y_e, in->t_t, in->t_c);
             set_msg(msg, msg_len, buf);
             return PLAN_NO_REAL_SOLUTION;
         }
-        snprintf(buf, sizeof buf, "all %d real solutions t_f of Eq. 18 contradict the timing (need 0 < t_f < t_t, both joints moving towards the release angle, every stage > 0) "
+        snprintf(buf, sizeof buf, "all %d solutions t_f of Eq. 18 contradict the timing (need 0 < t_f < t_t, both joints moving towards the release angle, every stage > 0) "
                  "for p_r = (%g, %g) m, p_e = (%g, %g) m, t_t = %g s, t_c = %g s",
-                 n_real, in->x_r, in->y_r, in->x_e, in->y_e, in->t_t, in->t_c);
+                 n_eq18, in->x_r, in->y_r, in->x_e, in->y_e, in->t_t, in->t_c);
         set_msg(msg, msg_len, buf);
         return PLAN_CONTRADICTS_TIMING;
     }

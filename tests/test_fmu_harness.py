@@ -1,0 +1,143 @@
+"""Harness for the controller-FMU tests: one FMU2Slave instance with its log captured.
+
+Imported by the other tests/test_fmu_*.py files (pytest puts tests/ on sys.path). Its own tests
+only check that the harness sees what the FMU reports (status codes, log lines)."""
+from __future__ import annotations
+
+import shutil
+import tempfile
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+
+INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
+ESTIMATES = ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
+             "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")
+
+
+class Controller:
+    """The controller FMU stepped sample by sample at t_k = startTime + k Ts."""
+
+    def __init__(self, fmu_file, params: dict | None = None, *, start_time: float = 0.0,
+                 initialize: bool = True, logging_on: bool = True, inputs=(0.0, 0.0, 0.0, 0.0)):
+        self.md = read_model_description(str(fmu_file))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self._dir = extract(str(fmu_file), unzipdir=tempfile.mkdtemp(prefix="ctltest_"))
+        self.messages: list[tuple[int, str, str]] = []
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(self._log)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        cb.componentEnvironment = None
+        self._cb = cb
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="ctl")
+        self.slave.instantiate(callbacks=cb, loggingOn=logging_on)
+        self.start_time = start_time
+        self.k = 0
+        self.Ts = float(self.vars["Ts"].start)
+        if initialize:
+            self.initialize(params or {}, inputs=inputs)
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((status, (category or b"").decode(), (message or b"").decode("utf-8", "replace")))
+
+    def log_text(self, min_status: int = 0) -> str:
+        return "\n".join(m for s, _, m in self.messages if s >= min_status)
+
+    def initialize(self, params: dict, inputs=(0.0, 0.0, 0.0, 0.0)):
+        self.slave.setupExperiment(startTime=self.start_time)
+        self.slave.enterInitializationMode()
+        self.set(params)
+        self.set(dict(zip(INPUTS, inputs)))
+        self.slave.exitInitializationMode()
+        self.Ts = self.get("Ts")
+        self.k = 0
+
+    def set(self, values: dict):
+        for name, value in values.items():
+            v = self.vars[name]
+            if v.type == "Real":
+                self.slave.setReal([v.valueReference], [float(value)])
+            elif v.type == "Integer":
+                self.slave.setInteger([v.valueReference], [int(value)])
+            else:
+                self.slave.setBoolean([v.valueReference], [bool(value)])
+
+    def get(self, *names):
+        out = []
+        for name in names:
+            v = self.vars[name]
+            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
+                      "Boolean": self.slave.getBoolean}[v.type]
+            out.append(getter([v.valueReference])[0])
+        return out[0] if len(out) == 1 else out
+
+    @property
+    def t(self) -> float:
+        return self.start_time + self.k * self.Ts
+
+    def step(self, inputs=None, samples: int = 1):
+        """setReal(inputs) + doStep(t_k, samples * Ts); the outputs then belong to the last sample."""
+        if inputs is not None:
+            self.set(dict(zip(INPUTS, inputs)))
+        self.slave.doStep(self.t, samples * self.Ts)
+        self.k += samples
+
+    def status(self, fn, *args) -> int:
+        """The FMI status of a call (fmpy raises on Error and above)."""
+        try:
+            fn(*args)
+        except FMICallException as exc:
+            return exc.status
+        return 0
+
+    def close(self):
+        try:
+            self.slave.freeInstance()
+        finally:
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def scenario_on_grid(fmu_file, k: int = 51, lo: float = 0.002, hi: float = 0.05) -> float:
+    """t_c for which the FMU plans t_r = k Ts (bisection on the FMU's own t_r_plan, monotone here)."""
+    def t_r(t_c):
+        with Controller(fmu_file, {"t_c": t_c}, logging_on=False) as c:
+            return c.get("t_r_plan")
+    target = k * 0.006
+    f_lo, f_hi = t_r(lo) - target, t_r(hi) - target
+    assert f_lo * f_hi < 0, (f_lo, f_hi)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        f = t_r(mid) - target
+        if f == 0 or hi - lo < 1e-16:
+            break
+        if (f < 0) == (f_lo < 0):
+            lo, f_lo = mid, f
+        else:
+            hi = mid
+    return mid
+
+
+def test_harness_sees_error_status_and_log_message(fmu_file):
+    """Contract of the harness: an FMI error comes back as status 3 with the FMU's log line."""
+    with Controller(fmu_file, initialize=False) as c:
+        status = c.status(c.slave.setReal, [c.vars["Ts"].valueReference], [-1.0])
+        assert status == 3
+        assert "Ts" in c.log_text(3)
+
+
+@pytest.fixture
+def controller(fmu_file):
+    c = Controller(fmu_file)
+    yield c
+    c.close()
