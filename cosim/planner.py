@@ -464,7 +464,9 @@ def eq18_residual(plan: Plan) -> float:
 def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> float:
     """t_c such that the planned release time is exactly k samples, t_r = k * Ts.
 
-    k=None: the multiple of Ts nearest to t_r planned with t_c = t_c0.  The search scans
+    kwargs are plan_throw's (x_e, y_e, t_t, l1, l2, g, theta0, T_dec); a `t_c` among them is
+    the starting value and replaces t_c0.  k=None: the multiple of Ts nearest to t_r planned
+    with t_c = t_c0.  The search scans
     0 < t_c < t_t for sign changes of t_r(t_c) - k Ts among feasible plans and refines the one
     nearest t_c0 with brentq.  Raises ValueError if no t_c gives t_r = k Ts."""
     from scipy.optimize import brentq
@@ -472,7 +474,7 @@ def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> f
     if Ts <= 0:
         raise ValueError(f"Ts = {Ts} s must be positive")
     t_t = float(kwargs.get("t_t", 0.8))
-    kwargs = {key: v for key, v in kwargs.items() if key != "t_c"}
+    t_c0 = float(kwargs.pop("t_c", t_c0))
     kwargs["t_t"] = t_t
     if k is None:
         try:
@@ -483,11 +485,12 @@ def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> f
         k = int(round(p0.t_r / Ts))
     target = k * Ts
     grid = np.linspace(0, t_t, 801)[1:-1]
-    b = solve(x_r, y_r, t_c=grid, **kwargs)
+    skw = {key: v for key, v in kwargs.items() if key != "phi"}
+    b = solve(x_r, y_r, t_c=grid, **skw)
     f = b.t_r - target
 
     def fun(tc):
-        return float(solve(x_r, y_r, t_c=tc, **kwargs).t_r) - target
+        return float(solve(x_r, y_r, t_c=tc, **skw).t_r) - target
 
     cands = []
     for i in range(len(grid) - 1):
@@ -518,6 +521,6 @@ def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> f
 
 def plan_on_grid(x_r, y_r, *, Ts=0.006, k=None, **kwargs) -> Plan:
     """plan_throw with t_c from t_c_for_sample_grid (kwargs go to both)."""
-    kwargs = {key: v for key, v in kwargs.items() if key != "t_c"}
     t_c = t_c_for_sample_grid(x_r, y_r, Ts=Ts, k=k, **kwargs)
+    kwargs.pop("t_c", None)
     return plan_throw(x_r, y_r, t_c=t_c, Ts=Ts, **kwargs)
