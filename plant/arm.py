@@ -1,0 +1,530 @@
+"""The throwing arm in Exudyn, stepped by the master in chunks (the interface is in plant/README.md).
+
+Model (plant/README.md, section "Model"): one ObjectKinematicTree with three revolute joints in
+minimal coordinates q = [theta1, theta2 - theta1, phi_m2 - theta1]:
+  link 1 (parent: base, at the shoulder), link 2 (parent: link 1, at the elbow) and the rotor of
+  motor 2 (parent: link 1, on the shoulder axis), so the belt twist phi_m2 - theta2 = q[2] - q[1]
+  is a plain CoordinateSpringDamper between two tree coordinates.
+Motor 1's torque acts between base and link 1; motor 2's stator is on the base, so its torque acts
+between base and rotor: as tree joint forces that is [tau1 + tau2, 0, tau2] (a tree joint torque
+acts on the link and, reversed, on its parent). Friction: CoordinateSpringDamperExt on q[0]
+(shoulder) and on q[1] (elbow bearing, so its reaction acts on link 1). The object is a
+MassPoint2D that sits still (no load) while held, its mass lumped into link 2's tip; at release
+its state is set to the hand's and gravity (and optionally drag) acts on it. Integration: explicit
+RK4 with a fixed step, MainSolverExplicit initialised once per reset and advanced with SolveSteps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import exudyn as exu
+from exudyn.itemInterface import (NodeGenericODE2, ObjectKinematicTree, NodePointGround,
+                                  MarkerNodeCoordinate, CoordinateSpringDamper,
+                                  CoordinateSpringDamperExt, NodePoint2D, MassPoint2D,
+                                  MarkerNodePosition, LoadForceVector)
+
+from .config import PlantConfig
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """True state of the plant at time t (SI units: s, rad, rad/s, m, m/s)."""
+    t: float
+    theta1: float
+    theta2: float
+    rotor2_angle: float
+    omega1: float
+    omega2: float
+    rotor2_rate: float
+    belt_twist: float
+    """rotor2_angle - theta2 (rad)."""
+    hand_x: float
+    hand_y: float
+    hand_xdot: float
+    hand_ydot: float
+    object_x: float
+    object_y: float
+    object_xdot: float
+    object_ydot: float
+    released: bool
+    """The object has left the hand (release command plus latency have passed)."""
+    release_time: Optional[float]
+    """Time the object left the hand, None while held."""
+    flight_status: str
+    """See FlightResult.status."""
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """Outcome of the throw.
+
+    status: 'held' (no release yet, or the latency not yet over), 'pending' (flying, not yet at the
+    plane), 'hit' (crossed x = target_x_m: y_hit, target_error, t_hit are set), 'landed' (went
+    below floor_y_m first), 'away' (released with no velocity towards the plane; it can never
+    reach it), 'timeout' (still flying flight_time_max_s after release). For every status except
+    'held' and 'pending', end_x, end_y, end_t say where and when the flight ended ('hit': at the
+    plane; 'landed': on the floor; 'away': on the floor, or the release point if it has not come
+    down yet; 'timeout': the last position). target_error is None unless 'hit'.
+    """
+    status: str
+    y_hit: Optional[float] = None
+    target_error: Optional[float] = None
+    """target_y_m - y_hit (m), the sign convention of Eq. 21 and Table 1."""
+    t_hit: Optional[float] = None
+    end_x: Optional[float] = None
+    end_y: Optional[float] = None
+    end_t: Optional[float] = None
+    release_time: Optional[float] = None
+    release_state: Optional[tuple] = None
+    """(x, y, xdot, ydot) of the object as it left the hand."""
+
+    @property
+    def hit(self) -> bool:
+        return self.status == "hit"
+
+
+def _hermite(p0, v0, p1, v1, dt, s):
+    """Cubic Hermite position and velocity at s in [0, 1] of a segment of length dt."""
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+    p = h00 * p0 + h10 * dt * v0 + h01 * p1 + h11 * dt * v1
+    v = (d00 * p0 + d10 * dt * v0 + d01 * p1 + d11 * dt * v1) / dt
+    return p, v
+
+
+def _hermite_root(p0, v0, p1, v1, dt, level):
+    """s in [0, 1] where the cubic Hermite of a scalar coordinate equals level (it brackets it)."""
+    # coefficients of a s^3 + b s^2 + c s + d
+    a = 2 * p0 + dt * v0 - 2 * p1 + dt * v1
+    b = -3 * p0 - 2 * dt * v0 + 3 * p1 - dt * v1
+    c = dt * v0
+    d = p0 - level
+    lo, hi = 0.0, 1.0
+    f_lo = d
+    s = 0.5
+    for _ in range(200):  # bisection to full precision (a Newton polish follows)
+        s = 0.5 * (lo + hi)
+        f = ((a * s + b) * s + c) * s + d
+        if (f > 0) == (f_lo > 0):
+            lo, f_lo = s, f
+        else:
+            hi = s
+        if hi - lo < 1e-15:
+            break
+    return 0.5 * (lo + hi)
+
+
+class ArmPlant:
+    """The throwing arm: build once, reset, then step in chunks (see plant/README.md)."""
+
+    def __init__(self, config: Optional[PlantConfig] = None):
+        self.config = (config if config is not None else PlantConfig()).validate()
+        c = self.config
+        self._hi = c.internal_step_s
+        self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
+        self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
+                             else 0.0)
+        self._drag_k = (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
+                        * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
+        self.reset()
+
+    # ------------------------------------------------------------------------------- building
+    def _link2_inertia(self, held: bool):
+        """Mass, COM distance from the elbow and COM inertia of link 2 + hand (+ object)."""
+        c = self.config
+        mp = c.hand_mass_kg + (c.object_mass_kg if held else 0.0)
+        m = c.link2_mass_kg + mp
+        com = (c.link2_mass_kg * c.link2_com_m + mp * c.link2_length_m) / m
+        J = (c.link2_inertia_com_kgm2 + c.link2_mass_kg * (c.link2_com_m - com) ** 2
+             + mp * (c.link2_length_m - com) ** 2)
+        return m, com, J
+
+    def _tree_links(self, held: bool):
+        c = self.config
+        m2, com2, J2 = self._link2_inertia(held)
+        J1 = c.link1_inertia_com_kgm2 + c.rotor1_inertia_kgm2  # rotor 1 on the shoulder axis
+        Jr = c.rotor2_inertia_kgm2
+        # A rotor's mass sits on its axis at the base and does not enter the dynamics; the tree
+        # needs a positive mass per link, so 1 kg is put there.
+        masses = [c.link1_mass_kg, m2, 1.0]
+        coms = exu.Vector3DList([[c.link1_com_m, 0, 0], [com2, 0, 0], [0, 0, 0]])
+        inertias = exu.Matrix3DList([np.diag([J1, J1, J1]), np.diag([J2, J2, J2]),
+                                     np.diag([Jr, Jr, Jr])])
+        return masses, coms, inertias
+
+    def _build(self, q_init, v_init):
+        c = self.config
+        SC = exu.SystemContainer()
+        mbs = SC.AddSystem()
+        masses, coms, inertias = self._tree_links(held=True)
+        node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * 3,
+                                           initialCoordinates=list(q_init),
+                                           initialCoordinates_t=list(v_init),
+                                           numberOfODE2Coordinates=3))
+        I3 = np.eye(3)
+        tree = mbs.AddObject(ObjectKinematicTree(
+            nodeNumber=node, gravity=[0.0, -c.gravity_m_per_s2, 0.0],
+            jointTypes=[exu.JointType.RevoluteZ] * 3, linkParents=[-1, 0, 0],
+            jointTransformations=exu.Matrix3DList([I3, I3, I3]),
+            jointOffsets=exu.Vector3DList([[0, 0, 0], [c.link1_length_m, 0, 0], [0, 0, 0]]),
+            linkInertiasCOM=inertias, linkCOMs=coms, linkMasses=masses,
+            jointForceVector=[0.0, 0.0, 0.0]))
+        ground = mbs.AddNode(NodePointGround())
+        mg = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+        mq = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(3)]
+        # belt: force k (q2 - q1 - 0) + d (q2' - q1'), twist = q2 - q1 = phi_m2 - theta2
+        mbs.AddObject(CoordinateSpringDamper(markerNumbers=[mq[1], mq[2]],
+                                             stiffness=c.belt_stiffness_Nm_per_rad,
+                                             damping=c.belt_damping_Nms_per_rad))
+        v_reg = c.friction_regularisation_rad_per_s
+        for marker, D, F in ((mq[0], c.shoulder_viscous_Nms_per_rad, c.shoulder_coulomb_Nm),
+                             (mq[1], c.elbow_viscous_Nms_per_rad, c.elbow_coulomb_Nm)):
+            if D > 0 or F > 0:
+                mbs.AddObject(CoordinateSpringDamperExt(
+                    markerNumbers=[mg, marker], stiffness=0.0, damping=D,
+                    dynamicFrictionForce=F, staticFrictionOffsetForce=0.0,
+                    viscousFrictionFactor=0.0, frictionProportionalZone=v_reg))
+        pnode = mbs.AddNode(NodePoint2D(referenceCoordinates=[0.0, 0.0],
+                                        initialCoordinates=[0.0, 0.0],
+                                        initialVelocities=[0.0, 0.0]))
+        mbs.AddObject(MassPoint2D(mass=c.object_mass_kg, nodeNumber=pnode))
+        pmarker = mbs.AddMarker(MarkerNodePosition(nodeNumber=pnode))
+        if c.air_drag:
+            load = mbs.AddLoad(LoadForceVector(markerNumber=pmarker, loadVector=[0.0, 0.0, 0.0],
+                                               loadVectorUserFunction=self._drag_load))
+        else:
+            load = mbs.AddLoad(LoadForceVector(markerNumber=pmarker, loadVector=[0.0, 0.0, 0.0]))
+        mbs.Assemble()
+
+        ss = exu.SimulationSettings()
+        ti = ss.timeIntegration
+        ti.solverType = exu.DynamicSolverType.RK44
+        ti.automaticStepSize = False
+        ti.reuseConstantMassMatrix = False  # the tree's mass matrix depends on the elbow angle
+        ti.startTime = 0.0
+        ti.endTime = self._hi
+        ti.numberOfSteps = 1
+        ti.verboseMode = 0
+        ti.explicit.computeEndOfStepAccelerations = False
+        ti.explicit.computeMassMatrixInversePerBody = True  # small dense blocks: fastest here
+        ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
+        ss.parallel.numberOfThreads = 1
+        ss.solution.file.write = False
+        ss.solution.sensors.active = False
+        ss.displayComputationTime = False
+        ss.displayStatistics = False
+        solver = exu.MainSolverExplicit()
+        solver.InitializeSolver(mbs, ss)
+
+        self._SC, self._mbs, self._ss, self._solver = SC, mbs, ss, solver
+        self._tree, self._load, self._pnode = tree, load, pnode
+        self._sd = mbs.systemData
+        self._iq = mbs.GetNodeODE2Index(node)
+        self._ip = mbs.GetNodeODE2Index(pnode)
+
+    def _drag_load(self, mbs, t, load):
+        """Gravity plus quadratic drag on the flying object (user function, only with air_drag)."""
+        if not self._flying_phys:
+            return [0.0, 0.0, 0.0]
+        v = mbs.GetNodeOutput(self._pnode, exu.OutputVariableType.Velocity)
+        vx, vy = v[0], v[1]
+        sp = math.sqrt(vx * vx + vy * vy)
+        m = self.config.object_mass_kg
+        k = self._drag_k * m
+        return [-k * sp * vx, -m * self.config.gravity_m_per_s2 - k * sp * vy, 0.0]
+
+    # ---------------------------------------------------------------------------------- reset
+    def reset(self, q0=(0.0, 0.0), preload_belt: bool = True) -> None:
+        """Fresh start at time 0: at rest at q0 = (theta1, theta2) (rad, absolute), object held.
+
+        preload_belt: start with the belt twisted by the static gravity load of link 2
+        (twist = Mg2 cos(theta2) / k, as when a servo holds the arm at rest), so a torque
+        tau = (Mg1 cos th1, Mg2 cos th2) keeps it at rest; False starts with zero twist.
+        """
+        from .config import rigid_parameters
+        c = self.config
+        th1, th2 = float(q0[0]), float(q0[1])
+        if not (math.isfinite(th1) and math.isfinite(th2)):
+            raise ValueError(f"reset: q0 = {q0!r} must be finite (rad)")
+        twist = (rigid_parameters(c)["Mg2"] * math.cos(th2) / c.belt_stiffness_Nm_per_rad
+                 if preload_belt else 0.0)
+        self._flying_phys = False
+        self._build([th1, th2 - th1, th2 + twist - th1], [0.0, 0.0, 0.0])
+        self._n = 0
+        self._n_end = 0
+        self._tau = (0.0, 0.0)
+        self._release_cmd_t = None
+        self._release_grid = None
+        self._release_frac = 0.0
+        self._release_time = None
+        self._release_state = None
+        self._status = "held"
+        self._result = FlightResult("held")
+        self._rng = np.random.default_rng(c.encoder_noise_seed)
+        q = self._sd.GetODE2Coordinates()
+        self._q, self._v = q.copy(), np.zeros_like(q)
+        self._prev_motor = (th1, th2 + twist)  # motor angles one internal step ago (at rest)
+        self._update_sensors()
+
+    # ------------------------------------------------------------------------------ stepping
+    @property
+    def t(self) -> float:
+        """Current time (s), n * internal_step_s."""
+        return self._n * self._hi
+
+    def step(self, tau, release: bool = False, h: Optional[float] = None) -> None:
+        """Advance exactly h (default sample_period_s; a multiple of internal_step_s) with the
+        torques tau = (tau1, tau2) (N m) held; release=True commands the release at the current
+        time (the object leaves release_latency_s later). Later release commands are ignored."""
+        hi = self._hi
+        if h is None:
+            h = self.config.sample_period_s
+        n = round(h / hi) if (isinstance(h, (int, float)) and math.isfinite(h)) else 0
+        if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
+            raise ValueError(f"step: h = {h!r} s must be a positive multiple of internal_step_s = "
+                             f"{hi} s")
+        t1, t2 = float(tau[0]), float(tau[1])
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
+        if release and self._release_cmd_t is None:
+            self._command_release()
+        if (t1, t2) != self._tau:
+            self._mbs.SetObjectParameter(self._tree, "jointForceVector", [t1 + t2, 0.0, t2])
+            self._tau = (t1, t2)
+        n_end = self._n + n
+        self._n_end = n_end
+        need_prev = not self._ideal_encoders
+        while self._n < n_end:
+            seg = n_end - self._n
+            if self._status == "held" and self._release_grid is not None:
+                if self._n == self._release_grid:
+                    self._detach()
+                    continue
+                seg = min(seg, self._release_grid - self._n)
+            if self._status in ("pending", "away") and self._near_plane(seg):
+                seg = 1
+            if need_prev and self._n < n_end - 1:
+                seg = min(seg, n_end - 1 - self._n)
+            self._advance(seg)
+        self._update_sensors()
+
+    def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
+        """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
+        returns flight_result(). Releases the object now if it has not been released."""
+        if self._release_cmd_t is None:
+            self._command_release()
+        while self._result.status in ("held", "pending") or (
+                self._result.status == "away" and self._result.end_t is None):
+            self.step((0.0, 0.0), h=chunk)
+        return self._result
+
+    def _advance(self, seg: int) -> None:
+        """seg internal steps; time stays n * h_int (no accumulation)."""
+        it = self._solver.it
+        t0 = self._n * self._hi
+        it.startTime = t0
+        it.currentTime = t0
+        it.endTime = (self._n + seg) * self._hi
+        it.numberOfSteps = seg
+        q_old, v_old = self._q, self._v
+        self._solver.SolveSteps(self._mbs, self._ss)
+        self._n += seg
+        self._q = self._sd.GetODE2Coordinates()
+        self._v = self._sd.GetODE2Coordinates_t()
+        if self._n == self._n_end - 1 and not self._ideal_encoders:
+            q = self._q
+            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
+        if self._status in ("pending", "away"):
+            self._check_flight(q_old, v_old, seg * self._hi)
+
+    # ------------------------------------------------------------------------------- release
+    def _command_release(self) -> None:
+        L = self.config.release_latency_s
+        self._release_cmd_t = self.t
+        k = math.floor(L / self._hi + 1e-9)
+        self._release_grid = self._n + k
+        frac = L - k * self._hi
+        self._release_frac = frac if frac > 1e-12 else 0.0
+
+    def _hand(self, q, v):
+        c = self.config
+        i = self._iq
+        th1, th2 = q[i], q[i] + q[i + 1]
+        w1, w2 = v[i], v[i] + v[i + 1]
+        l1, l2 = c.link1_length_m, c.link2_length_m
+        c1, s1, c2, s2 = math.cos(th1), math.sin(th1), math.cos(th2), math.sin(th2)
+        return (np.array([l1 * c1 + l2 * c2, l1 * s1 + l2 * s2]),
+                np.array([-l1 * s1 * w1 - l2 * s2 * w2, l1 * c1 * w1 + l2 * c2 * w2]))
+
+    def _detach(self) -> None:
+        """The object leaves the hand at t_rel = release command + latency.
+
+        On the grid: its state is the hand's. Between grid points t_a < t_rel < t_b: the arm is
+        stepped to t_b (still carrying the object), the hand state at t_rel is the cubic Hermite
+        interpolant of the hand's positions and velocities at t_a, t_b, and the object is carried
+        from t_rel to t_b ballistically (gravity and, if on, the drag at t_rel; < 1 internal step).
+        The object's mass leaves link 2 at t_b (it is carried at most one internal step longer).
+        """
+        c = self.config
+        p_a, v_a = self._hand(self._q, self._v)
+        if self._release_frac == 0.0:
+            p, v = p_a, v_a
+            t_rel = self.t
+            p_set, v_set = p, v
+        else:
+            self._advance(1)
+            p_b, v_b = self._hand(self._q, self._v)
+            s = self._release_frac / self._hi
+            p, v = _hermite(p_a, v_a, p_b, v_b, self._hi, s)
+            t_rel = self._release_cmd_t + c.release_latency_s
+            dt = self.t - t_rel
+            acc = np.array([0.0, -c.gravity_m_per_s2])
+            if c.air_drag:
+                acc = acc - self._drag_k * math.hypot(v[0], v[1]) * v
+            p_set, v_set = p + v * dt + 0.5 * acc * dt * dt, v + acc * dt
+        masses, coms, inertias = self._tree_links(held=False)
+        mbs = self._mbs
+        mbs.SetObjectParameter(self._tree, "linkMasses", masses)
+        mbs.SetObjectParameter(self._tree, "linkCOMs", coms)
+        mbs.SetObjectParameter(self._tree, "linkInertiasCOM", inertias)
+        q, v_all = self._q.copy(), self._v.copy()
+        q[self._ip:self._ip + 2] = p_set
+        v_all[self._ip:self._ip + 2] = v_set
+        self._sd.SetODE2Coordinates(q, exu.ConfigurationType.Current)
+        self._sd.SetODE2Coordinates_t(v_all, exu.ConfigurationType.Current)
+        self._q, self._v = q, v_all
+        self._flying_phys = True
+        if not c.air_drag:
+            mbs.SetLoadParameter(self._load, "loadVector",
+                                 [0.0, -c.object_mass_kg * c.gravity_m_per_s2, 0.0])
+        self._release_time = t_rel
+        self._release_state = (float(p[0]), float(p[1]), float(v[0]), float(v[1]))
+        self._release_grid = None
+        toward = (c.target_x_m - p[0]) * v[0] > 0.0
+        self._status = "pending" if toward else "away"
+        self._result = FlightResult(self._status, release_time=t_rel,
+                                    release_state=self._release_state)
+        # the crossing could already lie between t_rel and the grid point
+        if toward and self.t > t_rel and (p_set[0] - c.target_x_m) * (p[0] - c.target_x_m) <= 0.0:
+            self._finish_hit(p, v, p_set, v_set, t_rel, self.t - t_rel)
+
+    # -------------------------------------------------------------------------------- flight
+    def _obj(self, q, v):
+        i = self._ip
+        return np.array([q[i], q[i + 1]]), np.array([v[i], v[i + 1]])
+
+    def _near_plane(self, seg: int) -> bool:
+        """Could the object reach the plane within seg internal steps (x moves at most |x'| t)?"""
+        if self._status != "pending":
+            return False
+        p, v = self._obj(self._q, self._v)
+        return abs(self.config.target_x_m - p[0]) <= abs(v[0]) * (seg + 1) * self._hi
+
+    def _check_flight(self, q_old, v_old, dt) -> None:
+        c = self.config
+        p0, v0 = self._obj(q_old, v_old)
+        p1, v1 = self._obj(self._q, self._v)
+        t0 = self.t - dt
+        if self._status == "pending" and (p0[0] - c.target_x_m) * (p1[0] - c.target_x_m) <= 0.0 \
+                and p1[0] != p0[0]:
+            # plane crossed in this segment; the floor may have come first
+            s = _hermite_root(p0[0], v0[0], p1[0], v1[0], dt, c.target_x_m)
+            p, _ = _hermite(p0, v0, p1, v1, dt, s)
+            if p[1] >= c.floor_y_m:
+                self._finish_hit(p0, v0, p1, v1, t0, dt)
+                return
+        if p1[1] < c.floor_y_m:
+            s = _hermite_root(p0[1], v0[1], p1[1], v1[1], dt, c.floor_y_m) if p0[1] >= c.floor_y_m else 0.0
+            p, _ = _hermite(p0, v0, p1, v1, dt, s)
+            status = "landed" if self._status == "pending" else "away"
+            self._status = status
+            self._result = FlightResult(status, end_x=float(p[0]), end_y=float(p[1]),
+                                        end_t=t0 + s * dt, release_time=self._release_time,
+                                        release_state=self._release_state)
+            self._stop_object()
+            return
+        if self.t - self._release_time > c.flight_time_max_s:
+            if self._status == "pending":
+                self._status = "timeout"
+            self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
+                                        end_t=self.t, release_time=self._release_time,
+                                        release_state=self._release_state)
+            self._stop_object()
+
+    def _finish_hit(self, p0, v0, p1, v1, t0, dt) -> None:
+        c = self.config
+        s = _hermite_root(p0[0], v0[0], p1[0], v1[0], dt, c.target_x_m)
+        p, _ = _hermite(p0, v0, p1, v1, dt, s)
+        y = float(p[1])
+        self._status = "hit"
+        self._result = FlightResult("hit", y_hit=y, target_error=c.target_y_m - y,
+                                    t_hit=t0 + s * dt, end_x=c.target_x_m, end_y=y,
+                                    end_t=t0 + s * dt, release_time=self._release_time,
+                                    release_state=self._release_state)
+        self._stop_object()
+
+    def _stop_object(self) -> None:
+        """Freeze the object where it is (it has hit the plane or the floor)."""
+        self._flying_phys = False
+        self._mbs.SetLoadParameter(self._load, "loadVector", [0.0, 0.0, 0.0])
+        v = self._v.copy()
+        v[self._ip:self._ip + 2] = 0.0
+        self._sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Current)
+        self._v = v
+
+    # ------------------------------------------------------------------------------- outputs
+    def _measure(self, angle: float) -> float:
+        c = self.config
+        if c.encoder_noise_rad > 0.0:
+            angle = angle + c.encoder_noise_rad * self._rng.standard_normal()
+        if self._enc_quantum:
+            angle = math.floor(angle / self._enc_quantum) * self._enc_quantum
+        return angle
+
+    def _update_sensors(self) -> None:
+        q, v, i = self._q, self._v, self._iq
+        th1, phi = q[i], q[i] + q[i + 2]
+        if self._ideal_encoders:
+            self._sensors = (float(th1), float(phi), float(v[i]), float(v[i] + v[i + 2]))
+        else:
+            m1, m2 = self._measure(th1), self._measure(phi)
+            p1, p2 = self._measure(self._prev_motor[0]), self._measure(self._prev_motor[1])
+            self._sensors = (m1, m2, (m1 - p1) / self._hi, (m2 - p2) / self._hi)
+
+    def sensors(self) -> tuple:
+        """(theta1_m, theta2_m, omega1_m, omega2_m) at the current time: the encoder angles of
+        motor 1 (= theta1) and motor 2 (= the rotor angle phi_m2, not link 2) in rad and their
+        rates in rad/s. Ideal encoders (no resolution, no noise): true angles and rates. Otherwise
+        each reading is quantised (floor to a count) after noise, and the rate is the drive's
+        difference of its last two readings, one internal step apart."""
+        return self._sensors
+
+    def state(self) -> PlantState:
+        """The true state at the current time."""
+        q, v, i = self._q, self._v, self._iq
+        th1, th2, phi = q[i], q[i] + q[i + 1], q[i] + q[i + 2]
+        ph, vh = self._hand(q, v)
+        if self._release_time is None:
+            po, vo = ph, vh
+        else:
+            po, vo = self._obj(q, v)
+        return PlantState(
+            t=self.t, theta1=float(th1), theta2=float(th2), rotor2_angle=float(phi),
+            omega1=float(v[i]), omega2=float(v[i] + v[i + 1]), rotor2_rate=float(v[i] + v[i + 2]),
+            belt_twist=float(q[i + 2] - q[i + 1]),
+            hand_x=float(ph[0]), hand_y=float(ph[1]), hand_xdot=float(vh[0]), hand_ydot=float(vh[1]),
+            object_x=float(po[0]), object_y=float(po[1]), object_xdot=float(vo[0]),
+            object_ydot=float(vo[1]), released=self._release_time is not None,
+            release_time=self._release_time, flight_status=self._status)
+
+    def flight_result(self) -> FlightResult:
+        """The throw's outcome so far (see FlightResult); call finish_flight() to fly it out."""
+        return self._result
+

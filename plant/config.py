@@ -1,0 +1,313 @@
+"""Physical parameters of the throwing arm, their validation, file I/O and the rigid map (Eq. 1).
+
+Everything is SI; the unit is in each field name. The defaults describe the paper's robot as far as
+the paper fixes it (two 0.304 m links of about 1 kg, a 10 g object, 6 ms sampling) and plausible
+values where it does not (DD-motor rotor inertias, belt stiffness, friction); the reasons are in the
+field docstrings below and in plant/README.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+#: Criterion for the internal step to resolve the fastest mode: f_max * h_int <= this, i.e. at
+#: least 20 RK4 steps per period. At omega*h = 2*pi*0.05 = 0.31 the RK4 amplitude error per step is
+#: (omega h)^6/144 ~ 7e-6 (about 1.4e-4 per period, far below the belt's physical damping) and
+#: the phase error per period is below 1e-4 rad.
+MAX_MODE_FREQ_TIMES_STEP = 0.05
+
+#: Criterion for the regularised Coulomb friction: near zero speed its slope F / v_reg acts like a
+#: viscous damper c on its coordinate that the explicit integrator must resolve:
+#: c * h_int * (M^-1)_ii <= this (RK4's real-axis stability limit is 2.78, so a factor 5 margin).
+MAX_FRICTION_SLOPE_TIMES_STEP = 0.5
+
+
+@dataclass
+class PlantConfig:
+    """Parameters of the arm, the belt, the friction, the object, the target plane and the sensors.
+
+    Geometry and masses (link 1 from the shoulder, link 2 from the elbow; theta absolute from +x):
+    link 2's 1 kg is split into the bar (`link2_mass_kg`, COM `link2_com_m` from the elbow) and
+    the hand (`hand_mass_kg`, a point mass at the tip; the hand keeps a fixed orientation, so as a
+    point mass it has no rotational inertia of its own). The object, while held, is a further point
+    mass at the hand.
+    """
+
+    # --- links -------------------------------------------------------------------------------
+    link1_length_m: float = 0.304
+    """Shoulder to elbow (paper: 0.304 m)."""
+    link2_length_m: float = 0.304
+    """Elbow to hand (paper: 0.304 m)."""
+    link1_mass_kg: float = 1.0
+    """Link 1 incl. the elbow bearing (paper: 'about 1 kg')."""
+    link1_com_m: float = 0.152
+    """Distance shoulder -> COM of link 1 (mid-link)."""
+    link1_inertia_com_kgm2: float = 1.0 * 0.304**2 / 12.0
+    """Inertia of link 1 about its COM, z axis (uniform bar: m l^2 / 12)."""
+    link2_mass_kg: float = 0.85
+    """Link 2 bar without the hand (bar + hand = 1 kg, the paper's 'about 1 kg')."""
+    link2_com_m: float = 0.152
+    """Distance elbow -> COM of the bar of link 2 (mid-link)."""
+    link2_inertia_com_kgm2: float = 0.85 * 0.304**2 / 12.0
+    """Inertia of the bar of link 2 about its COM, z axis (uniform bar)."""
+    hand_mass_kg: float = 0.15
+    """Hand with its solenoid gripper, a point mass at the tip of link 2."""
+
+    # --- drives ------------------------------------------------------------------------------
+    rotor1_inertia_kgm2: float = 0.01
+    """Rotor of DD motor 1, turns with theta1 (added to link 1)."""
+    rotor2_inertia_kgm2: float = 0.01
+    """Rotor of DD motor 2 at the base, turns with the motor-2 angle phi_m2."""
+    belt_stiffness_Nm_per_rad: float = 400.0
+    """Torsional stiffness of the timing belt (ratio 1) between phi_m2 and theta2. With link 1
+    held, rotor 2 (0.01) against link 2 + hand + object about the elbow (0.041 kg m^2) gives
+    f = sqrt(k (1/J_r2 + 1/J_L2)) / 2 pi = 35.5 Hz; see belt_mode_hz() for the full arm."""
+    belt_damping_Nms_per_rad: float = 0.1
+    """Belt damping on the twist rate: zeta = d / (2 sqrt(k J_eff)) = 2.8 % for the defaults."""
+    shoulder_viscous_Nms_per_rad: float = 0.05
+    """Viscous friction on theta1' (paper's D1)."""
+    shoulder_coulomb_Nm: float = 0.1
+    """Coulomb friction on theta1' (paper's F1), regularised, see friction_regularisation_rad_per_s."""
+    elbow_viscous_Nms_per_rad: float = 0.05
+    """Viscous friction in the elbow bearing on theta2' - theta1' (paper's D2)."""
+    elbow_coulomb_Nm: float = 0.1
+    """Coulomb friction in the elbow bearing on theta2' - theta1' (paper's F2)."""
+    friction_regularisation_rad_per_s: float = 0.02
+    """Coulomb friction is F * v / v_reg for |v| <= v_reg and F sgn(v) beyond (Exudyn's
+    CoordinateSpringDamperExt with frictionProportionalZone = v_reg)."""
+
+    # --- environment, object, target -----------------------------------------------------------
+    gravity_m_per_s2: float = 9.81
+    """Gravity along -y."""
+    object_mass_kg: float = 0.01
+    """Thrown object (paper: 0.01 kg); part of the hand's mass while held."""
+    release_latency_s: float = 0.0
+    """Mechanical latency from the release command (at a sample) to the object leaving the hand."""
+    air_drag: bool = False
+    """Quadratic air drag on the object in flight (off, as in the paper's Eq. 16)."""
+    drag_coefficient: float = 0.47
+    """Drag coefficient C_d (a sphere at Re ~ 1e4)."""
+    object_diameter_m: float = 0.03
+    """Diameter of the object for the drag's frontal area."""
+    air_density_kg_per_m3: float = 1.2
+    """Air density."""
+    target_x_m: float = -2.0
+    """x of the vertical target plane (the mark p_e, paper: -2.0 m)."""
+    target_y_m: float = 0.5
+    """y of the mark (paper: 0.5 m); target error e = target_y_m - y_hit."""
+    floor_y_m: float = -1.0
+    """An object below this height before reaching the plane has 'landed' (the floor under the
+    robot's table)."""
+    flight_time_max_s: float = 3.0
+    """A flight still pending this long after release is reported as 'timeout'."""
+
+    # --- integration ---------------------------------------------------------------------------
+    internal_step_s: float = 0.0005
+    """Fixed step of the explicit RK4 integrator."""
+    sample_period_s: float = 0.006
+    """The master's chunk (paper: Ts = 6 ms); step(h) accepts any multiple of internal_step_s."""
+
+    # --- sensors -------------------------------------------------------------------------------
+    encoder_counts_per_rev: int = 0
+    """Encoder resolution of both motors; 0 = ideal (no quantisation)."""
+    encoder_noise_rad: float = 0.0
+    """Standard deviation of Gaussian noise added to each encoder reading; 0 = none."""
+    encoder_noise_seed: int = 0
+    """Seed of the encoder-noise generator (reseeded at every reset, so runs repeat)."""
+
+    # ------------------------------------------------------------------------------------------
+    def validate(self) -> "PlantConfig":
+        """Raise ValueError naming the parameter, its value and the allowed range; return self."""
+        def bad(name, rng):
+            raise ValueError(f"PlantConfig.{name} = {getattr(self, name)!r} is invalid; allowed: {rng}")
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("float", float) and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                bad(f.name, "a finite number")
+        positive = ["link1_length_m", "link2_length_m", "link1_mass_kg", "link2_mass_kg",
+                    "rotor1_inertia_kgm2", "rotor2_inertia_kgm2", "belt_stiffness_Nm_per_rad",
+                    "friction_regularisation_rad_per_s", "object_mass_kg", "internal_step_s",
+                    "sample_period_s", "flight_time_max_s", "gravity_m_per_s2"]
+        for n in positive:
+            if not getattr(self, n) > 0:
+                bad(n, "> 0")
+        nonneg = ["link1_inertia_com_kgm2", "link2_inertia_com_kgm2", "hand_mass_kg",
+                  "belt_damping_Nms_per_rad", "shoulder_viscous_Nms_per_rad", "shoulder_coulomb_Nm",
+                  "elbow_viscous_Nms_per_rad", "elbow_coulomb_Nm", "release_latency_s",
+                  "encoder_noise_rad"]
+        for n in nonneg:
+            if not getattr(self, n) >= 0:
+                bad(n, ">= 0")
+        if not 0 <= self.link1_com_m <= self.link1_length_m:
+            bad("link1_com_m", f"[0, link1_length_m = {self.link1_length_m}]")
+        if not 0 <= self.link2_com_m <= self.link2_length_m:
+            bad("link2_com_m", f"[0, link2_length_m = {self.link2_length_m}]")
+        if self.release_latency_s > 1.0:
+            bad("release_latency_s", "[0, 1] s")
+        if self.air_drag:
+            for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
+                if not getattr(self, n) > 0:
+                    bad(n, "> 0 when air_drag is on")
+        if not self.floor_y_m < self.target_y_m:
+            bad("floor_y_m", f"< target_y_m = {self.target_y_m}")
+        if not (isinstance(self.encoder_counts_per_rev, int) and self.encoder_counts_per_rev >= 0):
+            bad("encoder_counts_per_rev", "an integer >= 0 (0 = ideal)")
+        if not isinstance(self.encoder_noise_seed, int):
+            bad("encoder_noise_seed", "an integer")
+        ratio = self.sample_period_s / self.internal_step_s
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            bad("internal_step_s", f"a divisor of sample_period_s = {self.sample_period_s} s "
+                                   f"(ratio is {ratio:.6g})")
+        f_max = belt_mode_hz(self)
+        if f_max * self.internal_step_s > MAX_MODE_FREQ_TIMES_STEP:
+            raise ValueError(
+                f"PlantConfig.belt_stiffness_Nm_per_rad = {self.belt_stiffness_Nm_per_rad!r} gives a "
+                f"belt mode of {f_max:.1f} Hz that internal_step_s = {self.internal_step_s} s cannot "
+                f"resolve; allowed: f_belt * internal_step_s <= {MAX_MODE_FREQ_TIMES_STEP}, i.e. "
+                f"belt mode <= {MAX_MODE_FREQ_TIMES_STEP / self.internal_step_s:.1f} Hz "
+                f"(lower the stiffness or the step)")
+        minv = _max_inverse_mass_diagonal(self)
+        for i, n, F, D in ((0, "shoulder_coulomb_Nm", self.shoulder_coulomb_Nm,
+                            self.shoulder_viscous_Nms_per_rad),
+                           (1, "elbow_coulomb_Nm", self.elbow_coulomb_Nm,
+                            self.elbow_viscous_Nms_per_rad)):
+            slope = F / self.friction_regularisation_rad_per_s + D
+            if slope * self.internal_step_s * minv[i] > MAX_FRICTION_SLOPE_TIMES_STEP:
+                need = F / (MAX_FRICTION_SLOPE_TIMES_STEP / (self.internal_step_s * minv[i]) - D)
+                raise ValueError(
+                    f"PlantConfig.friction_regularisation_rad_per_s = "
+                    f"{self.friction_regularisation_rad_per_s!r} is too small for {n} = {F} at "
+                    f"internal_step_s = {self.internal_step_s}; allowed: >= {need:.3g} rad/s "
+                    f"(criterion (F/v_reg + D) h (M^-1)_ii <= {MAX_FRICTION_SLOPE_TIMES_STEP})")
+        return self
+
+    # --- files ---------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PlantConfig":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown PlantConfig parameter(s): {sorted(unknown)}")
+        return cls(**d)
+
+    def save(self, path: str | Path) -> None:
+        """Write TOML (suffix .toml) or JSON (any other suffix)."""
+        path = Path(path)
+        d = self.to_dict()
+        if path.suffix == ".toml":
+            lines = ["# PlantConfig (plant/config.py); SI units as in the names", "[plant]"]
+            for k, v in d.items():
+                if isinstance(v, bool):
+                    s = "true" if v else "false"
+                elif isinstance(v, int):
+                    s = str(v)
+                else:
+                    s = repr(float(v))
+                lines.append(f"{k} = {s}")
+            path.write_text("\n".join(lines) + "\n")
+        else:
+            path.write_text(json.dumps(d, indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PlantConfig":
+        """Read TOML (a [plant] table or top-level keys) or JSON; missing keys keep the defaults."""
+        path = Path(path)
+        if path.suffix == ".toml":
+            d = tomllib.loads(path.read_text())
+            d = d.get("plant", d)
+        else:
+            d = json.loads(path.read_text())
+        return cls.from_dict(d).validate()
+
+
+def _hand_load_kg(c: PlantConfig, held: bool = True) -> float:
+    return c.hand_mass_kg + (c.object_mass_kg if held else 0.0)
+
+
+def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
+    """The paper's nine rigid-model parameters (Eq. 1, SPEC.md section 2) of this plant.
+
+    Belt infinitely stiff (phi_m2 = theta2), rotor inertias included (J_r1 in M11, J_r2 in M22),
+    the object included at the hand when `held` (the default). Units: M11, M12, M22 in kg m^2,
+    Mg1, Mg2 in N m, D1, D2 in N m s/rad, F1, F2 in N m.
+
+        M11 = J_r1 + I1 + m1 lc1^2 + (m2 + m_h + m_o) l1^2
+        M22 = J_r2 + I2 + m2 lc2^2 + (m_h + m_o) l2^2
+        M12 = l1 (m2 lc2 + (m_h + m_o) l2)
+        Mg1 = g (m1 lc1 + (m2 + m_h + m_o) l1),   Mg2 = g (m2 lc2 + (m_h + m_o) l2)
+    """
+    c = config
+    mh = _hand_load_kg(c, held)
+    l1, l2 = c.link1_length_m, c.link2_length_m
+    m1, m2 = c.link1_mass_kg, c.link2_mass_kg
+    g = c.gravity_m_per_s2
+    return {
+        "M11": c.rotor1_inertia_kgm2 + c.link1_inertia_com_kgm2 + m1 * c.link1_com_m**2
+        + (m2 + mh) * l1**2,
+        "M12": l1 * (m2 * c.link2_com_m + mh * l2),
+        "M22": c.rotor2_inertia_kgm2 + c.link2_inertia_com_kgm2 + m2 * c.link2_com_m**2 + mh * l2**2,
+        "Mg1": g * (m1 * c.link1_com_m + (m2 + mh) * l1),
+        "Mg2": g * (m2 * c.link2_com_m + mh * l2),
+        "D1": c.shoulder_viscous_Nms_per_rad,
+        "D2": c.elbow_viscous_Nms_per_rad,
+        "F1": c.shoulder_coulomb_Nm,
+        "F2": c.elbow_coulomb_Nm,
+    }
+
+
+def flexible_mass_matrix(config: PlantConfig, elbow_angle: float, held: bool = True) -> np.ndarray:
+    """3x3 mass matrix in the absolute coordinates (theta1, theta2, phi_m2), kg m^2."""
+    p = rigid_parameters(config, held)
+    c = math.cos(elbow_angle)
+    return np.array([[p["M11"], p["M12"] * c, 0.0],
+                     [p["M12"] * c, p["M22"] - config.rotor2_inertia_kgm2, 0.0],
+                     [0.0, 0.0, config.rotor2_inertia_kgm2]])
+
+
+def _elbow_grid():
+    return np.linspace(0.0, math.pi, 13)
+
+
+def belt_mode_hz(config: PlantConfig) -> float:
+    """Highest undamped natural frequency (Hz) of the arm linearised about rest, with the belt as
+    the only spring (gravity and friction neglected), maximised over the elbow angle."""
+    k = config.belt_stiffness_Nm_per_rad
+    K = k * np.array([[0.0, 0.0, 0.0], [0.0, 1.0, -1.0], [0.0, -1.0, 1.0]])
+    f = 0.0
+    for a in _elbow_grid():
+        M = flexible_mass_matrix(config, a)
+        w2 = np.linalg.eigvals(np.linalg.solve(M, K)).real
+        f = max(f, math.sqrt(max(w2.max(), 0.0)) / (2 * math.pi))
+    return f
+
+
+def _max_inverse_mass_diagonal(config: PlantConfig) -> np.ndarray:
+    """Largest diagonal of the inverse mass matrix in the tree's relative coordinates
+    (theta1, theta2 - theta1, phi_m2 - theta1) over the elbow angle, 1/(kg m^2)."""
+    T = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0]])  # abs = T @ rel
+    return np.max([np.diag(np.linalg.inv(T.T @ flexible_mass_matrix(config, a) @ T))
+                   for a in _elbow_grid()], axis=0)
+
+
+def rigid_model_torque(p: dict, q, qd, qdd) -> np.ndarray:
+    """Eq. 1 (SPEC.md section 2): torques (tau1, tau2) from the nine parameters, with sgn(0) = 0."""
+    th1, th2 = q
+    w1, w2 = qd
+    a1, a2 = qdd
+    s, c = math.sin(th2 - th1), math.cos(th2 - th1)
+    t1 = (p["M11"] * a1 + p["M12"] * c * a2 - p["M12"] * s * w2**2 + p["D1"] * w1
+          + p["F1"] * np.sign(w1) + p["Mg1"] * math.cos(th1))
+    t2 = (p["M12"] * c * a1 + p["M22"] * a2 + p["M12"] * s * w1**2 + p["D2"] * (w2 - w1)
+          + p["F2"] * np.sign(w2 - w1) + p["Mg2"] * math.cos(th2))
+    return np.array([t1, t2])
