@@ -1,0 +1,108 @@
+"""The controller FMU's planner (C, controller_fmu_src/planner.c) equals cosim.planner.
+
+Both implement docs/design.md section 2; the FMU computes its plan at exitInitializationMode and
+exposes it as calculated parameters.  For 300 random feasible settings (release point, mark,
+t_t, t_c, initial angles, T_dec) the planned t_r, t_f, release angles and rates, stage times and
+the number of valid roots must agree to 1e-9 (absolute, in s, rad, rad/s)."""
+from __future__ import annotations
+
+import shutil
+import tempfile
+
+import numpy as np
+import pytest
+
+from cosim import planner as P
+
+N_SETTINGS = 300
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def fmu(request):
+    """The FMU from the session fixture `fmu_file` (tests/conftest.py); skip only if it cannot
+    be built, with the builder's reason."""
+    try:
+        path = request.getfixturevalue("fmu_file")
+    except pytest.FixtureLookupError:
+        from cosim.fmu import build_fmu        # no conftest fixture: build it here
+        path = build_fmu()
+    except Exception as exc:                    # the builder failed (no compiler, ...)
+        pytest.skip(f"controller FMU could not be built: {type(exc).__name__}: {exc}")
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    unzip = extract(str(path), unzipdir=tempfile.mkdtemp(prefix="planner_fmu_"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    types = {v.name: v.type for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="planner_test")
+    slave.instantiate()
+    yield slave, vr, types
+    slave.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+
+
+def fmu_plan(fmu, params: dict) -> dict:
+    slave, vr, types = fmu
+    slave.reset()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    names = list(params)
+    slave.setReal([vr[n] for n in names], [float(params[n]) for n in names])
+    slave.exitInitializationMode()
+    out_r = ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
+             "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2"]
+    res = dict(zip(out_r, slave.getReal([vr[n] for n in out_r])))
+    n_sol = "n_solutions"
+    res[n_sol] = (slave.getInteger([vr[n_sol]])[0] if types[n_sol] == "Integer"
+                  else slave.getReal([vr[n_sol]])[0])
+    slave.terminate()
+    return res
+
+
+def random_settings(n, seed=11):
+    rng = np.random.default_rng(seed)
+    N = 40 * n
+    kw = dict(x_r=rng.uniform(-0.61, 0.61, N), y_r=rng.uniform(0.0, 0.61, N),
+              x_e=rng.uniform(-2.5, -1.5, N), y_e=rng.uniform(0.2, 0.8, N),
+              t_t=rng.uniform(0.6, 1.0, N), t_c=rng.uniform(0.002, 0.08, N),
+              theta0=np.stack([rng.uniform(-0.3, 0.3, N), rng.uniform(-0.3, 0.3, N)], -1),
+              T_dec=np.where(rng.random(N) < 0.5, 0.0, rng.uniform(0.05, 0.3, N)))
+    b = P.solve(**kw)
+    idx = np.flatnonzero(b.status == P.STATUS_OK)[:n]
+    assert len(idx) == n
+    return [{k: (v[i] if k != "theta0" else tuple(v[i])) for k, v in kw.items()} for i in idx]
+
+
+def test_fmu_plan_equals_python_plan_for_300_random_feasible_settings(fmu):
+    """t_r, t_f, theta_r, omega_r, t_S1, t_S2, t_start and n_solutions of the FMU equal
+    cosim.planner.plan_throw's to 1e-9 for 300 random feasible settings (tau_max set to 1e6 N m
+    so that the FMU's torque check at initialisation never rejects a plan)."""
+    worst = 0.0
+    for s in random_settings(N_SETTINGS):
+        p = P.plan_throw(s["x_r"], s["y_r"], x_e=s["x_e"], y_e=s["y_e"], t_t=s["t_t"],
+                         t_c=s["t_c"], theta0=s["theta0"], T_dec=s["T_dec"])
+        params = dict(x_r=s["x_r"], y_r=s["y_r"], x_e=s["x_e"], y_e=s["y_e"], t_t=s["t_t"],
+                      t_c=s["t_c"], l1=0.304, l2=0.304, g=9.81, theta1_0=s["theta0"][0],
+                      theta2_0=s["theta0"][1], T_dec=s["T_dec"], Ts=0.006,
+                      tau_max1=1e6, tau_max2=1e6)
+        f = fmu_plan(fmu, params)
+        pairs = [("t_r_plan", p.t_r), ("t_f_plan", p.t_f), ("theta1_r", p.theta_r[0]),
+                 ("theta2_r", p.theta_r[1]), ("omega1_r", p.omega_r[0]), ("omega2_r", p.omega_r[1]),
+                 ("t_S1", p.t_S1), ("t_S2", p.t_S2), ("t_start1", p.t_start[0]),
+                 ("t_start2", p.t_start[1])]
+        for name, py in pairs:
+            assert abs(f[name] - py) < TOL, (name, f[name], py, s)
+            worst = max(worst, abs(f[name] - py))
+        assert int(f["n_solutions"]) == p.n_solutions, (f["n_solutions"], p.n_solutions, s)
+    print(f"worst |FMU - Python| over {N_SETTINGS} settings: {worst:.2e}")
+
+
+def test_fmu_planned_torque_equals_python_on_the_same_grid(fmu):
+    """Paper point, t_t = 0.8 s, t_c = 0.05 s: the FMU's tau_plan_max (samples and midpoints,
+    nominal model = the FMU's default initial estimates) equals Plan.tau_max to 1e-9 N m."""
+    p = P.plan_throw(0.265, 0.54, t_t=0.8, t_c=0.05)
+    f = fmu_plan(fmu, dict(x_r=0.265, y_r=0.54, t_t=0.8, t_c=0.05, tau_max1=1e6, tau_max2=1e6))
+    assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], abs=1e-9)
+    assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], abs=1e-9)
