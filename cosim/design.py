@@ -1,0 +1,515 @@
+"""Trajectory design maps (paper Sec. 3, Figs. 4-7) and the `cosim plan` subcommand.
+
+Everything is computed on a grid of release points with the vectorised planner
+(`cosim.planner.solve`).  Definitions (the paper does not fix them):
+
+* Max joint speed (Fig. 5): w_max = max(|omega_r1|, |omega_r2|) of the planned release rates.
+* Position sensitivity (Fig. 6a): the release position is shifted by 0.05 m in each of 16
+  directions (every 22.5 deg, so the +-x and +-y shifts are among them) while the planned hand
+  velocity is kept; the ideal parabola is followed to the plane x = x_e and
+  e_pos = max over the shifts of |e_y|, e_y = y_e - y(x_e).
+* Velocity sensitivity (Fig. 6b): the planned hand velocity components are scaled by
+  (s_x, s_y) in {0.9, 1, 1.1}^2 without (1, 1) -- the whole velocity by 0.9 or 1.1 and each
+  component alone -- the position kept; e_vel = max |e_y|.  A shot that no longer reaches
+  x = x_e cannot happen here (the scaling keeps the sign of x').
+* Feasible domain: planner status ok and the planned torque (nominal rigid model, max over the
+  trajectory) within tau_max for both joints.
+* Criterion (Fig. 7): every quantity v is normalised by its range over the feasible domain,
+  v_norm = (v - min v) / (max v - min v), so 0 is the best and 1 the worst feasible value;
+  e_norm = (e_pos_norm + e_vel_norm) / 2, w_norm = w_max_norm, J = w e_norm + (1 - w) w_norm;
+  the release point is argmin J over the feasible grid points.  (The torque limit removes the
+  near-singular points at the domain's edge where w_max and the errors blow up, which would
+  otherwise set the maxima.)
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cosim import planner as P
+
+STATUS_TORQUE = 4  # map-only status: throwable, but the planned torque exceeds tau_max
+WEIGHTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+@dataclass(frozen=True)
+class DesignConfig:
+    """Inputs of the design maps.  Lengths in m, times in s, torques in N m."""
+    x_e: float = -2.0
+    y_e: float = 0.5
+    t_t: float = 0.7
+    t_c: float = 0.05
+    l1: float = 0.304
+    l2: float = 0.304
+    g: float = 9.81
+    theta0: tuple[float, float] = (0.0, 0.0)
+    T_dec: float = 0.0
+    n: int = 200                      # grid points per axis
+    shift: float = 0.05               # release position shift of Fig. 6a [m]
+    vel_scale: float = 0.10           # relative release velocity shift of Fig. 6b
+    tau_max: tuple[float, float] = (40.0, 20.0)  # the controller FMU's default limits
+    phi: tuple = P.NOMINAL_PHI
+    torque_nodes: int = 64            # time nodes per trajectory for the map's torque check
+
+    def planner_kwargs(self) -> dict:
+        return dict(x_e=self.x_e, y_e=self.y_e, t_t=self.t_t, t_c=self.t_c, l1=self.l1,
+                    l2=self.l2, g=self.g, theta0=self.theta0, T_dec=self.T_dec)
+
+
+def hit_error(x, y, vx, vy, *, x_e, y_e, g):
+    """e_y = y_e - y(x_e) of the ideal parabola from (x, y) with velocity (vx, vy); NaN if it
+    never reaches x = x_e."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tf = (x_e - x) / vx
+        e = y_e - (y + vy * tf - 0.5 * g * tf * tf)
+    return np.where(tf > 0, e, np.nan)
+
+
+def position_shift_error(batch: P.Batch, *, x_e, y_e, g, shift=0.05, n_dir=16):
+    """Fig. 6a: worst |e_y| over release-position shifts of `shift` m in n_dir directions."""
+    vx, vy = batch.v_r[..., 0], batch.v_r[..., 1]
+    worst = np.zeros(batch.x_r.shape)
+    for k in range(n_dir):
+        a = 2 * math.pi * k / n_dir
+        e = hit_error(batch.x_r + shift * math.cos(a), batch.y_r + shift * math.sin(a), vx, vy,
+                      x_e=x_e, y_e=y_e, g=g)
+        worst = np.fmax(worst, np.abs(e))
+    return np.where(batch.status == P.STATUS_OK, worst, np.nan)
+
+
+def velocity_shift_error(batch: P.Batch, *, x_e, y_e, g, scale=0.1):
+    """Fig. 6b: worst |e_y| over scaling (x', y') by (s_x, s_y) in {1-scale, 1, 1+scale}^2."""
+    vx, vy = batch.v_r[..., 0], batch.v_r[..., 1]
+    worst = np.zeros(batch.x_r.shape)
+    for sx in (1 - scale, 1.0, 1 + scale):
+        for sy in (1 - scale, 1.0, 1 + scale):
+            if sx == 1.0 and sy == 1.0:
+                continue
+            e = hit_error(batch.x_r, batch.y_r, sx * vx, sy * vy, x_e=x_e, y_e=y_e, g=g)
+            worst = np.fmax(worst, np.abs(e))
+    return np.where(batch.status == P.STATUS_OK, worst, np.nan)
+
+
+@dataclass(frozen=True)
+class Maps:
+    """The design maps on an n x n grid (arrays indexed [iy, ix])."""
+    config: DesignConfig
+    x: np.ndarray                 # (n,) grid x [m]
+    y: np.ndarray                 # (n,) grid y [m]
+    batch: P.Batch
+    status: np.ndarray            # planner status, or STATUS_TORQUE
+    w_max: np.ndarray             # [rad/s]
+    e_pos: np.ndarray             # [m]
+    e_vel: np.ndarray             # [m]
+    tau: np.ndarray               # (.., 2) max |tau_j| along the trajectory [N m]
+    feasible: np.ndarray          # bool
+    norms: dict = field(default_factory=dict)   # name -> (min, max) over the feasible domain
+
+    def criterion(self, weight: float) -> np.ndarray:
+        """J = w e_norm + (1 - w) w_norm (module docstring), NaN outside the feasible domain."""
+        if not 0.0 <= weight <= 1.0:
+            raise ValueError(f"weight = {weight} must lie in [0, 1] (0: max joint speed only, "
+                             "1: target error only)")
+        e_norm = 0.5 * (self.normalised("e_pos") + self.normalised("e_vel"))
+        J = weight * e_norm + (1 - weight) * self.normalised("w_max")
+        return np.where(self.feasible, J, np.nan)
+
+    def normalised(self, name: str) -> np.ndarray:
+        """(v - min) / (max - min) with min, max over the feasible domain."""
+        lo, hi = self.norms[name]
+        return (getattr(self, name) - lo) / (hi - lo if hi > lo else 1.0)
+
+    def choose(self, weight: float) -> tuple[float, float, float]:
+        """Release point (x_r, y_r) minimising J(weight) over the feasible grid, and J there."""
+        J = self.criterion(weight)
+        i = np.nanargmin(J)
+        iy, ix = np.unravel_index(i, J.shape)
+        return float(self.x[ix]), float(self.y[iy]), float(J[iy, ix])
+
+    def argmin_w_max(self) -> tuple[int, int]:
+        return np.unravel_index(np.nanargmin(np.where(self.feasible, self.w_max, np.nan)),
+                                self.w_max.shape)
+
+
+def compute_maps(config: DesignConfig | None = None, **overrides) -> Maps:
+    """All design maps for one setting (DesignConfig fields as keywords)."""
+    cfg = dataclasses.replace(config or DesignConfig(), **overrides)
+    _check_config(cfg)
+    reach = cfg.l1 + cfg.l2
+    n = int(cfg.n)
+    x = np.linspace(-reach, reach, n)
+    y = (np.arange(n) + 0.5) * (reach / n)         # y_r > 0 (paper: "limited within y_r > 0")
+    X, Y = np.meshgrid(x, y)
+    b = P.solve(X, Y, **cfg.planner_kwargs())
+    kw = dict(x_e=cfg.x_e, y_e=cfg.y_e, g=cfg.g)
+    e_pos = position_shift_error(b, shift=cfg.shift, **kw)
+    e_vel = velocity_shift_error(b, scale=cfg.vel_scale, **kw)
+    tau = P.batch_max_torque(b, phi=cfg.phi, n_nodes=cfg.torque_nodes)
+    ok = b.status == P.STATUS_OK
+    within = np.all(tau <= np.asarray(cfg.tau_max), axis=-1) & ok
+    status = np.where(ok & ~within, STATUS_TORQUE, b.status)
+    if not within.any():
+        if ok.any():
+            raise ValueError(
+                f"no release point within the torque limits tau_max = {cfg.tau_max} N m for "
+                f"t_t = {cfg.t_t} s, t_c = {cfg.t_c} s (smallest planned peak torques "
+                f"{np.nanmin(tau[..., 0]):.1f}, {np.nanmin(tau[..., 1]):.1f} N m): increase t_t, "
+                "or raise the torque limits")
+        raise ValueError(_no_domain_message(cfg, b))
+    norms = {name: (float(np.nanmin(v[within])), float(np.nanmax(v[within])))
+             for name, v in (("w_max", b.w_max), ("e_pos", e_pos), ("e_vel", e_vel))}
+    return Maps(config=cfg, x=x, y=y, batch=b, status=status, w_max=b.w_max, e_pos=e_pos,
+                e_vel=e_vel, tau=tau, feasible=within, norms=norms)
+
+
+def _check_config(cfg: DesignConfig):
+    if not (math.isfinite(cfg.x_e) and math.isfinite(cfg.y_e)):
+        raise ValueError(f"mark (x_e, y_e) = ({cfg.x_e}, {cfg.y_e}) m must be finite")
+    reach = cfg.l1 + cfg.l2
+    if abs(cfg.x_e) <= reach:
+        raise ValueError(f"mark x_e = {cfg.x_e} m lies within the arm's reach |x| <= {reach:.3f} m: "
+                         "the planner throws to a vertical plane x = x_e outside it; move the mark "
+                         f"to |x_e| > {reach:.3f} m")
+    if not cfg.t_t > 0:
+        raise ValueError(f"t_t = {cfg.t_t} s must be positive")
+    if not 0 < cfg.t_c < cfg.t_t:
+        raise ValueError(f"t_c = {cfg.t_c} s must satisfy 0 < t_c < t_t = {cfg.t_t} s")
+    if cfg.n < 10:
+        raise ValueError(f"grid size n = {cfg.n} too small (use >= 10)")
+
+
+def _no_domain_message(cfg: DesignConfig, b: P.Batch) -> str:
+    counts = {P.STATUS_NAMES[s]: int(np.sum(b.status == s)) for s in
+              (P.STATUS_NO_SOLUTION, P.STATUS_CONTRADICTS_TIMING)}
+    # how long would the task need to be?  Scan t_t upwards at the paper's density.
+    hint = ""
+    for tt in np.arange(cfg.t_t + 0.05, cfg.t_t + 3.0, 0.05):
+        xx = np.linspace(-cfg.l1 - cfg.l2, cfg.l1 + cfg.l2, 61)
+        X, Y = np.meshgrid(xx, xx[xx > 0])
+        kw = cfg.planner_kwargs() | {"t_t": tt, "t_c": min(cfg.t_c, tt / 2)}
+        if np.any(P.solve(X, Y, **kw).status == P.STATUS_OK):
+            hint = f"; the first t_t with a throwable domain is about {tt:.2f} s"
+            break
+    return (f"no release point can throw to the mark [{cfg.x_e}, {cfg.y_e}] m in t_t = {cfg.t_t} s "
+            f"with t_c = {cfg.t_c} s (grid points with no real solution: "
+            f"{counts['no real solution']}, contradicting the timing: {counts['contradicts timing']})"
+            f": t_t is too short or the mark too far; increase t_t or decrease t_c{hint}")
+
+
+# --------------------------------------------------------------------------------------------
+# figures
+# --------------------------------------------------------------------------------------------
+
+_STATUS_STYLE = [  # (status, colour, label)
+    (P.STATUS_UNREACHABLE, "#ffffff", "unreachable (|p_r| >= l1 + l2)"),
+    (P.STATUS_NO_SOLUTION, "#d9d9d9", "no real solution of Eq. 18 (t_f > 0)"),
+    (P.STATUS_CONTRADICTS_TIMING, "#7f7f7f", "solution contradicts timing"),
+    (STATUS_TORQUE, "#f4b183", "throwable, torque above tau_max"),
+    (P.STATUS_OK, "#ffffff", "throwable"),
+]
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _frame(ax, maps: Maps, title: str):
+    c = maps.config
+    r = c.l1 + c.l2
+    a = np.linspace(0, np.pi, 200)
+    ax.plot(r * np.cos(a), r * np.sin(a), color="k", lw=0.6)
+    ax.plot(0, 0, "ks", ms=4)
+    ax.set_xlim(-r, r)
+    ax.set_ylim(0, r)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x_r [m]")
+    ax.set_ylabel("y_r [m]")
+    ax.set_title(title, fontsize=9)
+    ax.annotate(f"mark [{c.x_e:g}, {c.y_e:g}] m", xy=(-r, c.y_e), xytext=(-r + 0.02, c.y_e + 0.02),
+                fontsize=7, arrowprops=dict(arrowstyle="<-", lw=0.6))
+
+
+def _setting(maps: Maps) -> str:
+    c = maps.config
+    return f"t_t = {c.t_t:g} s, t_c = {c.t_c:g} s"
+
+
+def _domain(ax, maps: Maps, torque_hatched=False):
+    """Grey background: the non-throwable parts, as in Fig. 4; torque region coloured or hatched."""
+    from matplotlib.colors import ListedColormap
+    order = [s for s, _, _ in _STATUS_STYLE]
+    idx = np.vectorize(order.index)(maps.status)
+    colours = [col for _, col, _ in _STATUS_STYLE]
+    if torque_hatched:
+        colours[order.index(STATUS_TORQUE)] = "#ffffff"
+    ax.pcolormesh(maps.x, maps.y, idx, cmap=ListedColormap(colours), vmin=-0.5,
+                  vmax=len(order) - 0.5, shading="nearest")
+    if torque_hatched and np.any(maps.status == STATUS_TORQUE):
+        ax.contourf(maps.x, maps.y, (maps.status == STATUS_TORQUE).astype(float), levels=[0.5, 1.5],
+                    colors="none", hatches=["////"])
+        ax.contour(maps.x, maps.y, (maps.status == STATUS_TORQUE).astype(float), levels=[0.5],
+                   colors="#c55a11", linewidths=0.6)
+
+
+def figure4(maps: Maps, path):
+    plt = _plt()
+    from matplotlib.patches import Patch
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    _domain(ax, maps)
+    ax.contour(maps.x, maps.y, maps.status == P.STATUS_OK, levels=[0.5], colors="k", linewidths=0.8)
+    _frame(ax, maps, f"Fig. 4: throwable domain ({_setting(maps)}, tau_max = "
+               f"{maps.config.tau_max[0]:g}/{maps.config.tau_max[1]:g} N m)")
+    ax.legend(handles=[Patch(facecolor=col, edgecolor="k", lw=0.4, label=lab)
+                       for s, col, lab in _STATUS_STYLE if s != P.STATUS_UNREACHABLE],
+              fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _contour_map(maps: Maps, values, levels, path, title, label, mark_min=False):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    _domain(ax, maps, torque_hatched=True)
+    v = np.where(np.isin(maps.status, (P.STATUS_OK, STATUS_TORQUE)), values, np.nan)
+    cs = ax.contour(maps.x, maps.y, v, levels=levels, cmap="viridis", linewidths=0.8)
+    ax.clabel(cs, fontsize=6, fmt="%g")
+    if mark_min:
+        iy, ix = maps.argmin_w_max()
+        ax.plot(maps.x[ix], maps.y[iy], "ko", ms=6)
+        ax.annotate(f"min {values[iy, ix]:.2f} {label}", (maps.x[ix], maps.y[iy]),
+                    xytext=(5, -12), textcoords="offset points", fontsize=7)
+    _frame(ax, maps, title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _levels(values, feasible, n=10):
+    v = values[feasible & np.isfinite(values)]
+    lo, hi = np.nanmin(v), np.nanpercentile(v, 98)
+    return np.unique(np.round(np.linspace(lo, hi, n + 1)[1:], 3))
+
+
+def figure5(maps, path):
+    _contour_map(maps, maps.w_max, _levels(maps.w_max, maps.feasible), path,
+                 f"Fig. 5: max joint speed max(|w1|, |w2|) [rad/s] ({_setting(maps)})", "rad/s",
+                 mark_min=True)
+
+
+def figure6a(maps, path):
+    _contour_map(maps, maps.e_pos, _levels(maps.e_pos, maps.feasible), path,
+                 f"Fig. 6a: worst |e_y| [m], release position shifted {maps.config.shift:g} m "
+                 f"(16 directions)\n({_setting(maps)}, release velocity kept)", "m")
+
+
+def figure6b(maps, path):
+    s = maps.config.vel_scale
+    _contour_map(maps, maps.e_vel, _levels(maps.e_vel, maps.feasible), path,
+                 f"Fig. 6b: worst |e_y| [m], release velocity components scaled by "
+                 f"{1 - s:g}/1/{1 + s:g}\n({_setting(maps)}, release position kept)", "m")
+
+
+def figure7(maps_list, weights, path):
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(maps_list), figsize=(6.0 * len(maps_list), 3.9), squeeze=False)
+    for ax, maps in zip(axes[0], maps_list):
+        _domain(ax, maps, torque_hatched=True)
+        pts = [maps.choose(w) for w in weights]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "k-", lw=0.5)
+        for w, (x, y, _) in zip(weights, pts):
+            ax.plot(x, y, "o", ms=5, label=f"w = {w:g}: [{x:.3f}, {y:.3f}]")
+        _frame(ax, maps, f"Fig. 7: release point = argmin J ({_setting(maps)})")
+        ax.legend(fontsize=6, loc="upper right")
+    fig.suptitle("J = w e_norm + (1 - w) w_norm, each criterion normalised to [0, 1] by its min and max "
+                 "over the feasible domain; e_norm = mean of the normalised Fig. 6a and 6b errors",
+                 fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------------
+# the paper scenario (SPEC.md section 4)
+# --------------------------------------------------------------------------------------------
+
+PAPER_POINT = (0.265, 0.54)
+PAPER_T_R = 0.324
+
+
+def t_t_for_sample_grid(x_r, y_r, *, t_c, Ts=0.006, k, t_t_range=(0.3, 2.0), **kwargs) -> float:
+    """t_t such that t_r = k Ts at fixed t_c (brentq on a scan of t_t); ValueError if none."""
+    from scipy.optimize import brentq
+    grid = np.linspace(*t_t_range, 341)
+    f = P.solve(x_r, y_r, t_t=grid, t_c=t_c, **kwargs).t_r - k * Ts
+    fun = lambda tt: float(P.solve(x_r, y_r, t_t=tt, t_c=t_c, **kwargs).t_r) - k * Ts
+    for i in range(len(grid) - 1):
+        if np.isfinite(f[i]) and np.isfinite(f[i + 1]) and f[i] * f[i + 1] <= 0:
+            try:
+                root = brentq(fun, grid[i], grid[i + 1], xtol=1e-15, maxiter=200)
+            except ValueError:
+                continue
+            if abs(fun(root)) < 1e-12:
+                return float(root)
+    raise ValueError(f"no t_t in {t_t_range} s gives t_r = {k} x {Ts} s at p_r = [{x_r}, {y_r}] m "
+                     f"with t_c = {t_c} s")
+
+
+def scenario_report(*, Ts=0.006, t_c=0.05, x_e=-2.0, y_e=0.5) -> str:
+    """SPEC.md section 4: the planned t_r at the paper's release point for t_t = 0.7 and 0.8 s."""
+    x_r, y_r = PAPER_POINT
+    kw = dict(x_e=x_e, y_e=y_e)
+    lines = [f"Paper scenario (SPEC.md section 4): p_r = [{x_r}, {y_r}] m, mark [{x_e}, {y_e}] m, "
+             f"Ts = {Ts * 1e3:g} ms, paper's planned t_r = {PAPER_T_R} s (= {PAPER_T_R / Ts:.0f} samples)"]
+    tcs = np.linspace(0.0005, 0.2, 400)
+    for t_t in (0.7, 0.8):
+        b = P.solve(x_r, y_r, t_t=t_t, t_c=tcs, **kw)
+        ok = b.status == P.STATUS_OK
+        lines.append(f"  t_t = {t_t} s:")
+        if not ok.any():
+            lines.append("    no feasible t_c in (0, 0.2] s")
+            continue
+        lines.append(f"    feasible for t_c in [{tcs[ok].min():.4f}, {tcs[ok].max():.4f}] s, "
+                     f"planned t_r in [{np.nanmin(b.t_r):.4f}, {np.nanmax(b.t_r):.4f}] s")
+        for tc in (0.01, 0.02, t_c):
+            try:
+                p = P.plan_throw(x_r, y_r, t_t=t_t, t_c=tc, **kw)
+                lines.append(f"    t_c = {tc:.4f} s: t_r = {p.t_r:.6f} s ({p.t_r / Ts:.2f} samples), "
+                             f"t_f = {p.t_f:.4f} s, w_r = [{p.omega_r[0]:.3f}, {p.omega_r[1]:.3f}] "
+                             f"rad/s, {p.n_solutions} valid root(s)")
+            except ValueError as exc:
+                lines.append(f"    t_c = {tc:.4f} s: {str(exc).split(';')[0]}")
+        k0 = int(round(np.nanmean(b.t_r) / Ts))
+        for k in sorted({k0 - 1, k0, k0 + 1, int(round(PAPER_T_R / Ts))}):
+            try:
+                tck = P.t_c_for_sample_grid(x_r, y_r, Ts=Ts, k=k, t_t=t_t, t_c=t_c, **kw)
+                lines.append(f"    t_r = {k} samples = {k * Ts:.3f} s with t_c = {tck:.9f} s")
+            except ValueError:
+                lines.append(f"    t_r = {k} samples = {k * Ts:.3f} s: no t_c reaches it")
+    k = int(round(PAPER_T_R / Ts))
+    for tc in (0.02, t_c):
+        try:
+            tt = t_t_for_sample_grid(x_r, y_r, t_c=tc, Ts=Ts, k=k, **kw)
+            lines.append(f"  t_r = {k} samples = {PAPER_T_R} s needs t_t = {tt:.9f} s at t_c = {tc} s")
+        except ValueError as exc:
+            lines.append(f"  {exc}")
+    lines.append("  Why: t_r is set by the joint travel and release rates that Eq. 17 demands for the flight "
+                 "time t_f = t_t - t_r; at this p_r the slower (chosen) root gives t_r ~ 0.30-0.31 s for "
+                 "t_t = 0.8 s, so the paper's 0.324 s implies a slightly longer t_t (or another t_c/theta0 "
+                 "the paper does not state).")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# `cosim plan`
+# --------------------------------------------------------------------------------------------
+
+def configure_plan(parser: argparse.ArgumentParser):
+    d = DesignConfig()
+    parser.add_argument("--x-e", type=float, default=d.x_e, help="mark x_e [m] (default %(default)s)")
+    parser.add_argument("--y-e", type=float, default=d.y_e, help="mark y_e [m] (default %(default)s)")
+    parser.add_argument("--t-t", type=float, default=0.8,
+                        help="total time t_t = t_r + t_f [s] for Figs. 4-6 and the choice (default %(default)s)")
+    parser.add_argument("--t-c", type=float, default=d.t_c,
+                        help="t_c = t_r - t_S1, half the release stage [s] (default %(default)s)")
+    parser.add_argument("--weight", type=float, default=0.5,
+                        help="weight w of the target error in J = w e_norm + (1 - w) w_norm, in [0, 1] "
+                             "(default %(default)s)")
+    parser.add_argument("--snap", type=float, metavar="TS", default=None,
+                        help="move t_c so that the planned t_r is a multiple of the sample period TS [s]")
+    parser.add_argument("--grid", type=int, default=d.n, help="grid points per axis (default %(default)s)")
+    parser.add_argument("--tau-max", type=float, nargs=2, default=d.tau_max, metavar=("TAU1", "TAU2"),
+                        help="torque limits [N m] for the feasible domain (default %(default)s; 'inf inf' ignores)")
+    parser.add_argument("--theta0", type=float, nargs=2, default=d.theta0, metavar=("TH1", "TH2"),
+                        help="initial joint angles [rad] (default %(default)s)")
+    parser.add_argument("--fig7-t-t", type=float, nargs="+", default=[0.7, 0.8], metavar="T_T",
+                        help="t_t values of the Fig. 7 panels (default %(default)s)")
+    parser.add_argument("--out", default="runs/plan", help="directory for the figures (default %(default)s)")
+    parser.add_argument("--no-figures", action="store_true", help="only print the choice")
+    parser.add_argument("--write-toml", metavar="FILE", default=None,
+                        help="write the choice as a [controller] table (x_r, y_r, t_t, t_c, x_e, y_e)")
+    parser.add_argument("--scenario", action="store_true",
+                        help="print the paper scenario of SPEC.md section 4 (t_r at p_r = [0.265, 0.54] m)")
+
+
+def _config_from_args(args, t_t) -> DesignConfig:
+    return DesignConfig(x_e=args.x_e, y_e=args.y_e, t_t=t_t, t_c=args.t_c, n=args.grid,
+                        tau_max=tuple(args.tau_max), theta0=tuple(args.theta0))
+
+
+def run_plan(args) -> int:
+    if not 0.0 <= args.weight <= 1.0:
+        raise ValueError(f"--weight {args.weight} must lie in [0, 1] (0: max joint speed only, "
+                         "1: target error only)")
+    if args.snap is not None and not args.snap > 0:
+        raise ValueError(f"--snap {args.snap}: the sample period must be positive, e.g. --snap 0.006")
+    if args.scenario:
+        print(scenario_report(Ts=args.snap or 0.006, t_c=args.t_c, x_e=args.x_e, y_e=args.y_e))
+        print()
+    cfg = _config_from_args(args, args.t_t)
+    maps = compute_maps(cfg)
+    x_r, y_r, J = maps.choose(args.weight)
+    t_c = args.t_c
+    pkw = dict(x_e=cfg.x_e, y_e=cfg.y_e, t_t=cfg.t_t, theta0=cfg.theta0, T_dec=cfg.T_dec,
+               l1=cfg.l1, l2=cfg.l2, g=cfg.g)
+    if args.snap is not None:
+        t_c = P.t_c_for_sample_grid(x_r, y_r, Ts=args.snap, t_c=args.t_c, **pkw)
+    plan = P.plan_throw(x_r, y_r, t_c=t_c, Ts=args.snap or 0.006, **pkw)
+    iy, ix = int(np.argmin(abs(maps.y - y_r))), int(np.argmin(abs(maps.x - x_r)))
+    print(f"cosim plan: mark [{cfg.x_e:g}, {cfg.y_e:g}] m, t_t = {cfg.t_t:g} s, weight w = {args.weight:g} "
+          f"(J = w e_norm + (1 - w) w_norm, each normalised by its min/max over the feasible domain)")
+    print(f"  chosen release point p_r = [{x_r:.4f}, {y_r:.4f}] m (grid {cfg.n} x {cfg.n}, J = {J:.4f})")
+    snap_txt = ""
+    if args.snap is not None:
+        snap_txt = f" = {plan.t_r / args.snap:.6f} samples of {args.snap * 1e3:g} ms (t_c snapped)"
+    print(f"  t_c = {t_c:.9f} s, release time t_r = {plan.t_r:.6f} s{snap_txt}, flight t_f = {plan.t_f:.4f} s")
+    print(f"  release angles [{plan.theta_r[0]:.4f}, {plan.theta_r[1]:.4f}] rad, rates "
+          f"[{plan.omega_r[0]:.3f}, {plan.omega_r[1]:.3f}] rad/s, {plan.n_solutions} valid root(s)")
+    print(f"  target-error sensitivity: position +-{cfg.shift:g} m -> {maps.e_pos[iy, ix]:.3f} m, "
+          f"velocity +-{cfg.vel_scale * 100:g} % -> {maps.e_vel[iy, ix]:.3f} m")
+    print(f"  planned peak torque (nominal model, Ts/2 grid) [{plan.tau_max[0]:.2f}, {plan.tau_max[1]:.2f}] N m "
+          f"(limits {cfg.tau_max[0]:g}, {cfg.tau_max[1]:g})")
+    if plan.tau_max[0] > cfg.tau_max[0] or plan.tau_max[1] > cfg.tau_max[1]:
+        print("  warning: the planned torque exceeds tau_max (the FMU would refuse this plan); "
+              "change --snap/--t-c or --weight")
+    if not args.no_figures:
+        os.makedirs(args.out, exist_ok=True)
+        figure4(maps, os.path.join(args.out, "fig4_domain.png"))
+        figure5(maps, os.path.join(args.out, "fig5_max_joint_speed.png"))
+        figure6a(maps, os.path.join(args.out, "fig6a_error_position.png"))
+        figure6b(maps, os.path.join(args.out, "fig6b_error_velocity.png"))
+        panels = []
+        for tt in args.fig7_t_t:
+            try:
+                panels.append(maps if tt == cfg.t_t else compute_maps(_config_from_args(args, tt)))
+            except ValueError as exc:
+                print(f"  Fig. 7: no panel for t_t = {tt:g} s: {exc}")
+        if panels:
+            figure7(panels, WEIGHTS, os.path.join(args.out, "fig7_release_points.png"))
+        print(f"  figures written to {args.out}/")
+    if args.write_toml:
+        write_toml(args.write_toml, plan, Ts=args.snap, weight=args.weight)
+        print(f"  throw settings written to {args.write_toml}")
+    return 0
+
+
+def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
+    """The choice as a [controller] table usable directly as throw settings."""
+    lines = [f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s",
+             "[controller]",
+             f"x_r = {plan.x_r!r}", f"y_r = {plan.y_r!r}", f"t_t = {plan.t_t!r}", f"t_c = {plan.t_c!r}",
+             f"x_e = {plan.x_e!r}", f"y_e = {plan.y_e!r}"]
+    if Ts is not None:
+        lines.append(f"Ts = {float(Ts)!r}")
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
