@@ -282,6 +282,7 @@ def _contour_map(maps: Maps, values, levels, path, title, label, mark_min=False)
     v = np.where(np.isin(maps.status, (P.STATUS_OK, STATUS_TORQUE)), values, np.nan)
     cs = ax.contour(maps.x, maps.y, v, levels=levels, cmap="viridis", linewidths=0.8)
     ax.clabel(cs, fontsize=6, fmt="%g")
+    title += "; hatched: torque above tau_max"
     if mark_min:
         iy, ix = maps.argmin_w_max()
         ax.plot(maps.x[ix], maps.y[iy], "ko", ms=6)
@@ -296,7 +297,9 @@ def _contour_map(maps: Maps, values, levels, path, title, label, mark_min=False)
 def _levels(values, feasible, n=10):
     v = values[feasible & np.isfinite(values)]
     lo, hi = np.nanmin(v), np.nanpercentile(v, 98)
-    return np.unique(np.round(np.linspace(lo, hi, n + 1)[1:], 3))
+    from matplotlib.ticker import MaxNLocator
+    lev = MaxNLocator(nbins=n).tick_values(lo, hi)
+    return lev[(lev > lo) & (lev <= hi)]
 
 
 def figure5(maps, path):
