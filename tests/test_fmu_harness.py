@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 import tempfile
 
+import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -126,6 +127,59 @@ def scenario_on_grid(fmu_file, k: int = 51, lo: float = 0.002, hi: float = 0.05)
         else:
             hi = mid
     return mid
+
+
+# --- a rigid arm (Eq. 1) for closed-loop tests ---------------------------------------------------
+
+# true parameters of the rigid model, SPEC.md section 2 order per joint: [M12, Mjj, Mgj, Dj, Fj]
+TRUE_PHI = np.array([[0.0462, 0.1332, 4.47, 0.05, 0.1], [0.0462, 0.0408, 1.49, 0.05, 0.1]])
+
+
+def rigid_arm_rhs(x, tau, a=TRUE_PHI):
+    """Eq. 1: M(q) q'' + C(q, q') q' + d(q') + g(q) = tau, x = [th1, th2, th1', th2']."""
+    th1, th2, w1, w2 = x
+    M12, M11, Mg1, D1, F1 = a[0]
+    _, M22, Mg2, D2, F2 = a[1]
+    s, c = np.sin(th2 - th1), np.cos(th2 - th1)
+    M = np.array([[M11, M12 * c], [M12 * c, M22]])
+    rhs = np.array([tau[0] + M12 * s * w2 ** 2 - D1 * w1 - F1 * np.sign(w1) - Mg1 * np.cos(th1),
+                    tau[1] - M12 * s * w1 ** 2 - D2 * (w2 - w1) - F2 * np.sign(w2 - w1) - Mg2 * np.cos(th2)])
+    return np.array([w1, w2, *np.linalg.solve(M, rhs)])
+
+
+OUT_NAMES = ("tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "e_y_pred", "t_R", "t_release") + ESTIMATES
+
+
+def closed_loop(fmu_file, params: dict, *, n_samples: int, a=TRUE_PHI, substeps: int = 24):
+    """Co-simulate the FMU with the rigid arm: measurements at t_k, torque held over [t_k, t_k+1)
+    (6 ms ZOH), RK4 with `substeps` steps per sample. Returns arrays per sample k."""
+    with Controller(fmu_file, params, logging_on=True) as c:
+        x = np.array([c.get("theta1_0"), c.get("theta2_0"), 0.0, 0.0])
+        Ts = c.Ts
+        h = Ts / substeps
+        rec = {n: [] for n in ("x", "release", "estimating", "saturated") + OUT_NAMES}
+        for k in range(n_samples):
+            c.step(list(x))
+            vals = c.get(*OUT_NAMES)
+            for n, v in zip(OUT_NAMES, vals):
+                rec[n].append(v)
+            rec["release"].append(c.get("release"))
+            rec["estimating"].append(c.get("estimating"))
+            rec["saturated"].append(c.get("saturated"))
+            rec["x"].append(x.copy())
+            tau = np.array(vals[:2])
+            for _ in range(substeps):
+                k1 = rigid_arm_rhs(x, tau, a)
+                k2 = rigid_arm_rhs(x + h / 2 * k1, tau, a)
+                k3 = rigid_arm_rhs(x + h / 2 * k2, tau, a)
+                k4 = rigid_arm_rhs(x + h * k3, tau, a)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out = {n: np.array(v) for n, v in rec.items()}
+        out["k_r"] = c.get("k_r_plan")
+        out["Ts"] = Ts
+        out["log"] = list(c.messages)
+        out["phi"] = np.stack([out[n] for n in ESTIMATES], axis=-1).reshape(-1, 2, 5)
+    return out
 
 
 def test_harness_sees_error_status_and_log_message(fmu_file):
