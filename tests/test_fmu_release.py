@@ -1,0 +1,119 @@
+"""Release decision (paper Sec. 4, SPEC.md section 5, docs/design.md section 4) on closed-loop
+traces: the release output rises exactly once; in modes 0/1 at k_r_plan; in mode 2 at the sample
+that a numpy re-implementation of the predictor (scipy.linalg.expm) chooses, with the same
+predicted target error.
+
+Tolerance for e_y: the C expm (Taylor, scaling and squaring) and scipy's (Pade) agree to ~1e-15
+relative; propagated over at most 9 samples and through t_f ~ 0.5 s this stays far below 1e-9 m,
+while any modelling slip (a sign, Lambda, M12 mean, one sample of offset) moves e_y by > 1 mm."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
+
+WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}
+L1 = L2 = 0.304
+G, XE, YE = 9.81, -2.0, 0.5
+LAM = np.array([20.0, 20.0])
+KD = np.array([2.0, 1.0])
+DEFAULT_GAMMA = {"M12": 1e-4, "M11": 1e-4, "M22": 1e-4, "Mg1": 1e-2, "Mg2": 1e-2}
+
+
+@pytest.fixture(scope="module")
+def t_c_grid(fmu_file):
+    return scenario_on_grid(fmu_file, k=51)
+
+
+def target_error(q, qdot):
+    """Eq. 15 hand state, t_f = (x_e - x)/x' (Eq. 21 with 1/x' for the typo), e_y; None if t_f <= 0."""
+    x = L1 * np.cos(q[0]) + L2 * np.cos(q[1])
+    y = L1 * np.sin(q[0]) + L2 * np.sin(q[1])
+    xd = -L1 * np.sin(q[0]) * qdot[0] - L2 * np.sin(q[1]) * qdot[1]
+    yd = L1 * np.cos(q[0]) * qdot[0] + L2 * np.cos(q[1]) * qdot[1]
+    if xd == 0:
+        return None
+    tf = (XE - x) / xd
+    if tf <= 0:
+        return None
+    return YE - (y + yd * tf - 0.5 * G * tf ** 2)
+
+
+def predict(r, k, k_last):
+    """Eq. 20 with M_hat from the estimates at sample k (M12 = mean of the two), constant; exact
+    one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties."""
+    q, qdot = r["x"][k, :2], r["x"][k, 2:]
+    phi = r["phi"][k]
+    m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
+    M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
+    MK = np.linalg.solve(M, np.diag(KD))
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
+    Phi = expm(A * r["Ts"])
+    qd = np.stack([r["qd1"], r["qd2"]], axis=1)
+    qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)
+    x = np.concatenate([qd[k] - q, qd_dot[k] - qdot])
+    best, best_e = None, None
+    for n in range(k, k_last + 1):
+        if n > k:
+            x = Phi @ x
+        e_y = target_error(qd[n] - x[:2], qd_dot[n] - x[2:])
+        if e_y is not None and (best is None or abs(e_y) < abs(best_e)):
+            best, best_e = n, e_y
+    return best, best_e
+
+
+def rises_once(release):
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], release.astype(int)])) == 1)
+    assert len(edges) == 1 and np.all(release[edges[0]:])
+    return int(edges[0])
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_release_once_at_the_planned_sample_in_modes_0_and_1(fmu_file, t_c_grid, mode):
+    """Modes 0 and 1: release rises exactly once, at k_r_plan; t_release = k_r Ts; e_y_pred is the
+    target error predicted from the measured state at that sample, then frozen."""
+    r = closed_loop(fmu_file, dict(WRONG, mode=mode, t_c=t_c_grid), n_samples=60)
+    k_r = r["k_r"]
+    assert k_r == 51
+    k_rel = rises_once(r["release"])
+    assert k_rel == k_r
+    assert r["t_release"][k_rel] == pytest.approx(k_r * r["Ts"], abs=1e-15)
+    assert np.all(r["t_release"][:k_rel] == -1.0)
+    e_y = target_error(r["x"][k_rel, :2], r["x"][k_rel, 2:])
+    assert abs(r["e_y_pred"][k_rel] - e_y) < 1e-12
+    assert np.all(r["e_y_pred"][k_rel:] == r["e_y_pred"][k_rel])
+    if mode == 0:
+        assert e_y < -0.05  # the wrong nominal model throws short, as in the paper's Table 1
+
+
+@pytest.mark.parametrize("gain_scale", [1.0, 0.1, 0.01])
+def test_mode_2_releases_where_the_predictor_says(fmu_file, t_c_grid, gain_scale):
+    """Mode 2: in the window k_r - n_mod_before .. k_r + n_mod_after the FMU's t_R and e_y_pred at
+    every sample equal the numpy predictor's choice; release rises once, at the first sample that
+    chooses itself (or the last of the window); before the window t_R is the planned sample time.
+    Smaller adaptation gains leave larger tracking errors, so the chosen sample moves (here 51, 52,
+    53)."""
+    params = dict(WRONG, mode=2, t_c=t_c_grid)
+    for n in ESTIMATES:
+        params["gamma" + n[3:]] = DEFAULT_GAMMA.get(n[5:], 1e-3) * gain_scale
+    r = closed_loop(fmu_file, params, n_samples=60)
+    k_r, Ts = r["k_r"], r["Ts"]
+    k0, k_last = k_r - 4, k_r + 4
+    k_rel = rises_once(r["release"])
+    assert k0 <= k_rel <= k_last
+    assert np.all(r["t_R"][:k0] == pytest.approx(k_r * Ts, abs=1e-15))
+    assert np.all(r["e_y_pred"][:k0] == 0.0)
+    expected_release = None
+    for k in range(k0, k_rel + 1):
+        best, e_y = predict(r, k, k_last)
+        assert best is not None
+        assert r["t_R"][k] == pytest.approx(best * Ts, abs=1e-12), k
+        assert abs(r["e_y_pred"][k] - e_y) < 1e-9, (k, r["e_y_pred"][k], e_y)
+        if expected_release is None and (best == k or k == k_last):
+            expected_release = k
+    assert k_rel == expected_release
+    assert np.all(r["e_y_pred"][k_rel:] == r["e_y_pred"][k_rel])  # frozen at release
+    assert r["t_release"][k_rel] == pytest.approx(k_rel * Ts, abs=1e-15)
+    assert any("release at sample" in m for _, _, m in r["log"])
