@@ -8,28 +8,40 @@ static void matmul4(const double A[16], const double B[16], double C[16]) {
             C[4 * i + j] = A[4 * i] * B[j] + A[4 * i + 1] * B[4 + j] + A[4 * i + 2] * B[8 + j] + A[4 * i + 3] * B[12 + j];
 }
 
+/* Scaling and squaring: X = A / 2^s with ||X||_inf <= 1, exp(X) by its Taylor polynomial of
+   degree 19 (remainder < 1/20! < 5e-19) evaluated Paterson-Stockmeyer style in X^4 with 7
+   products, then squared s times. Few squarings keep the rounding error near 1e-15. */
 void expm4(const double A[16], double E[16]) {
-    double norm = 0.0; /* infinity norm */
+    static const double c[20] = { 1.0, 1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040,
+                                  1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800, 1.0 / 479001600,
+                                  1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0,
+                                  1.0 / 20922789888000.0, 1.0 / 355687428096000.0, 1.0 / 6402373705728000.0,
+                                  1.0 / 121645100408832000.0 };
+    double norm = 0.0;
     for (int i = 0; i < 4; i++) {
         const double r = fabs(A[4 * i]) + fabs(A[4 * i + 1]) + fabs(A[4 * i + 2]) + fabs(A[4 * i + 3]);
         if (r > norm) norm = r;
     }
     int s = 0;
-    if (norm > 0.5) s = (int)ceil(log2(norm / 0.5));
-    if (s > 60) s = 60;
-    const double scale = ldexp(1.0, -s);
-    double X[16], T[16];
+    double scale = 1.0;
+    while (norm * scale > 1.0 && s < 1100) { scale *= 0.5; s++; }
+    double X[16], X2[16], X3[16], X4[16], P[16], T[16];
     for (int i = 0; i < 16; i++) X[i] = A[i] * scale;
-    /* Horner: E = I + X (I + X/2 (I + X/3 (...))); ||X|| <= 0.5, remainder of degree 18 < 1e-23 */
-    for (int i = 0; i < 16; i++) E[i] = (i % 5 == 0) ? 1.0 : 0.0;
-    for (int k = 18; k >= 1; k--) {
-        matmul4(X, E, T);
-        for (int i = 0; i < 16; i++) E[i] = T[i] / k + ((i % 5 == 0) ? 1.0 : 0.0);
+    matmul4(X, X, X2);
+    matmul4(X2, X, X3);
+    matmul4(X2, X2, X4);
+    /* p = B0 + X4 (B1 + X4 (B2 + X4 (B3 + X4 B4))), B_m = sum_{i<4} c[4m+i] X^i */
+    for (int i = 0; i < 16; i++) P[i] = c[16] * ((i % 5 == 0) ? 1.0 : 0.0) + c[17] * X[i] + c[18] * X2[i] + c[19] * X3[i];
+    for (int m = 3; m >= 0; m--) {
+        matmul4(X4, P, T);
+        for (int i = 0; i < 16; i++)
+            P[i] = T[i] + c[4 * m] * ((i % 5 == 0) ? 1.0 : 0.0) + c[4 * m + 1] * X[i] + c[4 * m + 2] * X2[i] + c[4 * m + 3] * X3[i];
     }
     for (int k = 0; k < s; k++) {
-        matmul4(E, E, T);
-        for (int i = 0; i < 16; i++) E[i] = T[i];
+        matmul4(P, P, T);
+        for (int i = 0; i < 16; i++) P[i] = T[i];
     }
+    for (int i = 0; i < 16; i++) E[i] = P[i];
 }
 
 int target_error(const PredictorInput *in, const double q[2], const double q_dot[2], double *e_y) {

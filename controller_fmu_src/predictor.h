@@ -19,7 +19,7 @@ typedef struct {
     int ok;           /* 0 if M_hat was not positive definite (no prediction) */
 } PredictorResult;
 
-/* exp(A) of a 4x4 matrix (row major) by scaling and squaring with a degree-18 Taylor polynomial. */
+/* exp(A) of a 4x4 matrix (row major): scaling and squaring, degree-19 Taylor (relative accuracy ~1e-15). */
 void expm4(const double A[16], double E[16]);
 
 /* Target error of releasing with the hand at joint state (q, q'): e_y = y_e - (y + y' t_f - g t_f^2/2),

@@ -1,0 +1,160 @@
+"""Benchmark of the controller FMU (run on purpose: `python tests/bench_fmu.py`; not a test).
+
+Prints
+  * the median ns of one control sample in C (model.c without the FMI shell, compiled here with
+    the FMU's flags), for ordinary samples and for samples in the release window, where the
+    predictor computes expm of the 4x4 error dynamics and scans up to 9 candidates;
+  * the median us of one fmpy cycle setReal(4 inputs) + doStep + getReal(tau1, tau2), through
+    FMU2Slave's methods and through its raw ctypes functions (what cosim.master uses).
+Goal: < 2 us per sample in C."""
+from __future__ import annotations
+
+import ctypes
+import os
+import shlex
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
+
+DRIVER = r"""
+#define _POSIX_C_SOURCE 200112L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include "model.h"
+
+static double now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e9 + ts.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+int main(int argc, char **argv) {
+    const int reps = argc > 1 ? atoi(argv[1]) : 2000;
+    const double t_c = argc > 2 ? atof(argv[2]) : 0.05;
+    ModelInstance comp;
+    memset(&comp, 0, sizeof comp);
+    model_set_defaults(&comp.d);
+    comp.d.t_c = t_c;
+    comp.d.state = InitializationMode;
+    if (model_exit_initialization(&comp) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
+    const ModelData start = comp.d;
+    const long k0 = comp.d.k_r - comp.d.n_mod_before;
+    double *ordinary = malloc(sizeof(double) * reps), *window = malloc(sizeof(double) * reps);
+    long n_window = 0;
+    volatile double sink = 0.0;
+    for (int r = 0; r < reps; r++) {
+        comp.d = start;
+        /* measured state = reference of the previous sample plus a small offset: realistic errors */
+        double t0 = now_ns();
+        for (long k = 0; k < k0; k++) {
+            comp.d.q_m[0] = comp.d.qd[0] - 1e-3; comp.d.q_m[1] = comp.d.qd[1] + 2e-3;
+            comp.d.omega_m[0] = comp.d.qd_dot[0] - 0.02; comp.d.omega_m[1] = comp.d.qd_dot[1] + 0.03;
+            model_sample(&comp, k, 0);
+        }
+        double t1 = now_ns();
+        long k = k0;
+        for (; !comp.d.released; k++) {
+            comp.d.q_m[0] = comp.d.qd[0] - 1e-3; comp.d.q_m[1] = comp.d.qd[1] + 2e-3;
+            comp.d.omega_m[0] = comp.d.qd_dot[0] - 0.02; comp.d.omega_m[1] = comp.d.qd_dot[1] + 0.03;
+            model_sample(&comp, k, 0);
+        }
+        double t2 = now_ns();
+        n_window = k - k0;
+        ordinary[r] = (t1 - t0) / (double)k0;
+        window[r] = (t2 - t1) / (double)n_window;
+        sink += comp.d.ctl.tau[0];
+    }
+    qsort(ordinary, reps, sizeof(double), cmp);
+    qsort(window, reps, sizeof(double), cmp);
+    printf("%.1f %.1f %ld %ld %g\n", ordinary[reps / 2], window[reps / 2], k0, n_window, (double)sink * 0.0);
+    free(ordinary); free(window);
+    return 0;
+}
+"""
+
+
+def bench_c(t_c: float) -> tuple[float, float, int, int]:
+    sys.path.insert(0, str(REPO / "controller_fmu_src"))
+    import build_fmu  # noqa: E402  (controller_fmu_src/build_fmu.py)
+    src = REPO / "controller_fmu_src"
+    with tempfile.TemporaryDirectory() as tmp:
+        drv = Path(tmp) / "bench_driver.c"
+        drv.write_text(DRIVER)
+        exe = Path(tmp) / "bench_driver"
+        model_sources = [str(src / s) for s in build_fmu.SOURCES if s != "fmi2Functions.c"]
+        cc = shlex.split(os.environ.get("CC", "cc"))
+        flags = [f for f in build_fmu.CFLAGS if f not in ("-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L")]
+        subprocess.run(cc + flags + ["-I", str(src), "-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
+        out = subprocess.run([str(exe), "3000", repr(t_c)], capture_output=True, text=True, check=True).stdout.split()
+    return float(out[0]), float(out[1]), int(out[2]), int(out[3])
+
+
+def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]:
+    from test_fmu_harness import Controller
+
+    with Controller(fmu, {"t_c": t_c}, logging_on=False) as c:
+        s = c.slave
+        vr_in = [c.vars[n].valueReference for n in ("theta1_m", "theta2_m", "omega1_m", "omega2_m")]
+        vr_out = [c.vars[n].valueReference for n in ("tau1", "tau2")]
+        Ts = c.Ts
+        high, raw = [], []
+        ct_in = (ctypes.c_uint * 4)(*vr_in)
+        ct_out = (ctypes.c_uint * 2)(*vr_out)
+        u = (ctypes.c_double * 4)()
+        y = (ctypes.c_double * 2)()
+        for throw in range(n_throws):
+            for per_call, times in ((False, high), (True, raw)):
+                s.reset()
+                c.initialize({"t_c": t_c})
+                for k in range(200):
+                    t0 = time.perf_counter_ns()
+                    if per_call:
+                        u[:] = (0.001 * k, 0.002 * k, 0.1, 0.2)
+                        s.fmi2SetReal(s.component, ct_in, 4, u)
+                        s.fmi2DoStep(s.component, k * Ts, Ts, 1)
+                        s.fmi2GetReal(s.component, ct_out, 2, y)
+                    else:
+                        s.setReal(vr_in, [0.001 * k, 0.002 * k, 0.1, 0.2])
+                        s.doStep(k * Ts, Ts)
+                        s.getReal(vr_out)
+                    times.append(time.perf_counter_ns() - t0)
+    return statistics.median(high) / 1e3, statistics.median(raw) / 1e3
+
+
+def main() -> int:
+    from cosim.fmu import build_fmu
+    from test_fmu_harness import scenario_on_grid
+
+    fmu = build_fmu()
+    t_c = scenario_on_grid(fmu, k=51)
+    runs = [bench_c(t_c) for _ in range(5)]
+    ordinary = statistics.median(r[0] for r in runs)
+    window = statistics.median(r[1] for r in runs)
+    k0, n_window = runs[0][2], runs[0][3]
+    print(f"C, one control sample (model.c, -O2), median of 5 runs x 3000 throws:")
+    print(f"  ordinary sample (k < {k0}):                  {ordinary:8.1f} ns")
+    print(f"  release-window sample with predictor ({n_window} samples): {window:8.1f} ns")
+    print(f"  goal < 2000 ns per sample: {'met' if max(ordinary, window) < 2000 else 'NOT met'}")
+    high, raw = bench_fmpy(fmu, t_c)
+    print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
+    print(f"  FMU2Slave methods:        {high:8.2f} us")
+    print(f"  raw ctypes functions:     {raw:8.2f} us   (as cosim.master.ControllerFMU.sample)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
