@@ -401,6 +401,15 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     }
 
+    if (d->n_mod_before + (long)d->n_mod_after > 1000) {
+        model_log(comp, StatusError, LOG_ERROR, "Parameters n_mod_before + n_mod_after = %d + %d: the release window must not exceed 1000 samples "
+                  "(the predictor scans every candidate at every window sample)", d->n_mod_before, d->n_mod_after);
+        return StatusError;
+    }
+    if (d->plan.t_end / d->Ts > 1e7)
+        return fail(comp, d->T_dec > 0.0 ? "T_dec" : "Ts", d->T_dec > 0.0 ? d->T_dec : d->Ts,
+                    "the planned motion would last more than 1e7 samples; shorten T_dec or increase Ts");
+
     /* torque check of the plan with the initial model (Eq. 3), at samples and midpoints */
     d->tau_plan_max[0] = d->tau_plan_max[1] = 0.0;
     for (long i = 0;; i++) {

@@ -79,6 +79,9 @@ def test_setinteger_refuses_invalid_mode_and_sample_counts(fmu_file, name, value
     ({"phi1_M11_0": 0.01}, "phi1_M12_0", "positive definite"),
     ({"phi2_M22_0": -0.04}, "phi2_M22_0", "> 0"),
     ({"Ts": 0.9}, "Ts", "release sample"),
+    ({"Ts": 1e-9}, "Ts", "1e7 samples"),
+    ({"T_dec": 1e5}, "T_dec", "1e7 samples"),
+    ({"n_mod_after": 2000}, "n_mod_after", "1000 samples"),
 ])
 def test_exit_initialization_refuses_infeasible_settings(fmu_file, params, name, words):
     """fmi2Error from exitInitializationMode with a message naming the parameter, its value and why;
