@@ -521,7 +521,7 @@ void model_sample(ModelInstance *comp, long k, int preview) {
 Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, double h) {
     ModelData *d = &comp->d;
     const double now = model_time(d);
-    if (fabs(currentCommunicationPoint - now) > 1e-9 * fmax(1.0, fabs(now))) {
+    if (!(fabs(currentCommunicationPoint - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
         model_log(comp, StatusError, LOG_ERROR, "doStep: currentCommunicationPoint = %.17g s is not the FMU's current time %.17g s", currentCommunicationPoint, now);
         return StatusError;
     }

@@ -264,7 +264,7 @@
     <!-- 76 --><ScalarVariable name="t_R" valueReference="76" causality="output" variability="discrete" description="Current release time (startTime + n Ts of the chosen candidate; the planned sample before the window)">
       <Real unit="s"/>
     </ScalarVariable>
-    <!-- 77 --><ScalarVariable name="stage" valueReference="77" causality="output" variability="discrete" description="Reference stage of joint 1 (the earliest): 0 rest before start, 1 acceleration, 2 release stage, 3 deceleration, 4 hold">
+    <!-- 77 --><ScalarVariable name="stage" valueReference="77" causality="output" variability="discrete" description="Reference stage: 0 rest before any joint starts, 1 acceleration (until t_S1), 2 release stage (t_S1 .. t_S2), 3 deceleration (until the last joint stops), 4 hold">
       <Integer/>
     </ScalarVariable>
     <!-- 78 --><ScalarVariable name="saturated" valueReference="78" causality="output" variability="discrete" description="A torque was saturated at this sample">

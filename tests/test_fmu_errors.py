@@ -147,6 +147,8 @@ def test_communication_point_must_be_the_fmu_time(fmu_file):
         c.step([0, 0, 0, 0])
         assert c.status(c.slave.doStep, 0.0, 0.006) == ERROR          # repeats t_0
         assert c.status(c.slave.doStep, 0.012, 0.006) == ERROR        # skips t_1
+        assert c.status(c.slave.doStep, math.nan, 0.006) == ERROR
+        assert c.status(c.slave.doStep, 0.006, math.nan) == ERROR
         assert "current time" in c.log_text(ERROR)
         # rounding of a master's time arithmetic (here 1e-15 s) is within the tolerance
         c.slave.doStep(0.006 + 1e-15, 0.006)
