@@ -43,10 +43,12 @@ def test_setreal_refuses_out_of_range_parameter(fmu_file, name, value):
 @pytest.mark.parametrize("name", ["theta1_m", "omega2_m", "x_r", "phi1_M11_0", "KD1"])
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
 def test_setreal_refuses_nan_and_inf_naming_the_variable(fmu_file, name, value):
-    with Controller(fmu_file) as c:
-        if c.vars[name].causality == "parameter":
-            c.close()
-            c.__init__(fmu_file, initialize=False)
+    """Inputs while stepping, parameters in initialization mode: NaN/inf is fmi2Error, the message
+    names the variable, the stored value is unchanged."""
+    is_parameter = read_model_description(str(fmu_file)).modelVariables
+    is_parameter = next(v for v in is_parameter if v.name == name).causality == "parameter"
+    with Controller(fmu_file, initialize=not is_parameter) as c:
+        if is_parameter:
             c.slave.setupExperiment(startTime=0.0)
             c.slave.enterInitializationMode()
         before = c.get(name)

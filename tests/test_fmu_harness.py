@@ -8,7 +8,6 @@ import shutil
 import tempfile
 
 import numpy as np
-import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -189,9 +188,3 @@ def test_harness_sees_error_status_and_log_message(fmu_file):
         assert status == 3
         assert "Ts" in c.log_text(3)
 
-
-@pytest.fixture
-def controller(fmu_file):
-    c = Controller(fmu_file)
-    yield c
-    c.close()
