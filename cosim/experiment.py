@@ -77,7 +77,7 @@ def make_plant(scenario: Scenario, throw_index: int | None):
     if throw_index is None:
         return ArmPlant(scenario.plant)
     rng = np.random.default_rng([scenario.experiment.seed, throw_index])
-    return ArmPlant(scenario.plant, disturbance=scenario.disturbance.sample(rng))
+    return ArmPlant(scenario.disturbance.sample(rng).apply(scenario.plant))
 
 
 @dataclass
@@ -155,6 +155,16 @@ def table1_markdown(results) -> str:
     return "\n".join(out) + "\n"
 
 
+def fig9_throw(results):
+    """The proposed throw that Fig. 9 shows: the first whose release time was modified (as in the
+    paper's figure), else the first one."""
+    pro = [r for r in results.get("proposed", []) if len(r.result.data)]
+    for rec in pro:
+        if abs(rec.result.release_time - rec.result.planned_release_time) > 1e-9:
+            return rec
+    return pro[0] if pro else None
+
+
 def write_reports(results, scenario: Scenario, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     (out / "traces").mkdir(exist_ok=True)
@@ -183,9 +193,10 @@ def write_reports(results, scenario: Scenario, out: Path) -> dict:
         m, s = mean_std([rec.result.target_error for rec in results[series]])
         summary[f"{key}_mean_m"], summary[f"{key}_std_m"] = m, s
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    if results["proposed"] and len(results["proposed"][-1].result.data):
+    shown = fig9_throw(results)
+    if shown is not None:
         from cosim.figures import fig9
-        fig9(results["proposed"][-1], out / "fig9.png")
+        fig9(shown, out / "fig9.png")
     return summary
 
 

@@ -38,8 +38,10 @@ def fig9(record, path: str | Path):
     b.legend(fontsize=7, ncol=2, loc="best")
 
     c = ax[2]
-    window = np.isfinite(r.column("t_R"))
-    c.step(t[window], r.column("t_R")[window], where="post", label="release time $t_R$")
+    # t_R from the opening of the modification window until the release
+    n_before = record.params.get("n_mod_before", 4)
+    window = (t >= r.planned_release_time - n_before * (t[1] - t[0]) - 1e-9) & (t <= r.release_time + 1e-9)
+    c.step(t[window], r.column("t_R")[window], where="post", marker=".", label="release time $t_R$")
     c.plot([r.release_time], [r.release_time], "ko", label="actual release")
     c.axhline(r.planned_release_time, ls=":", color="k", label="planned release time")
     lo = r.planned_release_time - 0.06

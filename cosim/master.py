@@ -56,8 +56,6 @@ class ControllerFMU:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._callbacks.stepFinished = None
-        self._callbacks.componentEnvironment = None
         self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
                                modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
@@ -210,20 +208,31 @@ class ThrowResult:
         np.savetxt(path, self.data, delimiter=",", header=header, comments="", fmt="%.17g")
 
 
+# plant trace columns: PlantState fields (true state) with their units
+PLANT_COLUMNS = (("theta1", "rad"), ("theta2", "rad"), ("rotor2_angle", "rad"), ("omega1", "rad/s"),
+                 ("omega2", "rad/s"), ("rotor2_rate", "rad/s"), ("belt_twist", "rad"), ("hand_x", "m"),
+                 ("hand_y", "m"), ("hand_xdot", "m/s"), ("hand_ydot", "m/s"), ("object_x", "m"),
+                 ("object_y", "m"), ("object_xdot", "m/s"), ("object_ydot", "m/s"), ("released", "1"))
+
+
+def _plant_row(state) -> list[float]:
+    return [float(getattr(state, name)) for name, _ in PLANT_COLUMNS]
+
+
 def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,
               record: bool = True) -> ThrowResult:
-    """Co-simulate one throw: from rest until the object crosses the mark plane, lands, or t_max."""
-    from plant import trace_columns  # the plant names its own trace columns and units
-
-    plant.reset()
+    """Co-simulate one throw from rest until the object's flight has an outcome (it crosses the
+    mark plane, lands or flies away) or t_max; then the object is flown out with the arm unpowered
+    if it is still in the air. `parameters` are the controller FMU's (by name)."""
+    q0 = (float(parameters.get("theta1_0", 0.0)), float(parameters.get("theta2_0", 0.0)))
+    plant.reset(q0=q0)
     controller.start_throw(parameters, plant.sensors())
     Ts = controller.Ts
     n_max = int(math.floor(t_max / Ts + 1e-9))
     out_names = controller.output_names
-    plant_cols, plant_units = trace_columns()
-    columns = ["time", *INPUTS, *out_names, *plant_cols]
-    units = ["s", "rad", "rad", "rad/s", "rad/s",
-             *[controller.variables[n].unit or "" for n in out_names], *plant_units]
+    columns = ["time", "plant_time", *INPUTS, *out_names, *[c for c, _ in PLANT_COLUMNS]]
+    units = ["s", "s", "rad", "rad", "rad/s", "rad/s",
+             *[controller.variables[n].unit or "" for n in out_names], *[u for _, u in PLANT_COLUMNS]]
     rows = []
     released_at = math.nan
     for k in range(n_max):
@@ -233,15 +242,25 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
         if release and math.isnan(released_at):
             released_at = t
         if record:
-            rows.append([t, *y, *controller.outputs(), *plant.trace_row()])
+            rows.append([t, plant.t, *y, *controller.outputs(), *_plant_row(plant.state())])
         plant.step((tau1, tau2), release, Ts)
-        if plant.flight_done():
+        if plant.flight_result().status not in ("held", "pending"):
             break
     flight = plant.flight_result()
+    if flight.status in ("held", "pending"):
+        flight = plant.finish_flight()
     est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
-    e_pred = controller.get(["e_y_pred"])[0]
-    t_plan = controller.get(["t_r_plan"])[0]
-    return ThrowResult(columns=columns, units=units, data=np.array(rows) if rows else np.zeros((0, len(columns))),
-                       release_time=released_at, predicted_error=e_pred,
-                       target_error=flight.get("target_error", math.nan), flight=flight,
-                       final_estimates=est, planned_release_time=t_plan, log=list(controller.messages))
+    e_pred, t_plan = controller.get(["e_y_pred", "t_r_plan"])
+    target = flight.target_error if flight.target_error is not None else math.nan
+    return ThrowResult(columns=columns, units=units,
+                       data=np.array(rows) if rows else np.zeros((0, len(columns))),
+                       release_time=released_at, predicted_error=e_pred, target_error=target,
+                       flight=_as_dict(flight), final_estimates=est, planned_release_time=t_plan,
+                       log=list(controller.messages))
+
+
+def _as_dict(flight) -> dict:
+    import dataclasses
+    d = dataclasses.asdict(flight)
+    d["status"] = flight.status
+    return d

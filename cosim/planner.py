@@ -462,61 +462,63 @@ def eq18_residual(plan: Plan) -> float:
 
 
 def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> float:
-    """t_c such that the planned release time is exactly k samples, t_r = k * Ts.
+    """t_c such that the planned release time is exactly k samples, t_r = k * Ts (to 1e-12 s).
 
     kwargs are plan_throw's (x_e, y_e, t_t, l1, l2, g, theta0, T_dec); a `t_c` among them is
-    the starting value and replaces t_c0.  k=None: the multiple of Ts nearest to t_r planned
-    with t_c = t_c0.  The search scans
-    0 < t_c < t_t for sign changes of t_r(t_c) - k Ts among feasible plans and refines the one
-    nearest t_c0 with brentq.  Raises ValueError if no t_c gives t_r = k Ts."""
+    the starting value and replaces t_c0.  k=None: the multiple of Ts nearest to the t_r planned
+    with t_c = t_c0, or the next one on the other side of it if no t_c reaches the nearest.
+    The search scans 0 < t_c < t_t (800 steps) for sign changes of t_r(t_c) - k Ts among feasible
+    plans and refines the one nearest t_c0 with brentq.  Raises ValueError if no t_c works."""
     from scipy.optimize import brentq
 
-    if Ts <= 0:
+    if not Ts > 0:
         raise ValueError(f"Ts = {Ts} s must be positive")
     t_t = float(kwargs.get("t_t", 0.8))
     t_c0 = float(kwargs.pop("t_c", t_c0))
     kwargs["t_t"] = t_t
+    skw = {key: v for key, v in kwargs.items() if key != "phi"}
+    grid = np.linspace(0, t_t, 801)[1:-1]
+    t_r_grid = solve(x_r, y_r, t_c=grid, **skw).t_r
+    step = grid[1] - grid[0]
+
+    def t_c_for(target):
+        fun = lambda tc: float(solve(x_r, y_r, t_c=tc, **skw).t_r) - target
+        f = t_r_grid - target
+        both = np.isfinite(f[:-1]) & np.isfinite(f[1:])
+        idx = np.flatnonzero(both & (f[:-1] * f[1:] <= 0))
+        for i in sorted(idx, key=lambda i: abs(grid[i] - t_c0)):
+            if f[i] == 0:
+                return float(grid[i])
+            try:
+                root = brentq(fun, grid[i], grid[i] + step, xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                              maxiter=200)
+            except ValueError:
+                continue
+            if abs(fun(root)) < 1e-12:      # not a jump between two roots of Eq. 18
+                return float(root)
+        return None
+
     if k is None:
         try:
-            p0 = plan_throw(x_r, y_r, t_c=t_c0, **kwargs)
+            t_r0 = plan_throw(x_r, y_r, t_c=t_c0, **kwargs).t_r
         except ValueError as exc:
             raise ValueError(f"cannot choose the release sample k: planning with t_c = {t_c0} s "
-                             f"failed ({exc}); give k explicitly or change t_c0") from exc
-        k = int(round(p0.t_r / Ts))
-    target = k * Ts
-    grid = np.linspace(0, t_t, 801)[1:-1]
-    skw = {key: v for key, v in kwargs.items() if key != "phi"}
-    b = solve(x_r, y_r, t_c=grid, **skw)
-    f = b.t_r - target
-
-    def fun(tc):
-        return float(solve(x_r, y_r, t_c=tc, **skw).t_r) - target
-
-    cands = []
-    for i in range(len(grid) - 1):
-        if np.isfinite(f[i]) and np.isfinite(f[i + 1]):
-            if f[i] == 0:
-                cands.append(grid[i])
-            elif f[i] * f[i + 1] < 0:
-                cands.append(0.5 * (grid[i] + grid[i + 1]))
-    cands.sort(key=lambda tc: abs(tc - t_c0))
-    step = grid[1] - grid[0]
-    for tc in cands:
-        lo, hi = tc - step / 2, tc + step / 2
-        if f[np.searchsorted(grid, tc)] == 0 if tc in grid else False:
-            return float(tc)
-        try:
-            root = brentq(fun, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
-        except ValueError:
-            continue
-        if abs(fun(root)) < 1e-12:
-            return float(root)
-    feas = np.isfinite(f)
-    span = (f"planned t_r ranges over [{np.nanmin(b.t_r):.4f}, {np.nanmax(b.t_r):.4f}] s for "
+                             f"failed ({exc}); give k explicitly or another starting t_c") from exc
+        near = int(round(t_r0 / Ts))
+        ks = [near, near + 1 if t_r0 / Ts > near else near - 1]
+    else:
+        ks = [int(k)]
+    for kk in ks:
+        tc = t_c_for(kk * Ts)
+        if tc is not None:
+            return tc
+    feas = np.isfinite(t_r_grid)
+    span = (f"planned t_r ranges over [{np.nanmin(t_r_grid):.4f}, {np.nanmax(t_r_grid):.4f}] s for "
             f"feasible t_c in [{grid[feas].min():.4f}, {grid[feas].max():.4f}] s"
             if feas.any() else "no t_c in (0, t_t) gives a feasible plan")
-    raise ValueError(f"no t_c puts t_r on sample {k} (t_r = {target:.6g} s, Ts = {Ts} s) at "
-                     f"p_r = [{x_r}, {y_r}] m: {span}; choose another k, t_t or release point")
+    which = " or ".join(f"sample {kk} (t_r = {kk * Ts:.6g} s)" for kk in ks)
+    raise ValueError(f"no t_c puts t_r on {which}, Ts = {Ts} s, at p_r = [{x_r}, {y_r}] m: {span}; "
+                     "choose another k, t_t or release point")
 
 
 def plan_on_grid(x_r, y_r, *, Ts=0.006, k=None, **kwargs) -> Plan:

@@ -108,7 +108,10 @@ def _build(cls, table: dict, section: str):
     for key in table:
         if key not in names:
             raise ValueError(f"unknown key '{key}' in [{section}]; allowed: {', '.join(names)}")
-    return cls(**table)
+    obj = cls(**table)
+    if hasattr(obj, "validate"):
+        obj.validate()
+    return obj
 
 
 def _merge(base: dict, user: dict, where: str) -> dict:
