@@ -15,7 +15,7 @@ import numpy as np
 
 from cosim import master
 from cosim.master import ControllerFMU, ThrowResult
-from cosim.scenario import Scenario, load_scenario
+from cosim.scenario import Scenario, check_with_fmu, load_scenario
 
 MODES = {"nominal": 0, "adaptive": 1, "proposed": 2}
 # Table 1 of the paper: nominal measured; proposed predicted, measured (m)
@@ -58,15 +58,8 @@ class Progress:
 
 
 def prepared_parameters(scenario: Scenario, mode: int) -> dict:
-    """Controller parameters of a throw, with t_c moved so that the planned t_r is on the grid."""
-    params = scenario.controller_parameters(mode)
-    if scenario.experiment.snap_release_to_grid:
-        from cosim.planner import t_c_for_sample_grid
-        keys = dict(x_e="x_e", y_e="y_e", t_t="t_t", t_c="t_c", l1="l1", l2="l2", g="g", T_dec="T_dec", Ts="Ts")
-        kw = {k: float(params[v]) for k, v in keys.items() if v in params}
-        theta0 = (float(params.get("theta1_0", 0.0)), float(params.get("theta2_0", 0.0)))
-        params["t_c"] = t_c_for_sample_grid(float(params["x_r"]), float(params["y_r"]), theta0=theta0, **kw)
-    return params
+    """Controller parameters of a throw with the given mode (see Scenario.controller_parameters)."""
+    return scenario.controller_parameters(mode)
 
 
 def make_plant(scenario: Scenario, throw_index: int | None):
@@ -210,11 +203,14 @@ def _common(parser):
 def _load(args) -> Scenario:
     from fmpy import read_model_description
     from cosim.fmu import build_fmu
-    scenario = load_scenario(args.config, model_description=read_model_description(str(build_fmu())))
+    fmu = build_fmu()
+    scenario = load_scenario(args.config, model_description=read_model_description(str(fmu)))
     if args.seed is not None:
         scenario.experiment.seed = args.seed
+        scenario.experiment.__post_init__()
     if args.out is not None:
         scenario.experiment.out = args.out
+    check_with_fmu(scenario, fmu)
     return scenario
 
 

@@ -29,6 +29,17 @@ INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
+def _checked(method):
+    """fmpy's wrapped call as a raw-style function returning the status (fallback)."""
+    def call(component, *args):
+        try:
+            method(component, *args)
+            return 0
+        except FMICallException:
+            return 3
+    return call
+
+
 class ControllerError(RuntimeError):
     """An FMI call of the controller failed; the message carries the FMU's own log lines."""
 
@@ -62,6 +73,10 @@ class ControllerFMU:
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
         self._fresh = True
         self.Ts = float(self.variables["Ts"].start)
+        # the raw ctypes functions for the hot loop (fmpy's wrappers cost a few us per call)
+        raw = getattr(self.slave, "_functions", {})
+        self._raw = {name: raw.get(name) or _checked(getattr(self.slave, name)) for name in
+                     ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean")}
         # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
         self._vr_in = self._vr_array(INPUTS)
         self._u = (ctypes.c_double * 4)()
@@ -144,28 +159,26 @@ class ControllerFMU:
 
     def sample(self, t: float, inputs) -> tuple[float, float, bool]:
         """One controller sample at t with the measured inputs: returns (tau1, tau2, release)."""
-        s = self.slave
+        c, f = self.slave.component, self._raw
         self._u[:] = inputs
-        try:
-            s.fmi2SetReal(s.component, self._vr_in, 4, self._u)
-            s.fmi2DoStep(s.component, t, self.Ts, 1)
-            s.fmi2GetReal(s.component, self._vr_tau, 2, self._tau)
-            s.fmi2GetBoolean(s.component, self._vr_rel, 1, self._rel)
-        except FMICallException as exc:
-            raise ControllerError(f"controller FMU failed at t = {t:.4f} s: {exc}\n  "
-                                  + "\n  ".join(self.messages[-5:])) from None
+        status = max(f["fmi2SetReal"](c, self._vr_in, 4, self._u),
+                     f["fmi2DoStep"](c, t, self.Ts, 1),
+                     f["fmi2GetReal"](c, self._vr_tau, 2, self._tau),
+                     f["fmi2GetBoolean"](c, self._vr_rel, 1, self._rel))
+        if status > 1:
+            raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
+                                  f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
         return self._tau[0], self._tau[1], bool(self._rel[0])
 
     def outputs(self) -> list[float]:
         """All outputs (in `output_names` order) as floats."""
-        s = self.slave
-        if len(self._vr_out_r):
-            s.fmi2GetReal(s.component, self._vr_out_r, len(self._vr_out_r), self._out_r)
-        if len(self._vr_out_i):
-            s.fmi2GetInteger(s.component, self._vr_out_i, len(self._vr_out_i), self._out_i)
-        if len(self._vr_out_b):
-            s.fmi2GetBoolean(s.component, self._vr_out_b, len(self._vr_out_b), self._out_b)
-        return list(self._out_r) + list(self._out_i) + list(self._out_b)
+        c, f = self.slave.component, self._raw
+        status = max(f["fmi2GetReal"](c, self._vr_out_r, len(self._vr_out_r), self._out_r),
+                     f["fmi2GetInteger"](c, self._vr_out_i, len(self._vr_out_i), self._out_i),
+                     f["fmi2GetBoolean"](c, self._vr_out_b, len(self._vr_out_b), self._out_b))
+        if status > 1:
+            raise ControllerError("controller FMU: reading the outputs failed:\n  " + "\n  ".join(self.messages[-5:]))
+        return [*self._out_r, *self._out_i, *self._out_b]
 
     def close(self):
         try:

@@ -62,13 +62,24 @@ class Scenario:
 
     def controller_parameters(self, mode: int | None = None) -> dict:
         """FMU parameters for a throw: the [controller] table, with the initial estimates from the
-        nominal model where the table does not give them."""
+        nominal model where the table does not give them, and t_c moved so that the planned
+        release time is a whole number of samples when [experiment] snap_release_to_grid."""
         from plant import rigid_parameters
         nominal = self.nominal_model.parameters(rigid_parameters(self.plant))
         params = {name: nominal[rigid] for name, rigid in ESTIMATE_OF.items()}
         params.update(self.controller)
         if mode is not None:
             params["mode"] = mode
+        if self.experiment.snap_release_to_grid:
+            from cosim.planner import t_c_for_sample_grid
+            kw = {k: float(params[k]) for k in ("x_e", "y_e", "t_t", "t_c", "l1", "l2", "g", "T_dec", "Ts")
+                  if k in params}
+            theta0 = (float(params.get("theta1_0", 0.0)), float(params.get("theta2_0", 0.0)))
+            try:
+                params["t_c"] = t_c_for_sample_grid(float(params.get("x_r", 0.265)), float(params.get("y_r", 0.54)),
+                                                    theta0=theta0, **kw)
+            except ValueError as exc:
+                raise ValueError(f"[experiment] snap_release_to_grid: {exc}") from None
         return params
 
     def to_toml(self) -> str:
@@ -144,8 +155,26 @@ def check_controller_table(table: dict, model_description) -> None:
             raise ValueError(f"controller.{name} = {value!r} must be true or false")
 
 
+def check_with_fmu(scenario: Scenario, fmu_path) -> None:
+    """Initialise the controller FMU once per controller mode with the scenario's parameters, so
+    that whatever the FMU refuses (non-positive gains, an infeasible plan, a torque limit the plan
+    exceeds) is reported at configuration with the FMU's own message."""
+    from fmpy import read_model_description
+    from cosim.master import ControllerError, ControllerFMU
+    check_controller_table(scenario.controller, read_model_description(str(fmu_path)))
+    with ControllerFMU(fmu_path, instance_name="settings-check") as c:
+        for mode in (0, 2):
+            params = scenario.controller_parameters(mode)
+            q0 = (params.get("theta1_0", 0.0), params.get("theta2_0", 0.0))
+            try:
+                c.start_throw(params, (*q0, 0.0, 0.0))
+            except (ControllerError, ValueError) as exc:
+                raise ValueError(f"{scenario.source}: the controller refuses these settings (mode {mode}): {exc}") from None
+
+
 def load_scenario(path: str | Path | None = None, model_description=None) -> Scenario:
-    """The paper scenario, updated by the TOML file at `path` (if given), fully validated."""
+    """The paper scenario, updated by the TOML file at `path` (if given), validated against the
+    table layouts, the plant's ranges and (given `model_description`) the FMU's variable list."""
     from plant import Disturbance, PlantConfig
 
     with open(PAPER_TOML, "rb") as f:

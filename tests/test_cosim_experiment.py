@@ -141,13 +141,22 @@ def test_bad_toml_gives_a_clear_error(tmp_path, fmu_file, text, words):
         assert w in str(info.value)
 
 
-def test_controller_value_outside_the_fmu_range_is_refused_at_configuration(tmp_path, fmu_file):
+@pytest.mark.parametrize("text, words", [
+    ("[controller]\nKD1 = -2.0\n", ["KD1", "-2"]),
+    ("[controller]\nt_t = 800\n", ["t_t"]),            # ms written where s is meant
+    ("[controller]\nx_r = 0.7\ny_r = 0.5\n", ["reach"]),  # outside the arm's reach
+    ("[controller]\ntau_max1 = 1.0\n", ["tau_max1"]),    # the plan needs more torque
+])
+def test_controller_settings_the_fmu_refuses_are_reported_at_configuration(tmp_path, fmu_file, text, words):
     from fmpy import read_model_description
-    md = read_model_description(str(fmu_file))
+    from cosim.scenario import check_with_fmu
     path = tmp_path / "bad.toml"
-    path.write_text("[controller]\nTs = -0.006\n")
-    with pytest.raises(ValueError, match="Ts"):
-        load_scenario(path, model_description=md)
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        scenario = load_scenario(path, model_description=read_model_description(str(fmu_file)))
+        check_with_fmu(scenario, fmu_file)
+    for w in words:
+        assert w in str(info.value), str(info.value)
 
 
 def test_missing_fmu_file_is_a_clear_error(tmp_path):
