@@ -87,7 +87,7 @@ def build(out: Path = DEFAULT_OUT, cc: str | None = None, verbose: bool = False)
     with tempfile.TemporaryDirectory() as tmp:
         lib = Path(tmp) / f"{MODEL_IDENTIFIER}{suffix}"
         compile_library(lib, cc=cc, verbose=verbose)
-        tmp_fmu = out.with_suffix(".fmu.tmp")
+        tmp_fmu = out.with_name(f".{out.name}.{os.getpid()}.tmp")  # unique: parallel builds do not collide
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
             z.write(SRC_DIR / "modelDescription.xml", "modelDescription.xml")
             z.write(lib, f"binaries/{binaries}/{MODEL_IDENTIFIER}{suffix}")
