@@ -3,11 +3,14 @@ the XML, the variable list of the brief with units, exported symbols, source-cod
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 import xml.etree.ElementTree as ET
 
+import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -41,7 +44,7 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
 def test_fmpy_validate_reports_no_problem(fmu_file):
     """`fmpy validate` (the modelDescription checks of fmpy) finds nothing."""
     assert validate_fmu(str(fmu_file)) == []
-    out = subprocess.run(["fmpy", "validate", str(fmu_file)], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmu_file)], capture_output=True, text=True)
     assert out.returncode == 0 and "No problems found" in out.stdout
 
 
@@ -119,6 +122,8 @@ def test_archive_is_a_source_code_fmu_too(fmu_file):
 
 def test_only_fmi2_symbols_are_exported(fmu_file, tmp_path):
     """-fvisibility=hidden: the shared library exports the fmi2* functions and nothing else of ours."""
+    if shutil.which("nm") is None:
+        pytest.skip("nm (binutils) not installed")
     with zipfile.ZipFile(fmu_file) as z:
         z.extract("binaries/linux64/ThrowController.so", tmp_path)
     out = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / "binaries/linux64/ThrowController.so")],
