@@ -93,6 +93,9 @@ class ControllerFMU:
         self._out_i = (ctypes.c_int * len(self._vr_out_i))()
         self._vr_out_b = self._vr_array([n for n in self.output_int if self.variables[n].type == "Boolean"])
         self._out_b = (ctypes.c_int * len(self._vr_out_b))()
+        self._view_r = np.frombuffer(self._out_r, dtype=np.float64)
+        self._view_i = np.frombuffer(self._out_i, dtype=np.intc)
+        self._view_b = np.frombuffer(self._out_b, dtype=np.intc)
         self.output_names = (self.output_real
                              + [n for n in self.output_int if self.variables[n].type == "Integer"]
                              + [n for n in self.output_int if self.variables[n].type == "Boolean"])
@@ -170,15 +173,21 @@ class ControllerFMU:
                                   f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
         return self._tau[0], self._tau[1], bool(self._rel[0])
 
-    def outputs(self) -> list[float]:
-        """All outputs (in `output_names` order) as floats."""
+    def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
+        """All outputs (in `output_names` order) as floats, written into `into` if given."""
         c, f = self.slave.component, self._raw
         status = max(f["fmi2GetReal"](c, self._vr_out_r, len(self._vr_out_r), self._out_r),
                      f["fmi2GetInteger"](c, self._vr_out_i, len(self._vr_out_i), self._out_i),
                      f["fmi2GetBoolean"](c, self._vr_out_b, len(self._vr_out_b), self._out_b))
         if status > 1:
             raise ControllerError("controller FMU: reading the outputs failed:\n  " + "\n  ".join(self.messages[-5:]))
-        return [*self._out_r, *self._out_i, *self._out_b]
+        if into is None:
+            into = np.empty(len(self.output_names))
+        nr, ni = len(self._out_r), len(self._out_i)
+        into[:nr] = self._view_r
+        into[nr:nr + ni] = self._view_i
+        into[nr + ni:] = self._view_b
+        return into
 
     def close(self):
         try:
@@ -246,8 +255,10 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     columns = ["time", "plant_time", *INPUTS, *out_names, *[c for c, _ in PLANT_COLUMNS]]
     units = ["s", "s", "rad", "rad", "rad/s", "rad/s",
              *[controller.variables[n].unit or "" for n in out_names], *[u for _, u in PLANT_COLUMNS]]
-    rows = []
+    data = np.full((n_max if record else 0, len(columns)), np.nan)
+    a, b = 6, 6 + len(out_names)       # the controller outputs' columns
     released_at = math.nan
+    n = 0
     for k in range(n_max):
         t = k * Ts
         y = plant.sensors()
@@ -255,7 +266,11 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
         if release and math.isnan(released_at):
             released_at = t
         if record:
-            rows.append([t, plant.t, *y, *controller.outputs(), *_plant_row(plant.state())])
+            row = data[k]
+            row[0], row[1], row[2:6] = t, plant.t, y
+            controller.outputs(into=row[a:b])
+            row[b:] = _plant_row(plant.state())
+        n = k + 1
         plant.step((tau1, tau2), release, Ts)
         if plant.flight_result().status not in ("held", "pending"):
             break
@@ -265,8 +280,7 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
     e_pred, t_plan = controller.get(["e_y_pred", "t_r_plan"])
     target = flight.target_error if flight.target_error is not None else math.nan
-    return ThrowResult(columns=columns, units=units,
-                       data=np.array(rows) if rows else np.zeros((0, len(columns))),
+    return ThrowResult(columns=columns, units=units, data=data[:n] if record else data,
                        release_time=released_at, predicted_error=e_pred, target_error=target,
                        flight=_as_dict(flight), final_estimates=est, planned_release_time=t_plan,
                        log=list(controller.messages))
