@@ -218,8 +218,6 @@ class ArmPlant:
         ss.parallel.numberOfThreads = 1
         ss.solution.file.write = False
         ss.solution.sensors.active = False
-        ss.displayComputationTime = False
-        ss.displayStatistics = False
         solver = exu.MainSolverExplicit()
         solver.InitializeSolver(mbs, ss)
 
@@ -523,6 +521,26 @@ class ArmPlant:
             object_x=float(po[0]), object_y=float(po[1]), object_xdot=float(vo[0]),
             object_ydot=float(vo[1]), released=self._release_time is not None,
             release_time=self._release_time, flight_status=self._status)
+
+    def accelerations_at(self, angles, rates, tau) -> np.ndarray:
+        """Diagnostic: Exudyn's accelerations (theta1'', theta2'', phi_m2'') in rad/s^2 at the
+        given absolute angles (theta1, theta2, phi_m2), rates and torques (tau1, tau2), object
+        held or not as now. It overwrites the current state: call reset() afterwards."""
+        th1, th2, ph = (float(a) for a in angles)
+        w1, w2, wp = (float(a) for a in rates)
+        q, v, i = self._q.copy(), self._v.copy(), self._iq
+        q[i:i + 3] = [th1, th2 - th1, ph - th1]
+        v[i:i + 3] = [w1, w2 - w1, wp - w1]
+        self._sd.SetODE2Coordinates(q, exu.ConfigurationType.Current)
+        self._sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Current)
+        self._mbs.SetObjectParameter(self._tree, "jointForceVector",
+                                     [tau[0] + tau[1], 0.0, tau[1]])
+        self._tau = (float(tau[0]), float(tau[1]))
+        s = self._solver
+        s.ComputeMassMatrix(self._mbs)
+        s.ComputeODE2RHS(self._mbs)
+        a = np.linalg.solve(s.GetSystemMassMatrix()[i:i + 3, i:i + 3], s.GetSystemResidual()[i:i + 3])
+        return np.array([a[0], a[0] + a[1], a[0] + a[2]])
 
     def flight_result(self) -> FlightResult:
         """The throw's outcome so far (see FlightResult); call finish_flight() to fly it out."""
