@@ -21,6 +21,8 @@ from .config import PlantConfig, rigid_parameters, rigid_model_torque
 @dataclass
 class DemoThrow:
     p_release: tuple = (0.265, 0.54)
+    target: tuple = (-2.0, 0.5)
+    """The mark the reference is planned for (independent of the plant's target plane)."""
     flight_time_s: float = 0.476
     t_c_s: float = 0.03
     kp: tuple = (150.0, 40.0)
@@ -42,8 +44,9 @@ class Reference:
         xr, yr = d.p_release
         th = _ik(c, xr, yr)
         tf = d.flight_time_s
-        xd = (c.target_x_m - xr) / tf
-        yd = (c.target_y_m - yr + 0.5 * c.gravity_m_per_s2 * tf * tf) / tf
+        xe, ye = d.target
+        xd = (xe - xr) / tf
+        yd = (ye - yr + 0.5 * c.gravity_m_per_s2 * tf * tf) / tf
         l1, l2 = c.link1_length_m, c.link2_length_m
         J = np.array([[-l1 * math.sin(th[0]), -l2 * math.sin(th[1])],
                       [l1 * math.cos(th[0]), l2 * math.cos(th[1])]])
