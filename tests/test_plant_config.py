@@ -1,0 +1,70 @@
+"""Configuration contract: bad values refused early with the parameter's name, value and range;
+files round-trip."""
+
+import math
+
+import pytest
+
+from plant import ArmPlant, PlantConfig, belt_mode_hz
+
+
+@pytest.mark.parametrize("name,value", [
+    ("link1_mass_kg", 0.0), ("link2_mass_kg", -1.0), ("link1_length_m", 0.0),
+    ("link2_length_m", -0.3), ("rotor1_inertia_kgm2", 0.0), ("rotor2_inertia_kgm2", -0.01),
+    ("link1_inertia_com_kgm2", -1e-3), ("belt_stiffness_Nm_per_rad", 0.0),
+    ("belt_damping_Nms_per_rad", -0.1), ("object_mass_kg", 0.0), ("hand_mass_kg", -0.1),
+    ("shoulder_coulomb_Nm", -0.1), ("elbow_viscous_Nms_per_rad", -1.0),
+    ("release_latency_s", -0.001), ("internal_step_s", 0.0), ("link1_com_m", 0.5),
+    ("link2_mass_kg", float("nan")), ("encoder_counts_per_rev", -5),
+])
+def test_bad_value_raises_valueerror_naming_the_parameter(name, value):
+    with pytest.raises(ValueError, match=name) as e:
+        ArmPlant(PlantConfig(**{name: value}))
+    assert "allowed" in str(e.value)
+
+
+def test_internal_step_must_divide_the_chunk():
+    with pytest.raises(ValueError, match="internal_step_s.*divisor of sample_period_s"):
+        PlantConfig(internal_step_s=0.0007).validate()
+
+
+def test_belt_mode_the_step_cannot_resolve_is_refused():
+    """Criterion f_belt * h_int <= 0.05 (>= 20 RK4 steps per period). k = 400 gives 39.3 Hz
+    (0.0196 at 0.5 ms, accepted); k = 4000 gives 124 Hz (0.062, refused); k = 4000 with 0.25 ms
+    (0.031) is accepted again."""
+    assert belt_mode_hz(PlantConfig()) == pytest.approx(39.26, abs=0.05)
+    with pytest.raises(ValueError, match="belt_stiffness_Nm_per_rad = 4000.0.*Hz"):
+        PlantConfig(belt_stiffness_Nm_per_rad=4000.0).validate()
+    PlantConfig(belt_stiffness_Nm_per_rad=4000.0, internal_step_s=0.00025).validate()
+
+
+def test_friction_regularisation_too_sharp_for_the_step_is_refused():
+    with pytest.raises(ValueError, match="friction_regularisation_rad_per_s"):
+        PlantConfig(friction_regularisation_rad_per_s=0.001).validate()
+
+
+def test_nan_torque_and_bad_chunk_are_refused_at_step():
+    plant = ArmPlant()
+    with pytest.raises(ValueError, match="tau"):
+        plant.step((float("nan"), 0.0))
+    with pytest.raises(ValueError, match="h = 0.0052"):
+        plant.step((0.0, 0.0), h=0.0052)
+    with pytest.raises(ValueError, match="h = -0.006"):
+        plant.step((0.0, 0.0), h=-0.006)
+    assert plant.t == 0.0  # nothing was advanced
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_config_file_round_trip(tmp_path, suffix):
+    c = PlantConfig(belt_stiffness_Nm_per_rad=350.5, air_drag=True, encoder_counts_per_rev=4096,
+                    release_latency_s=0.002)
+    path = tmp_path / ("plant" + suffix)
+    c.save(path)
+    assert PlantConfig.load(path) == c
+
+
+def test_unknown_key_in_file_is_refused(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text("[plant]\nbelt_stifness = 3.0\n")
+    with pytest.raises(ValueError, match="belt_stifness"):
+        PlantConfig.load(path)
