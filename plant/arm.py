@@ -64,13 +64,13 @@ class PlantState:
 class FlightResult:
     """Outcome of the throw.
 
-    status: 'held' (no release yet, or the latency not yet over), 'pending' (flying, not yet at the
-    plane), 'hit' (crossed x = target_x_m: y_hit, target_error, t_hit are set), 'landed' (went
-    below floor_y_m first), 'away' (released with no velocity towards the plane; it can never
-    reach it), 'timeout' (still flying flight_time_max_s after release). For every status except
-    'held' and 'pending', end_x, end_y, end_t say where and when the flight ended ('hit': at the
-    plane; 'landed': on the floor; 'away': on the floor, or the release point if it has not come
-    down yet; 'timeout': the last position). target_error is None unless 'hit'.
+    status: 'held' (no release yet, or the latency not yet over), 'pending' (in the air, no
+    outcome yet), and the final ones: 'hit' (crossed x = target_x_m: y_hit, target_error, t_hit
+    are set), 'landed' (went below floor_y_m before the plane), 'away' (released with no
+    velocity towards the plane, so it could never reach it; reported once it is down),
+    'timeout' (still in the air flight_time_max_s after release). For the final ones, end_x,
+    end_y, end_t say where and when the flight ended ('hit': at the plane; 'landed', 'away': on
+    the floor; 'timeout': the last position). target_error is None unless 'hit'.
     """
     status: str
     y_hit: Optional[float] = None
@@ -264,6 +264,7 @@ class ArmPlant:
         self._release_time = None
         self._release_state = None
         self._status = "held"
+        self._away = False
         self._result = FlightResult("held")
         self._rng = np.random.default_rng(c.encoder_noise_seed)
         q = self._sd.GetODE2Coordinates()
@@ -306,7 +307,7 @@ class ArmPlant:
                     self._detach()
                     continue
                 seg = min(seg, self._release_grid - self._n)
-            if self._status in ("pending", "away") and self._near_plane(seg):
+            if self._status == "pending" and self._near_plane(seg):
                 seg = 1
             if need_prev and self._n < n_end - 1:
                 seg = min(seg, n_end - 1 - self._n)
@@ -318,8 +319,7 @@ class ArmPlant:
         returns flight_result(). Releases the object now if it has not been released."""
         if self._release_cmd_t is None:
             self._command_release()
-        while self._result.status in ("held", "pending") or (
-                self._result.status == "away" and self._result.end_t is None):
+        while self._result.status in ("held", "pending"):
             self.step((0.0, 0.0), h=chunk)
         return self._result
 
@@ -339,7 +339,7 @@ class ArmPlant:
         if self._n == self._n_end - 1 and not self._ideal_encoders:
             q = self._q
             self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
-        if self._status in ("pending", "away"):
+        if self._status == "pending":
             self._check_flight(q_old, v_old, seg * self._hi)
 
     # ------------------------------------------------------------------------------- release
@@ -406,7 +406,8 @@ class ArmPlant:
         self._release_state = (float(p[0]), float(p[1]), float(v[0]), float(v[1]))
         self._release_grid = None
         toward = (c.target_x_m - p[0]) * v[0] > 0.0
-        self._status = "pending" if toward else "away"
+        self._away = not toward
+        self._status = "pending"
         self._result = FlightResult(self._status, release_time=t_rel,
                                     release_state=self._release_state)
         # the crossing could already lie between t_rel and the grid point
@@ -420,7 +421,7 @@ class ArmPlant:
 
     def _near_plane(self, seg: int) -> bool:
         """Could the object reach the plane within seg internal steps (x moves at most |x'| t)?"""
-        if self._status != "pending":
+        if self._status != "pending" or self._away:
             return False
         p, v = self._obj(self._q, self._v)
         return abs(self.config.target_x_m - p[0]) <= abs(v[0]) * (seg + 1) * self._hi
@@ -430,7 +431,7 @@ class ArmPlant:
         p0, v0 = self._obj(q_old, v_old)
         p1, v1 = self._obj(self._q, self._v)
         t0 = self.t - dt
-        if self._status == "pending" and (p0[0] - c.target_x_m) * (p1[0] - c.target_x_m) <= 0.0 \
+        if not self._away and (p0[0] - c.target_x_m) * (p1[0] - c.target_x_m) <= 0.0 \
                 and p1[0] != p0[0]:
             # plane crossed in this segment; the floor may have come first
             s = _hermite_root(p0[0], v0[0], p1[0], v1[0], dt, c.target_x_m)
@@ -441,7 +442,7 @@ class ArmPlant:
         if p1[1] < c.floor_y_m:
             s = _hermite_root(p0[1], v0[1], p1[1], v1[1], dt, c.floor_y_m) if p0[1] >= c.floor_y_m else 0.0
             p, _ = _hermite(p0, v0, p1, v1, dt, s)
-            status = "landed" if self._status == "pending" else "away"
+            status = "away" if self._away else "landed"
             self._status = status
             self._result = FlightResult(status, end_x=float(p[0]), end_y=float(p[1]),
                                         end_t=t0 + s * dt, release_time=self._release_time,
@@ -449,8 +450,7 @@ class ArmPlant:
             self._stop_object()
             return
         if self.t - self._release_time > c.flight_time_max_s:
-            if self._status == "pending":
-                self._status = "timeout"
+            self._status = "away" if self._away else "timeout"
             self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
                                         end_t=self.t, release_time=self._release_time,
                                         release_state=self._release_state)

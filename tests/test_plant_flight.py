@@ -113,7 +113,7 @@ def test_release_at_rest_falls_to_the_floor_as_away():
     from plant import rigid_parameters
     p = rigid_parameters(cfg)
     plant.step((p["Mg1"], p["Mg2"]), release=True)
-    assert plant.flight_result().status == "away"
+    assert plant.flight_result().status == "pending"  # in the air; the outcome comes on landing
     r = plant.finish_flight()
     assert r.status == "away" and r.target_error is None and r.y_hit is None
     assert r.end_y == pytest.approx(cfg.floor_y_m, abs=1e-9)
