@@ -31,13 +31,16 @@ def pd_only_throw(plant, ref, p, k_r, n=134, kp=(150.0, 40.0), kd=(6.0, 1.0)):
 
 
 def median_ms(fn, runs):
+    """Median and minimum wall time and median CPU time of this process (ms); the CPU time is
+    the better figure on a machine shared with other jobs."""
     fn()  # warm-up
-    ts = []
+    ts, cs = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(ts), 1e3 * min(ts)
+        cs.append(time.process_time() - c0)
+    return 1e3 * statistics.median(ts), 1e3 * min(ts), 1e3 * statistics.median(cs)
 
 
 def main():
@@ -65,10 +68,10 @@ def main():
     ]
     noisy = ArmPlant(PlantConfig(encoder_counts_per_rev=2**17, encoder_noise_rad=1e-5))
     rows[-1] = (rows[-1][0], lambda: pd_only_throw(noisy, ref, p, k_r))
-    print(f"{'case':52s} {'median ms':>10s} {'min ms':>8s}")
+    print(f"{'case':52s} {'wall median ms':>15s} {'wall min ms':>12s} {'CPU median ms':>14s}")
     for name, fn in rows:
-        med, mn = median_ms(fn, a.runs)
-        print(f"{name:52s} {med:10.2f} {mn:8.2f}")
+        med, mn, cpu = median_ms(fn, a.runs)
+        print(f"{name:52s} {med:15.2f} {mn:12.2f} {cpu:14.2f}")
     print("goal: <= 15 ms per throw with the default belt (internal step 0.5 ms, 1608 RK4 steps)")
 
 
