@@ -30,7 +30,6 @@ Choices made here beyond docs/design.md (see also the module constants):
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -154,7 +153,8 @@ def cubic_roots(T, c, d, dth):
 class Batch:
     """Element-wise planner results; arrays have the broadcast shape S of the inputs.
 
-    Fields with a trailing joint axis have shape S + (2,).  Non-ok points hold NaN."""
+    Fields with a trailing joint axis have shape S + (2,).  Where the status is not ok the
+    results are NaN (theta_r is kept wherever the point is reachable)."""
     status: np.ndarray        # int, STATUS_*
     n_solutions: np.ndarray   # int, number of distinct valid roots t_f
     t_f: np.ndarray           # flight time [s]
