@@ -285,7 +285,11 @@ class ArmPlant:
         hi = self._hi
         if h is None:
             h = self.config.sample_period_s
-        n = round(h / hi) if (isinstance(h, (int, float)) and math.isfinite(h)) else 0
+        try:
+            h = float(h)
+        except (TypeError, ValueError):
+            raise ValueError(f"step: h = {h!r} must be a number of seconds") from None
+        n = round(h / hi) if math.isfinite(h) else 0
         if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
             raise ValueError(f"step: h = {h!r} s must be a positive multiple of internal_step_s = "
                              f"{hi} s")
