@@ -79,7 +79,7 @@ class PlantConfig:
     """Viscous friction in the elbow bearing on theta2' - theta1' (paper's D2)."""
     elbow_coulomb_Nm: float = 0.1
     """Coulomb friction in the elbow bearing on theta2' - theta1' (paper's F2)."""
-    friction_regularisation_rad_per_s: float = 0.02
+    friction_regularisation_rad_per_s: float = 0.025
     """Coulomb friction is F * v / v_reg for |v| <= v_reg and F sgn(v) beyond (Exudyn's
     CoordinateSpringDamperExt with frictionProportionalZone = v_reg)."""
 

@@ -68,6 +68,8 @@ def main():
     ]
     noisy = ArmPlant(PlantConfig(encoder_counts_per_rev=2**17, encoder_noise_rad=1e-5))
     rows[-1] = (rows[-1][0], lambda: pd_only_throw(noisy, ref, p, k_r))
+    coarse = ArmPlant(PlantConfig(internal_step_s=0.001))
+    rows.append(("PD law, internal step 1 ms (804 RK4 steps)", lambda: pd_only_throw(coarse, ref, p, k_r)))
     print(f"{'case':52s} {'wall median ms':>15s} {'wall min ms':>12s} {'CPU median ms':>14s}")
     for name, fn in rows:
         med, mn, cpu = median_ms(fn, a.runs)

@@ -85,9 +85,12 @@ def test_release_latency_uses_the_hand_state_between_grid_points():
 
 
 def test_halving_the_internal_step_changes_the_hit_height_by_under_a_micrometre():
-    """RK4 is 4th order: the demo throw at 0.5 ms and 0.25 ms differ by 5e-8 m (measured). The
-    bound 1e-6 m is three orders of magnitude below the centimetre target errors of Table 1, so
-    the 0.5 ms internal step does not contribute to any reported error."""
+    """The demo throw at 0.5 ms and 0.25 ms differs by 1.6e-7 m (measured; 1 ms -> 0.5 ms:
+    3.5e-7 m). The convergence is only about first order, not RK4's fourth, because the
+    regularised Coulomb friction has kinks at |v| = v_reg that the fixed step crosses (the arm
+    starts from rest inside that zone); what matters is the size. The bound 1e-6 m is four
+    orders of magnitude below the centimetre target errors of Table 1, so the 0.5 ms internal
+    step does not contribute to any reported error."""
     ra, _ = pd_throw(ArmPlant(PlantConfig(internal_step_s=0.0005)))
     rb, _ = pd_throw(ArmPlant(PlantConfig(internal_step_s=0.00025)))
     assert ra.status == rb.status == "hit"
