@@ -304,6 +304,9 @@ class ArmPlant:
         n_end = self._n + n
         self._n_end = n_end
         need_prev = not self._ideal_encoders
+        if need_prev and n == 1:  # the drive's previous reading is the one at the chunk start
+            q = self._q
+            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
         while self._n < n_end:
             seg = n_end - self._n
             if self._status == "held" and self._release_grid is not None:

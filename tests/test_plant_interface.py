@@ -65,3 +65,15 @@ def test_encoder_noise_has_the_configured_size_and_is_seeded():
         e.append(plant.sensors()[0] - plant.state().theta1)
     assert np.std(e) == pytest.approx(1e-5, rel=0.2)
     assert abs(np.mean(e)) < 3e-6
+
+
+def test_drive_rate_is_the_same_for_one_chunk_and_for_internal_steps():
+    """The drive differences its last two readings 0.5 ms apart, whatever the master's chunk:
+    stepping 6 ms at once or in 0.5 ms chunks gives the same sensor values (1e-9 rad/s)."""
+    cfg = PlantConfig(encoder_counts_per_rev=2**17)
+    a, b = ArmPlant(cfg), ArmPlant(cfg)
+    for k in range(10):
+        a.step((6.0, 2.5))
+        for _ in range(12):
+            b.step((6.0, 2.5), h=cfg.internal_step_s)
+        assert np.allclose(a.sensors(), b.sensors(), atol=1e-9, rtol=0)
