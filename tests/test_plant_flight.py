@@ -98,14 +98,22 @@ def test_halving_the_internal_step_changes_the_hit_height_by_under_a_micrometre(
 
 
 def test_object_is_held_until_release_and_loads_the_hand():
-    """While held the object is at the hand; the held mass makes the static gravity torque at
-    q = 0 larger by m_o g l2 on joint 2 (rigid map), i.e. holding tau computed without it lets
-    the arm sag."""
+    """While held the object is at the hand, and its mass loads the hand: the static gravity
+    torque at q = 0 is larger by m_o g l2 on joint 2 (rigid map), so a holding torque computed
+    without it lets the arm sag (with it the arm stays, test_plant_belt.py)."""
+    from plant import rigid_parameters
     cfg = PlantConfig()
     plant = ArmPlant(cfg)
     st = plant.state()
     assert (st.object_x, st.object_y) == (st.hand_x, st.hand_y) and not st.released
     assert plant.flight_result().status == "held"
+    # holding torque without the object's m_o g l2 = 0.0298 N m: link 2 (and link 1 through the
+    # coupling) sags; over 0.12 s at ~0.6 rad/s^2 that is a few mrad (> 1 mrad asserted)
+    p = rigid_parameters(cfg, held=False)
+    for _ in range(20):
+        plant.step((p["Mg1"], p["Mg2"]))
+    st = plant.state()
+    assert st.theta2 < -1e-3 and (st.object_x, st.object_y) == (st.hand_x, st.hand_y)
 
 
 def test_release_at_rest_falls_to_the_floor_as_away():
