@@ -320,10 +320,11 @@ def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
     """max_t |tau_j| along each planned trajectory with the rigid model `phi`, shape S + (2,).
 
     n_nodes=None: at every sample and midpoint (step Ts/2) from 0 to the end of the
-    deceleration (docs/design.md section 2).  Otherwise the cheaper option for the maps:
-    n_nodes // 2 equally spaced times over the acceleration [0, t_S1] and as many over the
-    deceleration [t_S2, t_S3] (the release stage has qd'' = 0 and lasts only 2 t_c), so short
-    stages are resolved as well as long ones.  NaN where the plan is not ok."""
+    deceleration (docs/design.md section 2, what the controller FMU checks).  That grid can miss
+    the peak of a stage shorter than Ts; the other option, used for the maps, resolves every
+    stage: n_nodes // 4 equally spaced times over each joint's own acceleration
+    [t_start_j, t_S1] and deceleration [t_S2, t_S2 + Td_j] (the release stage has qd'' = 0).
+    NaN where the plan is not ok."""
     ok = batch.status == STATUS_OK
     res = np.full(batch.t_r.shape + (2,), np.nan)
     if not ok.any():
@@ -336,9 +337,9 @@ def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
         t = np.broadcast_to(np.arange(n) * (Ts / 2), t_end.shape + (n,))
         t = np.where(t <= t_end[:, None] + 1e-12, t, t_end[:, None])   # pad with the last node
     else:
-        u = np.linspace(0, 1, max(n_nodes // 2, 2))
-        t = np.concatenate([u * (s2 - batch.t_S2[ok] + batch.t_S1[ok])[:, None],
-                            s2[:, None] + u * (t_end - s2)[:, None]], axis=-1)
+        u = np.linspace(0, 1, max(n_nodes // 4, 2))
+        t = np.concatenate([ts[:, j, None] + u * ta[:, j, None] for j in range(2)]
+                           + [s2[:, None] + u * td[:, j, None] for j in range(2)], axis=-1)
     out = [reference_arrays(th0[:, j, None], ts[:, j, None], ta[:, j, None], om[:, j, None],
                             s2[:, None], td[:, j, None], t) for j in range(2)]
     q, qd, qdd = (np.stack([out[0][i], out[1][i]], axis=-1) for i in range(3))
