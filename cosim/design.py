@@ -206,7 +206,7 @@ def _no_domain_message(cfg: DesignConfig, b: P.Batch) -> str:
 # --------------------------------------------------------------------------------------------
 
 _STATUS_STYLE = [  # (status, colour, label)
-    (P.STATUS_UNREACHABLE, "#ffffff", "unreachable (|p_r| >= l1 + l2)"),
+    (P.STATUS_UNREACHABLE, "#dde6f3", "unreachable (|p_r| >= l1 + l2 or stretched arm)"),
     (P.STATUS_NO_SOLUTION, "#d9d9d9", "no real solution of Eq. 18 (t_f > 0)"),
     (P.STATUS_CONTRADICTS_TIMING, "#7f7f7f", "solution contradicts timing"),
     (STATUS_TORQUE, "#f4b183", "throwable, torque above tau_max"),
@@ -268,8 +268,8 @@ def figure4(maps: Maps, path):
     _frame(ax, maps, f"Fig. 4: throwable domain ({_setting(maps)}, tau_max = "
                f"{maps.config.tau_max[0]:g}/{maps.config.tau_max[1]:g} N m)")
     ax.legend(handles=[Patch(facecolor=col, edgecolor="k", lw=0.4, label=lab)
-                       for s, col, lab in _STATUS_STYLE if s != P.STATUS_UNREACHABLE],
-              fontsize=7, loc="upper right")
+                       for s, col, lab in _STATUS_STYLE],
+              fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -331,7 +331,7 @@ def figure7(maps_list, weights, path):
         for w, (x, y, _) in zip(weights, pts):
             ax.plot(x, y, "o", ms=5, label=f"w = {w:g}: [{x:.3f}, {y:.3f}]")
         _frame(ax, maps, f"Fig. 7: release point = argmin J ({_setting(maps)})")
-        ax.legend(fontsize=6, loc="upper right")
+        ax.legend(fontsize=6, loc="lower left")
     fig.suptitle("J = w e_norm + (1 - w) w_norm, each criterion normalised to [0, 1] by its min and max "
                  "over the feasible domain; e_norm = mean of the normalised Fig. 6a and 6b errors",
                  fontsize=8)
