@@ -404,10 +404,10 @@ def scenario_report(*, Ts=0.006, t_c=0.05, x_e=-2.0, y_e=0.5) -> str:
             lines.append(f"  t_r = {k} samples = {PAPER_T_R} s needs t_t = {tt:.9f} s at t_c = {tc} s")
         except ValueError as exc:
             lines.append(f"  {exc}")
-    lines.append("  Why: t_r is set by the joint travel and release rates that Eq. 17 demands for the flight "
-                 "time t_f = t_t - t_r; at this p_r the slower (chosen) root gives t_r ~ 0.30-0.31 s for "
-                 "t_t = 0.8 s, so the paper's 0.324 s implies a slightly longer t_t (or another t_c/theta0 "
-                 "the paper does not state).")
+    lines.append("  Why: Eq. 18 has two valid roots at this p_r for t_t = 0.8 s: the chosen one (smallest max "
+                 "joint speed, joint 1 limiting) gives t_r ~ 0.30-0.31 s, the other (joint 2 limiting, "
+                 "faster joints) ~ 0.35 s; 0.324 s lies between them, so the paper's value implies a "
+                 "slightly longer t_t (~0.82 s) or a t_c / theta0 the paper does not state.")
     return "\n".join(lines)
 
 
