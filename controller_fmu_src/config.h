@@ -1,11 +1,13 @@
 /* Model identity and variable list of the ThrowController FMU.
-   The value references below must match modelDescription.xml (tests/test_fmu_interface.py checks it). */
+   The value references below must match modelDescription.xml and modelDescription3.xml
+   (tests/test_fmu_interface.py and tests/test_fmu3_interface.py check it); INSTANTIATION_TOKEN is the FMI 2 guid. */
 #ifndef THROW_CONFIG_H
 #define THROW_CONFIG_H
 
 #define MODEL_IDENTIFIER ThrowController
 #define MODEL_NAME "ThrowController"
-#define INSTANTIATION_TOKEN "{8c4e3a52-6f1d-4b7e-9a0c-2d5e7f3b1a90}"
+#define INSTANTIATION_TOKEN "{3eb7fe1f-d9f7-42a7-8ec4-e6040eb66690}"
+#define INSTANTIATION_TOKEN_FMI3 "{4f3e67e8-6a0a-4342-b7ad-150813fe6384}" /* modelDescription3.xml; distinct, so tools that cache by GUID keep the two FMUs apart */
 
 typedef enum {
     vr_mode = 1,

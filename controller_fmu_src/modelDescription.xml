@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="ThrowController" guid="{8c4e3a52-6f1d-4b7e-9a0c-2d5e7f3b1a90}"
+<fmiModelDescription fmiVersion="2.0" modelName="ThrowController" guid="{3eb7fe1f-d9f7-42a7-8ec4-e6040eb66690}"
   description="Adaptive nonlinear compensation with release-time modification for a 2-DOF throwing robot (sampled controller, Ts per parameter)"
   generationTool="hand-written (controller_fmu_src)" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="ThrowController" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"
@@ -40,16 +40,16 @@
       <Integer start="2" min="0" max="2"/>
     </ScalarVariable>
     <!-- 2 --><ScalarVariable name="Ts" valueReference="2" causality="parameter" variability="fixed" description="Sample period of the controller">
-      <Real unit="s" start="0.006"/>
+      <Real unit="s" start="0.006" min="0"/>
     </ScalarVariable>
     <!-- 3 --><ScalarVariable name="l1" valueReference="3" causality="parameter" variability="fixed" description="Length of link 1">
-      <Real unit="m" start="0.304"/>
+      <Real unit="m" start="0.304" min="0"/>
     </ScalarVariable>
     <!-- 4 --><ScalarVariable name="l2" valueReference="4" causality="parameter" variability="fixed" description="Length of link 2">
-      <Real unit="m" start="0.304"/>
+      <Real unit="m" start="0.304" min="0"/>
     </ScalarVariable>
     <!-- 5 --><ScalarVariable name="g" valueReference="5" causality="parameter" variability="fixed" description="Gravitational acceleration (along -y)">
-      <Real unit="m/s2" start="9.81"/>
+      <Real unit="m/s2" start="9.81" min="0"/>
     </ScalarVariable>
     <!-- 6 --><ScalarVariable name="x_e" valueReference="6" causality="parameter" variability="fixed" description="Mark position x">
       <Real unit="m" start="-2.0"/>
@@ -58,13 +58,13 @@
       <Real unit="m" start="0.5"/>
     </ScalarVariable>
     <!-- 8 --><ScalarVariable name="t_t" valueReference="8" causality="parameter" variability="fixed" description="Total task time t_t = t_r + t_f (Eq. 18)">
-      <Real unit="s" start="0.8"/>
+      <Real unit="s" start="0.8" min="0"/>
     </ScalarVariable>
     <!-- 9 --><ScalarVariable name="t_c" valueReference="9" causality="parameter" variability="fixed" description="Half length of the release stage, t_c = t_r - t_S1 (Eq. 18)">
-      <Real unit="s" start="0.05"/>
+      <Real unit="s" start="0.05" min="0"/>
     </ScalarVariable>
     <!-- 10 --><ScalarVariable name="T_dec" valueReference="10" causality="parameter" variability="fixed" description="Deceleration stage duration for both joints; 0 = mirror of each acceleration stage">
-      <Real unit="s" start="0.0"/>
+      <Real unit="s" start="0.0" min="0"/>
     </ScalarVariable>
     <!-- 11 --><ScalarVariable name="theta1_0" valueReference="11" causality="parameter" variability="fixed" description="Initial angle of joint 1 (absolute)">
       <Real unit="rad" start="0.0"/>
@@ -109,67 +109,67 @@
       <Real unit="N.m" start="0.1"/>
     </ScalarVariable>
     <!-- 25 --><ScalarVariable name="Lambda1" valueReference="25" causality="parameter" variability="fixed" description="Lambda_1 of Eq. 5/12">
-      <Real unit="1/s" start="20.0"/>
+      <Real unit="1/s" start="20.0" min="0"/>
     </ScalarVariable>
     <!-- 26 --><ScalarVariable name="Lambda2" valueReference="26" causality="parameter" variability="fixed" description="Lambda_2 of Eq. 5/12">
-      <Real unit="1/s" start="20.0"/>
+      <Real unit="1/s" start="20.0" min="0"/>
     </ScalarVariable>
     <!-- 27 --><ScalarVariable name="KD1" valueReference="27" causality="parameter" variability="fixed" description="PD gain K_D1 of Eq. 5/12">
-      <Real unit="N.m.s/rad" start="2.0"/>
+      <Real unit="N.m.s/rad" start="2.0" min="0"/>
     </ScalarVariable>
     <!-- 28 --><ScalarVariable name="KD2" valueReference="28" causality="parameter" variability="fixed" description="PD gain K_D2 of Eq. 5/12">
-      <Real unit="N.m.s/rad" start="1.0"/>
+      <Real unit="N.m.s/rad" start="1.0" min="0"/>
     </ScalarVariable>
     <!-- 29 --><ScalarVariable name="gamma1_M12" valueReference="29" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi1_M12 (Eq. 14, per sample)">
-      <Real unit="s4/rad2" start="0.0001"/>
+      <Real unit="s4/rad2" start="0.0001" min="0"/>
     </ScalarVariable>
     <!-- 30 --><ScalarVariable name="gamma1_M11" valueReference="30" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi1_M11 (Eq. 14, per sample)">
-      <Real unit="s4/rad2" start="0.0001"/>
+      <Real unit="s4/rad2" start="0.0001" min="0"/>
     </ScalarVariable>
     <!-- 31 --><ScalarVariable name="gamma1_Mg1" valueReference="31" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi1_Mg1 (Eq. 14, per sample)">
-      <Real unit="1/(N.m)" start="0.01"/>
+      <Real unit="1/(N.m)" start="0.01" min="0"/>
     </ScalarVariable>
     <!-- 32 --><ScalarVariable name="gamma1_D1" valueReference="32" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi1_D1 (Eq. 14, per sample)">
-      <Real unit="s2/rad2" start="0.001"/>
+      <Real unit="s2/rad2" start="0.001" min="0"/>
     </ScalarVariable>
     <!-- 33 --><ScalarVariable name="gamma1_F1" valueReference="33" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi1_F1 (Eq. 14, per sample)">
-      <Real unit="1/(N.m)" start="0.001"/>
+      <Real unit="1/(N.m)" start="0.001" min="0"/>
     </ScalarVariable>
     <!-- 34 --><ScalarVariable name="gamma2_M12" valueReference="34" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi2_M12 (Eq. 14, per sample)">
-      <Real unit="s4/rad2" start="0.0001"/>
+      <Real unit="s4/rad2" start="0.0001" min="0"/>
     </ScalarVariable>
     <!-- 35 --><ScalarVariable name="gamma2_M22" valueReference="35" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi2_M22 (Eq. 14, per sample)">
-      <Real unit="s4/rad2" start="0.0001"/>
+      <Real unit="s4/rad2" start="0.0001" min="0"/>
     </ScalarVariable>
     <!-- 36 --><ScalarVariable name="gamma2_Mg2" valueReference="36" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi2_Mg2 (Eq. 14, per sample)">
-      <Real unit="1/(N.m)" start="0.01"/>
+      <Real unit="1/(N.m)" start="0.01" min="0"/>
     </ScalarVariable>
     <!-- 37 --><ScalarVariable name="gamma2_D2" valueReference="37" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi2_D2 (Eq. 14, per sample)">
-      <Real unit="s2/rad2" start="0.001"/>
+      <Real unit="s2/rad2" start="0.001" min="0"/>
     </ScalarVariable>
     <!-- 38 --><ScalarVariable name="gamma2_F2" valueReference="38" causality="parameter" variability="fixed" description="Adaptation gain Gamma of estimate phi2_F2 (Eq. 14, per sample)">
-      <Real unit="1/(N.m)" start="0.001"/>
+      <Real unit="1/(N.m)" start="0.001" min="0"/>
     </ScalarVariable>
     <!-- 39 --><ScalarVariable name="lambda_pen1" valueReference="39" causality="parameter" variability="fixed" description="Penalty weight lambda_1 of Eq. 14 (stable for 0 &lt; (gamma1_M12 lambda_pen1 + gamma2_M12 lambda_pen2)/2 &lt; 2)">
-      <Real unit="rad2/s4" start="1000.0"/>
+      <Real unit="rad2/s4" start="1000.0" min="0"/>
     </ScalarVariable>
     <!-- 40 --><ScalarVariable name="lambda_pen2" valueReference="40" causality="parameter" variability="fixed" description="Penalty weight lambda_2 of Eq. 14">
-      <Real unit="rad2/s4" start="1000.0"/>
+      <Real unit="rad2/s4" start="1000.0" min="0"/>
     </ScalarVariable>
     <!-- 41 --><ScalarVariable name="tau_max1" valueReference="41" causality="parameter" variability="fixed" description="Torque limit of joint 1 (output saturation)">
-      <Real unit="N.m" start="40.0"/>
+      <Real unit="N.m" start="40.0" min="0"/>
     </ScalarVariable>
     <!-- 42 --><ScalarVariable name="tau_max2" valueReference="42" causality="parameter" variability="fixed" description="Torque limit of joint 2 (output saturation)">
-      <Real unit="N.m" start="20.0"/>
+      <Real unit="N.m" start="20.0" min="0"/>
     </ScalarVariable>
     <!-- 43 --><ScalarVariable name="n_est_stop" valueReference="43" causality="parameter" variability="fixed" description="Estimation runs for samples k &lt; k_r_plan - n_est_stop, frozen after">
-      <Integer start="5"/>
+      <Integer start="5" min="0"/>
     </ScalarVariable>
     <!-- 44 --><ScalarVariable name="n_mod_before" valueReference="44" causality="parameter" variability="fixed" description="Release-time modification window starts at k_r_plan - n_mod_before (mode 2)">
-      <Integer start="4"/>
+      <Integer start="4" min="0"/>
     </ScalarVariable>
     <!-- 45 --><ScalarVariable name="n_mod_after" valueReference="45" causality="parameter" variability="fixed" description="Release-time modification window ends at k_r_plan + n_mod_after (mode 2)">
-      <Integer start="4"/>
+      <Integer start="4" min="0"/>
     </ScalarVariable>
     <!-- 46 --><ScalarVariable name="theta1_m" valueReference="46" causality="input" variability="continuous" description="Measured motor angle 1 (= theta1)">
       <Real unit="rad" start="0.0"/>

@@ -111,7 +111,8 @@ def test_archive_is_a_source_code_fmu_too(fmu_file):
     with zipfile.ZipFile(fmu_file) as z:
         names = set(z.namelist())
         assert "binaries/linux64/ThrowController.so" in names
-        ours = {p.name for p in SRC.iterdir() if p.suffix in (".c", ".h")}
+        # every .c/.h of ours except the FMI 3 shell, which goes into ThrowController3.fmu
+        ours = {p.name for p in SRC.iterdir() if p.suffix in (".c", ".h") and p.name != "fmi3Functions.c"}
         assert {f"sources/{n}" for n in ours} <= names
         bd = ET.fromstring(z.read("sources/buildDescription.xml"))
         listed = {e.get("name") for e in bd.iter("SourceFile")}
