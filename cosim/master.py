@@ -24,9 +24,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
     fmi2CallbackFreeMemoryTYPE, calloc, free
+from fmpy.fmi3 import FMU3Slave
 
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+# variable types of the model description, FMI 2 and FMI 3 spellings
+REAL_TYPES, INT_TYPES, BOOL_TYPES = ("Real", "Float64"), ("Integer", "Int32"), ("Boolean",)
 
 
 def _checked(method):
@@ -45,10 +48,12 @@ class ControllerError(RuntimeError):
 
 
 class ControllerFMU:
-    """One instance of the controller FMU (FMI 2.0 co-simulation) in fmpy, with its log captured.
+    """One instance of the controller FMU (FMI 2.0 or 3.0 co-simulation) in fmpy, with its log captured.
 
-    The FMU is unpacked once; `start_throw` resets the instance, sets parameters and initialises
-    it, so many throws reuse one instance (estimates are carried by the caller as parameters).
+    The FMI version is read from the FMU's model description: fmus/ThrowController.fmu (2.0,
+    FMU2Slave) and fmus/ThrowController3.fmu (3.0, FMU3Slave) behave the same. The FMU is unpacked
+    once; `start_throw` resets the instance, sets parameters and initialises it, so many throws
+    reuse one instance (estimates are carried by the caller as parameters).
     """
 
     def __init__(self, fmu_path: str | Path | None = None, instance_name: str = "controller"):
@@ -60,51 +65,70 @@ class ControllerFMU:
             raise FileNotFoundError(f"controller FMU not found: {fmu_path} (build it with `cosim build`)")
         self.path = fmu_path
         self.model_description = read_model_description(str(fmu_path))
+        self.fmi_version = int(str(self.model_description.fmiVersion).split(".")[0])
+        if self.fmi_version not in (2, 3):
+            raise ValueError(f"{fmu_path}: FMI {self.model_description.fmiVersion} is not supported (2.0 or 3.0)")
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="throwctl_"))
         self.messages: list[str] = []
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.slave = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
-                               modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                               instanceName=instance_name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        args = dict(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
+                    modelIdentifier=self.model_description.coSimulation.modelIdentifier, instanceName=instance_name)
+        if self.fmi_version == 3:
+            self.slave = FMU3Slave(**args)
+            self.slave.instantiate(loggingOn=False, logMessage=self._log3)
+            names = {"set_real": "fmi3SetFloat64", "do_step": "fmi3DoStep", "get_real": "fmi3GetFloat64",
+                     "get_int": "fmi3GetInt32", "get_bool": "fmi3GetBoolean"}
+            c_int, c_bool = ctypes.c_int32, ctypes.c_bool
+            # doStep's four output arguments, allocated once
+            self._step_out = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
+            self._step_ref = [ctypes.byref(x) for x in self._step_out]
+        else:
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self.slave = FMU2Slave(**args)
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+            names = {"set_real": "fmi2SetReal", "do_step": "fmi2DoStep", "get_real": "fmi2GetReal",
+                     "get_int": "fmi2GetInteger", "get_bool": "fmi2GetBoolean"}
+            c_int, c_bool = ctypes.c_int, ctypes.c_int
+        self._v3 = self.fmi_version == 3
         self._fresh = True
         self.Ts = float(self.variables["Ts"].start)
         # the raw ctypes functions for the hot loop (fmpy's wrappers cost a few us per call)
         raw = getattr(self.slave, "_functions", {})
-        self._raw = {name: raw.get(name) or _checked(getattr(self.slave, name)) for name in
-                     ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean")}
+        self._raw = {key: raw.get(name) or _checked(getattr(self.slave, name)) for key, name in names.items()}
         # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
         self._vr_in = self._vr_array(INPUTS)
         self._u = (ctypes.c_double * 4)()
         self._vr_tau = self._vr_array(("tau1", "tau2"))
         self._tau = (ctypes.c_double * 2)()
         self._vr_rel = self._vr_array(("release",))
-        self._rel = (ctypes.c_int * 1)()
+        self._rel = (c_bool * 1)()
         outs = [v for v in self.model_description.modelVariables if v.causality == "output"]
-        self.output_real = [v.name for v in outs if v.type == "Real"]
-        self.output_int = [v.name for v in outs if v.type in ("Integer", "Boolean")]
+        self.output_real = [v.name for v in outs if v.type in REAL_TYPES]
+        self.output_int = [v.name for v in outs if v.type in INT_TYPES + BOOL_TYPES]
+        names_i = [n for n in self.output_int if self.variables[n].type in INT_TYPES]
+        names_b = [n for n in self.output_int if self.variables[n].type in BOOL_TYPES]
         self._vr_out_r = self._vr_array(self.output_real)
         self._out_r = (ctypes.c_double * len(self.output_real))()
-        self._vr_out_i = self._vr_array([n for n in self.output_int if self.variables[n].type == "Integer"])
-        self._out_i = (ctypes.c_int * len(self._vr_out_i))()
-        self._vr_out_b = self._vr_array([n for n in self.output_int if self.variables[n].type == "Boolean"])
-        self._out_b = (ctypes.c_int * len(self._vr_out_b))()
+        self._vr_out_i = self._vr_array(names_i)
+        self._out_i = (c_int * len(self._vr_out_i))()
+        self._vr_out_b = self._vr_array(names_b)
+        self._out_b = (c_bool * len(self._vr_out_b))()
         self._view_r = np.frombuffer(self._out_r, dtype=np.float64)
-        self._view_i = np.frombuffer(self._out_i, dtype=np.intc)
-        self._view_b = np.frombuffer(self._out_b, dtype=np.intc)
-        self.output_names = (self.output_real
-                             + [n for n in self.output_int if self.variables[n].type == "Integer"]
-                             + [n for n in self.output_int if self.variables[n].type == "Boolean"])
+        self._view_i = np.frombuffer(self._out_i, dtype=np.int32 if self._v3 else np.intc)
+        self._view_b = np.frombuffer(self._out_b, dtype=np.bool_ if self._v3 else np.intc)
+        self.output_names = self.output_real + names_i + names_b
 
     # --- helpers ---------------------------------------------------------------------------
     def _log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
         name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
         self.messages.append(f"[{name}] {category.decode() if category else ''}: {text}")
+
+    def _log3(self, env, status, category, message):  # FMI 3 logMessage: no instance name
+        self._log(env, None, status, category, message)
 
     def _vr_array(self, names):
         vrs = [self.variables[n].valueReference for n in names]
@@ -127,12 +151,13 @@ class ControllerFMU:
             if v is None or v.causality not in ("parameter", "input"):
                 raise ValueError(f"unknown controller parameter '{name}'; allowed: {', '.join(self.parameter_names())}")
             vr = [v.valueReference]
-            if v.type == "Real":
-                self._call(f"setting {name} = {value}", self.slave.setReal, vr, [float(value)])
-            elif v.type == "Integer":
-                self._call(f"setting {name} = {value}", self.slave.setInteger, vr, [int(value)])
-            elif v.type == "Boolean":
-                self._call(f"setting {name} = {value}", self.slave.setBoolean, vr, [bool(value)])
+            s = self.slave
+            if v.type in REAL_TYPES:
+                self._call(f"setting {name} = {value}", s.setFloat64 if self._v3 else s.setReal, vr, [float(value)])
+            elif v.type in INT_TYPES:
+                self._call(f"setting {name} = {value}", s.setInt32 if self._v3 else s.setInteger, vr, [int(value)])
+            elif v.type in BOOL_TYPES:
+                self._call(f"setting {name} = {value}", s.setBoolean, vr, [bool(value)])
             else:
                 raise ValueError(f"controller parameter '{name}' has unsupported type {v.type}")
 
@@ -141,8 +166,10 @@ class ControllerFMU:
         out = []
         for name in names:
             v = self.variables[name]
-            getter = {"Real": self.slave.getReal, "Integer": self.slave.getInteger,
-                      "Boolean": self.slave.getBoolean}[v.type]
+            s = self.slave
+            getter = {"Real": getattr(s, "getReal", None), "Integer": getattr(s, "getInteger", None),
+                      "Float64": getattr(s, "getFloat64", None), "Int32": getattr(s, "getInt32", None),
+                      "Boolean": s.getBoolean}[v.type]
             out.append(getter([v.valueReference])[0])
         return out
 
@@ -153,8 +180,11 @@ class ControllerFMU:
             self._call("reset", self.slave.reset)
         self._fresh = False
         self.messages.clear()
-        self._call("setupExperiment", self.slave.setupExperiment, None, start_time)
-        self._call("enterInitializationMode", self.slave.enterInitializationMode)
+        if self._v3:
+            self._call("enterInitializationMode", self.slave.enterInitializationMode, None, start_time)
+        else:
+            self._call("setupExperiment", self.slave.setupExperiment, None, start_time)
+            self._call("enterInitializationMode", self.slave.enterInitializationMode)
         self.set_values(parameters)
         self.set_values(dict(zip(INPUTS, inputs)))
         self._call("exitInitializationMode (the FMU plans the throw here)", self.slave.exitInitializationMode)
@@ -164,10 +194,16 @@ class ControllerFMU:
         """One controller sample at t with the measured inputs: returns (tau1, tau2, release)."""
         c, f = self.slave.component, self._raw
         self._u[:] = inputs
-        status = max(f["fmi2SetReal"](c, self._vr_in, 4, self._u),
-                     f["fmi2DoStep"](c, t, self.Ts, 1),
-                     f["fmi2GetReal"](c, self._vr_tau, 2, self._tau),
-                     f["fmi2GetBoolean"](c, self._vr_rel, 1, self._rel))
+        if self._v3:
+            status = max(f["set_real"](c, self._vr_in, 4, self._u, 4),
+                         f["do_step"](c, t, self.Ts, True, *self._step_ref),
+                         f["get_real"](c, self._vr_tau, 2, self._tau, 2),
+                         f["get_bool"](c, self._vr_rel, 1, self._rel, 1))
+        else:
+            status = max(f["set_real"](c, self._vr_in, 4, self._u),
+                         f["do_step"](c, t, self.Ts, 1),
+                         f["get_real"](c, self._vr_tau, 2, self._tau),
+                         f["get_bool"](c, self._vr_rel, 1, self._rel))
         if status > 1:
             raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                   f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
@@ -176,9 +212,15 @@ class ControllerFMU:
     def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
         """All outputs (in `output_names` order) as floats, written into `into` if given."""
         c, f = self.slave.component, self._raw
-        status = max(f["fmi2GetReal"](c, self._vr_out_r, len(self._vr_out_r), self._out_r),
-                     f["fmi2GetInteger"](c, self._vr_out_i, len(self._vr_out_i), self._out_i),
-                     f["fmi2GetBoolean"](c, self._vr_out_b, len(self._vr_out_b), self._out_b))
+        nr, ni, nb = len(self._vr_out_r), len(self._vr_out_i), len(self._vr_out_b)
+        if self._v3:
+            status = max(f["get_real"](c, self._vr_out_r, nr, self._out_r, nr),
+                         f["get_int"](c, self._vr_out_i, ni, self._out_i, ni),
+                         f["get_bool"](c, self._vr_out_b, nb, self._out_b, nb))
+        else:
+            status = max(f["get_real"](c, self._vr_out_r, nr, self._out_r),
+                         f["get_int"](c, self._vr_out_i, ni, self._out_i),
+                         f["get_bool"](c, self._vr_out_b, nb, self._out_b))
         if status > 1:
             raise ControllerError("controller FMU: reading the outputs failed:\n  " + "\n  ".join(self.messages[-5:]))
         if into is None:
