@@ -5,6 +5,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#define PLAN_STAGE_NODES 17  /* torque check points per acceleration/deceleration stage */
+
 const char *const log_category_names[LOG_N_CATEGORIES] = { "logEvents", "logStatusWarning", "logStatusError", "logAll" };
 
 static const char *const vr_names[VR_COUNT] = {
@@ -410,10 +412,21 @@ Status model_exit_initialization(ModelInstance *comp) {
         return fail(comp, d->T_dec > 0.0 ? "T_dec" : "Ts", d->T_dec > 0.0 ? d->T_dec : d->Ts,
                     "the planned motion would last more than 1e7 samples; shorten T_dec or increase Ts");
 
-    /* torque check of the plan with the initial model (Eq. 3), at samples and midpoints */
+    /* torque check of the plan with the initial model (Eq. 3): at samples and midpoints, and at
+       PLAN_STAGE_NODES points across each joint's own acceleration and deceleration stage, so a
+       stage shorter than a sample cannot hide its peak */
     d->tau_plan_max[0] = d->tau_plan_max[1] = 0.0;
-    for (long i = 0;; i++) {
-        const double t = 0.5 * d->Ts * (double)i;
+    const long n_grid = (long)ceil(d->plan.t_end / (0.5 * d->Ts)) + 1;
+    const long n_check = n_grid + 4L * PLAN_STAGE_NODES;
+    for (long i = 0; i < n_check; i++) {
+        double t;
+        if (i < n_grid) {
+            t = fmin(0.5 * d->Ts * (double)i, d->plan.t_end);
+        } else {
+            const long m = i - n_grid, stage = m / PLAN_STAGE_NODES, j = stage % 2;
+            const double u = (double)(m % PLAN_STAGE_NODES) / (PLAN_STAGE_NODES - 1);
+            t = stage < 2 ? d->plan.t_start[j] + u * d->plan.Ta[j] : d->plan.t_S2 + u * d->plan.Td[j];
+        }
         double qd[2], qdd[2], qddd[2], tau[2];
         plan_eval(&d->plan, t, qd, qdd, qddd);
         inverse_dynamics(qd, qdd, qddd, (const double(*)[N_PHI])d->phi0, tau);
@@ -425,7 +438,6 @@ Status model_exit_initialization(ModelInstance *comp) {
                 return fail(comp, j == 0 ? "tau_max1" : "tau_max2", d->gains.tau_max[j], msg);
             }
         }
-        if (t > d->plan.t_end) break;
     }
     d->plan_ok = 1;
 

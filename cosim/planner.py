@@ -316,14 +316,17 @@ def batch_reference(batch: Batch, t):
     return tuple(np.stack([out[0][i], out[1][i]], axis=-1) for i in range(3))
 
 
+STAGE_NODES = 17   # torque check points per acceleration/deceleration stage (as the FMU)
+
+
 def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
     """max_t |tau_j| along each planned trajectory with the rigid model `phi`, shape S + (2,).
 
-    n_nodes=None: at every sample and midpoint (step Ts/2) from 0 to the end of the
-    deceleration (docs/design.md section 2, what the controller FMU checks).  That grid can miss
-    the peak of a stage shorter than Ts; the other option, used for the maps, resolves every
-    stage: n_nodes // 4 equally spaced times over each joint's own acceleration
-    [t_start_j, t_S1] and deceleration [t_S2, t_S2 + Td_j] (the release stage has qd'' = 0).
+    n_nodes=None: what the controller FMU checks (docs/design.md section 2): every sample and
+    midpoint (step Ts/2) from 0 to the end of the deceleration, and STAGE_NODES equally spaced
+    times over each joint's own acceleration [t_start_j, t_S1] and deceleration
+    [t_S2, t_S2 + Td_j] (the release stage has qd'' = 0), so a stage shorter than Ts cannot hide
+    its peak. n_nodes given (the maps): only the stage nodes, n_nodes // 4 per stage.
     NaN where the plan is not ok."""
     ok = batch.status == STATUS_OK
     res = np.full(batch.t_r.shape + (2,), np.nan)
@@ -332,14 +335,14 @@ def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
     th0, ts, ta, om, td = (getattr(batch, f)[ok] for f in ("theta0", "t_start", "T_acc", "omega_r", "T_dec"))
     s2 = batch.t_S2[ok]
     t_end = s2 + np.max(td, axis=-1)
+    u = np.linspace(0, 1, STAGE_NODES if n_nodes is None else max(n_nodes // 4, 2))
+    t = np.concatenate([ts[:, j, None] + u * ta[:, j, None] for j in range(2)]
+                       + [s2[:, None] + u * td[:, j, None] for j in range(2)], axis=-1)
     if n_nodes is None:
         n = int(np.ceil(t_end.max() / (Ts / 2))) + 1
-        t = np.broadcast_to(np.arange(n) * (Ts / 2), t_end.shape + (n,))
-        t = np.where(t <= t_end[:, None] + 1e-12, t, t_end[:, None])   # pad with the last node
-    else:
-        u = np.linspace(0, 1, max(n_nodes // 4, 2))
-        t = np.concatenate([ts[:, j, None] + u * ta[:, j, None] for j in range(2)]
-                           + [s2[:, None] + u * td[:, j, None] for j in range(2)], axis=-1)
+        grid = np.broadcast_to(np.arange(n) * (Ts / 2), t_end.shape + (n,))
+        grid = np.where(grid <= t_end[:, None] + 1e-12, grid, t_end[:, None])   # pad with the last node
+        t = np.concatenate([grid, t], axis=-1)
     out = [reference_arrays(th0[:, j, None], ts[:, j, None], ta[:, j, None], om[:, j, None],
                             s2[:, None], td[:, j, None], t) for j in range(2)]
     q, qd, qdd = (np.stack([out[0][i], out[1][i]], axis=-1) for i in range(3))

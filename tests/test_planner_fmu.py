@@ -106,3 +106,19 @@ def test_fmu_planned_torque_equals_python_on_the_same_grid(fmu):
     f = fmu_plan(fmu, dict(x_r=0.265, y_r=0.54, t_t=0.8, t_c=0.05, tau_max1=1e6, tau_max2=1e6))
     assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], abs=1e-9)
     assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], abs=1e-9)
+
+
+def test_fmu_torque_check_resolves_a_stage_shorter_than_a_sample(fmu):
+    """At p_r = [0.4432, 0.2] m (t_t = 0.8 s, t_c = 0.05 s) joint 2 accelerates for 0.7 ms, well
+    under Ts: the peak torque lies between the Ts/2 grid points. The FMU checks each stage's own
+    nodes too, so its tau_plan_max equals the planner's (FMU-equivalent) value, which a grid
+    resolving every stage with 100 points confirms to 0.1 %."""
+    x_r, y_r = 0.4432160804020101, 0.2
+    p = P.plan_throw(x_r, y_r, t_t=0.8, t_c=0.05)
+    assert min(p.T_acc) < 0.006 / 2
+    batch = P.solve(np.array([x_r]), np.array([y_r]), t_t=0.8, t_c=0.05)
+    fine = P.batch_max_torque(batch, n_nodes=400)[0]
+    f = fmu_plan(fmu, dict(x_r=x_r, y_r=y_r, t_t=0.8, t_c=0.05, tau_max1=1e9, tau_max2=1e9))
+    assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], rel=1e-9)
+    assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], rel=1e-9)
+    np.testing.assert_allclose([f["tau_plan_max1"], f["tau_plan_max2"]], fine, rtol=1e-3)
