@@ -171,3 +171,24 @@ def test_cli_reports_a_bad_setting_without_a_traceback(tmp_path, capsys, fmu_fil
     assert main(["throw", "--config", str(path), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "experiment.seed" in err and "-4" in err
+
+
+def test_cli_experiment_writes_table_figure_and_traces(tmp_path, capsys, fmu_file):
+    from cosim.cli import main
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--seed", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "| paper | 0.324 | -0.29 ± 0.09" in out
+    for name in ("table1.md", "table1.csv", "fig9.png", "summary.json", "settings.toml"):
+        assert (tmp_path / name).is_file(), name
+    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == [
+        "nominal_01.csv", "nominal_02.csv", "proposed_01.csv", "proposed_02.csv"]
+    assert "seed = 5" in (tmp_path / "settings.toml").read_text()
+
+
+def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys, fmu_file):
+    from cosim.cli import main
+    trace = tmp_path / "t.csv"
+    assert main(["throw", "--controller", "nominal", "--out", str(tmp_path), "--trace", str(trace)]) == 0
+    out = capsys.readouterr().out
+    assert "planned release 0.306 s, actual 0.306 s" in out and "measured" in out
+    assert trace.stat().st_size > 0
