@@ -33,9 +33,11 @@ static void errors(const ControlGains *g, const double qd[2], const double qd_do
 
 static void saturate(const ControlGains *g, ControlOutput *out) {
     out->saturated = 0;
+    out->nonfinite = 0;
     for (int j = 0; j < 2; j++) {
         const double t = out->tau_unsat[j], m = g->tau_max[j];
-        if (t > m) { out->tau[j] = m; out->saturated |= 1 << j; }
+        if (isnan(t)) { out->tau[j] = 0.0; out->saturated |= 1 << j; out->nonfinite |= 1 << j; } /* never output NaN */
+        else if (t > m) { out->tau[j] = m; out->saturated |= 1 << j; }
         else if (t < -m) { out->tau[j] = -m; out->saturated |= 1 << j; }
         else out->tau[j] = t;
     }
@@ -47,12 +49,23 @@ void control_adaptive(const ControlGains *g, const double qd[2], const double qd
     errors(g, qd, qd_dot, q, q_dot, out);
     for (int j = 0; j < 2; j++) qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
     regressors(q, q_dot, qr_ddot, zeta);
+    out->update_rejected = 0;
     if (estimate) {
         const double diff = phi[0][0] - phi[1][0]; /* from phi(k-1) */
+        double next[2][N_PHI];
+        int finite = 1;
         for (int j = 0; j < 2; j++)
-            for (int i = 0; i < N_PHI; i++) phi[j][i] += 2.0 * g->gamma[j][i] * zeta[j][i] * out->tau_f[j];
-        phi[0][0] -= g->gamma[0][0] * g->lambda_pen[0] * diff / 2.0;
-        phi[1][0] += g->gamma[1][0] * g->lambda_pen[1] * diff / 2.0;
+            for (int i = 0; i < N_PHI; i++) next[j][i] = phi[j][i] + 2.0 * g->gamma[j][i] * zeta[j][i] * out->tau_f[j];
+        next[0][0] -= g->gamma[0][0] * g->lambda_pen[0] * diff / 2.0;
+        next[1][0] += g->gamma[1][0] * g->lambda_pen[1] * diff / 2.0;
+        for (int j = 0; j < 2; j++)
+            for (int i = 0; i < N_PHI; i++) finite &= isfinite(next[j][i]) != 0;
+        if (finite) {
+            for (int j = 0; j < 2; j++)
+                for (int i = 0; i < N_PHI; i++) phi[j][i] = next[j][i];
+        } else {
+            out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison the estimates */
+        }
     }
     for (int j = 0; j < 2; j++) out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
     saturate(g, out);

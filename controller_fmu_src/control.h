@@ -15,7 +15,9 @@ typedef struct {
     double e[2], e_dot[2];
     double tau_f[2];
     double tau_unsat[2], tau[2];
-    int saturated;         /* bit j set: joint j saturated */
+    int saturated;         /* bit j set: joint j saturated (a NaN demand counts, its output is 0) */
+    int nonfinite;         /* bit j set: joint j's torque demand was NaN (absurd inputs); output 0 */
+    int update_rejected;   /* the estimate update would have made an estimate non-finite: kept phi(k-1) */
 } ControlOutput;
 
 double sgn(double x); /* sgn(0) = 0 */
@@ -24,7 +26,8 @@ double sgn(double x); /* sgn(0) = 0 */
 void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2], double zeta[2][N_PHI]);
 
 /* One sample of the proposed controller (Eq. 11-14). phi is updated in place when `estimate` is
-   nonzero (penalty gradient from the previous estimates), then tau = zeta . phi + tau_f, saturated. */
+   nonzero (penalty gradient from the previous estimates), then tau = zeta . phi + tau_f, saturated.
+   An update that would make any estimate non-finite is not applied (out->update_rejected). */
 void control_adaptive(const ControlGains *gains, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
                       const double q[2], const double q_dot[2], double phi[2][N_PHI], int estimate, ControlOutput *out);
 

@@ -444,7 +444,7 @@ Status model_exit_initialization(ModelInstance *comp) {
     memcpy(d->phi, d->phi0, sizeof d->phi);
     d->n = 0;
     d->released = 0; d->k_release = -1; d->t_release = -1.0;
-    d->sat_count = 0; d->sat_warned = 0; d->window_logged = 0; d->predictor_warned = 0;
+    d->sat_count = 0; d->sat_warned = 0; d->window_logged = 0; d->predictor_warned = 0; d->nonfinite_warned = 0;
     d->e_y_pred = 0.0;
     d->t_R = d->startTime + d->k_r * d->Ts;
     model_sample(comp, 0, 1);
@@ -479,8 +479,16 @@ void model_sample(ModelInstance *comp, long k, int preview) {
     } else {
         control_adaptive(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi, d->estimating, &d->ctl);
     }
+    if (d->ctl.update_rejected) d->estimating = 0;
     d->saturated = d->ctl.saturated != 0;
     if (preview) return;
+
+    if ((d->ctl.nonfinite || d->ctl.update_rejected) && !d->nonfinite_warned) {
+        d->nonfinite_warned = 1;
+        model_log(comp, StatusWarning, LOG_WARNING, "sample %ld: the measured inputs (%g, %g, %g, %g) overflow the controller: %s",
+                  k, d->q_m[0], d->q_m[1], d->omega_m[0], d->omega_m[1],
+                  d->ctl.nonfinite ? "torque demand is NaN, output 0 N m" : "estimate update skipped (estimates kept)");
+    }
 
     if (d->saturated) {
         d->sat_count++;

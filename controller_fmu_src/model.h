@@ -47,7 +47,7 @@ typedef struct {
     double startTime;
     long n;                       /* samples done; FMU time = startTime + n * Ts */
     double phi[2][N_PHI];
-    int released, sat_warned, window_logged, predictor_warned;
+    int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
     long k_release;
     double t_release, t_R, e_y_pred;
     int sat_count;

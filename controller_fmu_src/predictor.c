@@ -52,7 +52,9 @@ int target_error(const PredictorInput *in, const double q[2], const double q_dot
     if (xd == 0.0) return 0;
     const double tf = (in->x_e - x) / xd;
     if (!(tf > 0.0)) return 0;
-    *e_y = in->y_e - (y + yd * tf - 0.5 * in->g * tf * tf);
+    const double ey = in->y_e - (y + yd * tf - 0.5 * in->g * tf * tf);
+    if (!isfinite(ey)) return 0; /* absurd measurements overflow: no valid candidate rather than a NaN prediction */
+    *e_y = ey;
     return 1;
 }
 

@@ -23,7 +23,7 @@ typedef struct {
 void expm4(const double A[16], double E[16]);
 
 /* Target error of releasing with the hand at joint state (q, q'): e_y = y_e - (y + y' t_f - g t_f^2/2),
-   t_f = (x_e - x)/x' (Eq. 21). Returns 0 (and leaves e_y) when t_f <= 0 or x' = 0. */
+   t_f = (x_e - x)/x' (Eq. 21). Returns 0 (and leaves e_y) when t_f <= 0, x' = 0 or e_y overflows. */
 int target_error(const PredictorInput *in, const double q[2], const double q_dot[2], double *e_y);
 
 /* Error-dynamics matrix A (Eq. 20, x = [e1, e2, e1', e2']) with M_hat from phi at the measured q.
