@@ -63,7 +63,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
         for (int i = 0; i < LOG_N_CATEGORIES; i++)
             if (categories[k] && strcmp(categories[k], log_category_names[i]) == 0) { M->logCategories[i] = loggingOn ? 1 : 0; found = 1; }
         if (!found) {
-            model_log(M, StatusWarning, LOG_WARNING, "fmi2SetDebugLogging: unknown log category '%s'", categories[k] ? categories[k] : "(null)");
+            model_log_returned(M, StatusWarning, LOG_WARNING, "fmi2SetDebugLogging: unknown log category '%s'", categories[k] ? categories[k] : "(null)");
             status = fmi2Warning;
         }
     }

@@ -81,7 +81,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
         for (int i = 0; i < LOG_N_CATEGORIES; i++)
             if (categories[k] && strcmp(categories[k], log_category_names[i]) == 0) { M->logCategories[i] = loggingOn ? 1 : 0; found = 1; }
         if (!found) {
-            model_log(M, StatusWarning, LOG_WARNING, "fmi3SetDebugLogging: unknown log category '%s'", categories[k] ? categories[k] : "(null)");
+            model_log_returned(M, StatusWarning, LOG_WARNING, "fmi3SetDebugLogging: unknown log category '%s'", categories[k] ? categories[k] : "(null)");
             status = fmi3Warning;
         }
     }

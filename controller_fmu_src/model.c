@@ -140,17 +140,28 @@ void model_set_defaults(ModelData *d) {
     d->state = Instantiated;
 }
 
-void model_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...) {
+static void vlog(ModelInstance *comp, Status status, LogCategory category, int force, const char *fmt, va_list args) {
     char msg[1024];
-    va_list args;
-    /* errors are always reported; other categories only when enabled (fmi2SetDebugLogging) */
+    /* errors are always reported; other categories only when enabled (fmi2SetDebugLogging) or forced */
     if (!comp->logMessage) return;
-    if (status < StatusError && !comp->logCategories[category] && !comp->logCategories[LOG_ALL]) return;
-    va_start(args, fmt);
+    if (!force && status < StatusError && !comp->logCategories[category] && !comp->logCategories[LOG_ALL]) return;
     vsnprintf(msg, sizeof msg, fmt, args);
-    va_end(args);
     for (char *p = msg; *p; p++) if (*p == '%') *p = '#'; /* importers may treat the message as a format */
     comp->logMessage(comp->shell, status, log_category_names[category], msg);
+}
+
+void model_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...) {
+    va_list args;
+    va_start(args, fmt);
+    vlog(comp, status, category, 0, fmt, args);
+    va_end(args);
+}
+
+void model_log_returned(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...) {
+    va_list args;
+    va_start(args, fmt);
+    vlog(comp, status, category, 1, fmt, args);
+    va_end(args);
 }
 
 double model_time(const ModelData *d) { return d->startTime + (double)d->n * d->Ts; }

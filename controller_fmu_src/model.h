@@ -71,6 +71,12 @@ void model_log(ModelInstance *comp, Status status, LogCategory category, const c
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
+/* The message of a non-OK status that an API function returns: logged even when its category is off. */
+void model_log_returned(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
 
 Status model_get_real(ModelInstance *comp, unsigned int vr, double *value);
 Status model_get_integer(ModelInstance *comp, unsigned int vr, int *value);
