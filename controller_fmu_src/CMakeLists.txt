@@ -1,7 +1,9 @@
-# Optional CMake build of the controller FMU's shared library (build_fmu.py needs no CMake and
-# also zips the FMU). Usage:
+# Optional CMake build of the controller FMU's shared libraries (build_fmu.py needs no CMake and
+# also zips the FMUs). Usage:
 #   cmake -S controller_fmu_src -B build/controller && cmake --build build/controller
-#   (then `cmake --build build/controller --target fmu` zips fmus/ThrowController.fmu via build_fmu.py)
+#   -> build/controller/fmi2/ThrowController.so (FMI 2.0) and build/controller/fmi3/ThrowController.so (FMI 3.0)
+#   (then `cmake --build build/controller --target fmu` zips fmus/ThrowController.fmu and
+#   fmus/ThrowController3.fmu via build_fmu.py)
 cmake_minimum_required(VERSION 3.16)
 project(ThrowController LANGUAGES C)
 
@@ -15,17 +17,23 @@ if(NOT FMI_HEADERS_DIR)
   endif()
 endif()
 
-add_library(ThrowController SHARED model.c planner.c control.c predictor.c fmi2Functions.c)
-target_include_directories(ThrowController PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FMI_HEADERS_DIR})
-set_target_properties(ThrowController PROPERTIES PREFIX "" C_STANDARD 99 C_STANDARD_REQUIRED ON
-                      C_EXTENSIONS OFF C_VISIBILITY_PRESET hidden POSITION_INDEPENDENT_CODE ON)
-target_compile_definitions(ThrowController PRIVATE _POSIX_C_SOURCE=200112L)
-if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(ThrowController PRIVATE -Wall -Wextra -Wpedantic -Werror)
-  target_link_libraries(ThrowController PRIVATE m)
-endif()
+set(MODEL_SOURCES model.c planner.c control.c predictor.c)
+foreach(fmi 2 3)
+  set(target ThrowController_fmi${fmi})
+  add_library(${target} SHARED ${MODEL_SOURCES} fmi${fmi}Functions.c)
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FMI_HEADERS_DIR})
+  set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ThrowController
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fmi${fmi}
+                        C_STANDARD 99 C_STANDARD_REQUIRED ON
+                        C_EXTENSIONS OFF C_VISIBILITY_PRESET hidden POSITION_INDEPENDENT_CODE ON)
+  target_compile_definitions(${target} PRIVATE _POSIX_C_SOURCE=200112L)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+    target_link_libraries(${target} PRIVATE m)
+  endif()
+endforeach()
 
 add_custom_target(fmu
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/build_fmu.py
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/..
-  COMMENT "zipping fmus/ThrowController.fmu")
+  COMMENT "zipping fmus/ThrowController.fmu and fmus/ThrowController3.fmu")

@@ -71,7 +71,7 @@ void control_adaptive(const ControlGains *g, const double qd[2], const double qd
     saturate(g, out);
 }
 
-void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[2][N_PHI], double tau[2]) {
+void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[][N_PHI], double tau[2]) {
     double zeta[2][N_PHI];
     regressors(q, q_dot, q_ddot, zeta);
     for (int j = 0; j < 2; j++) tau[j] = dot5(zeta[j], phi[j]);

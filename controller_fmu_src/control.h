@@ -36,7 +36,7 @@ void control_nominal(const ControlGains *gains, const double qd[2], const double
                      const double q[2], const double q_dot[2], const double phi_nom[2][N_PHI], ControlOutput *out);
 
 /* Rigid-model torque Y(q, q', q'') phi (Eq. 2/3), used for the torque check of the plan. */
-void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[2][N_PHI], double tau[2]);
+void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[][N_PHI], double tau[2]);
 
 /* Penalty stability factor (gamma_11 lambda_1 + gamma_21 lambda_2)/2; the M12 difference is scaled by 1 - it per sample. */
 double penalty_factor(const ControlGains *gains);
