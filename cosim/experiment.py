@@ -99,11 +99,14 @@ def run_series(scenario: Scenario, controller: ControllerFMU, name: str, *, prog
     return records
 
 
-def paper_experiment(scenario: Scenario | None = None, *, progress: bool = True, record: bool = True):
-    """The experiment of Sec. 5: returns {"nominal": [...], "proposed": [...]} ThrowRecords."""
+def paper_experiment(scenario: Scenario | None = None, *, progress: bool = True, record: bool = True,
+                     fmi_version: int = 2):
+    """The experiment of Sec. 5: returns {"nominal": [...], "proposed": [...]} ThrowRecords.
+    fmi_version: run the controller as its FMI 2.0 or its FMI 3.0 FMU (same sources)."""
+    from cosim.fmu import build_fmu
     scenario = scenario or load_scenario()
     bar = Progress(2 * scenario.experiment.n_throws, enabled=progress)
-    with ControllerFMU() as controller:
+    with ControllerFMU(build_fmu(fmi_version=fmi_version)) as controller:
         nominal = run_series(scenario, controller, "nominal", progress=bar, record=record)
         proposed = run_series(scenario, controller, "proposed", progress=bar, record=record)
     return {"nominal": nominal, "proposed": proposed}
@@ -198,12 +201,14 @@ def _common(parser):
     parser.add_argument("--config", metavar="TOML", help="scenario file; keys not given keep the paper defaults")
     parser.add_argument("--seed", type=int, help="seed of the disturbance model (overrides [experiment] seed)")
     parser.add_argument("--out", help="output folder (overrides [experiment] out)")
+    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                        help="run the controller FMU for FMI 2.0 (fmus/ThrowController.fmu) or 3.0 (ThrowController3.fmu)")
 
 
 def _load(args) -> Scenario:
     from fmpy import read_model_description
     from cosim.fmu import build_fmu
-    fmu = build_fmu()
+    fmu = build_fmu(fmi_version=args.fmi)
     scenario = load_scenario(args.config, model_description=read_model_description(str(fmu)))
     if args.seed is not None:
         scenario.experiment.seed = args.seed
@@ -226,7 +231,7 @@ def run_experiment(args) -> int:
         scenario.experiment.n_throws = args.throws
         scenario.experiment.__post_init__()
     t0 = time.perf_counter()
-    results = paper_experiment(scenario, progress=not args.no_progress)
+    results = paper_experiment(scenario, progress=not args.no_progress, fmi_version=args.fmi)
     out = Path(scenario.experiment.out)
     write_reports(results, scenario, out)
     print(table1_markdown(results))
@@ -247,7 +252,8 @@ def configure_throw(parser):
 def run_throw_cli(args) -> int:
     scenario = _load(args)
     params = prepared_parameters(scenario, MODES[args.controller])
-    with ControllerFMU() as controller:
+    from cosim.fmu import build_fmu
+    with ControllerFMU(build_fmu(fmi_version=args.fmi)) as controller:
         result = master.run_throw(controller, make_plant(scenario, args.throw_index), params, t_max=scenario.experiment.t_max)
     out = Path(scenario.experiment.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -192,3 +192,10 @@ def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys
     out = capsys.readouterr().out
     assert "planned release 0.306 s, actual 0.306 s" in out and "measured" in out
     assert trace.stat().st_size > 0
+
+
+def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu_file):
+    from cosim.cli import main
+    for v in (2, 3):
+        assert main(["throw", "--fmi", str(v), "--out", str(tmp_path), "--trace", str(tmp_path / f"fmi{v}.csv")]) == 0
+    assert (tmp_path / "fmi2.csv").read_bytes() == (tmp_path / "fmi3.csv").read_bytes()
