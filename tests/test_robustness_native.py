@@ -4,6 +4,7 @@ compiled here into a temporary folder (so they run on a fresh clone; no binaries
 - fuzz_fmi2.c:    random FMI 2 API call sequences (>= 10,000 calls per seed, several seeds) under
                   AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all, leak
                   check at exit): no crash, no sanitizer report, every non-OK status logged.
+- fuzz_fmi3.c:    the same for the FMI 3 shell (fmi3Functions.c).
 - cycles_fmi2.c:  1,000 full instance life cycles under valgrind --leak-check=full: no leak, no
                   invalid access (and a deliberately leaking build is caught, so the check works).
 - threads_fmi2.c: 32 instances stepped concurrently from pthreads give the same outputs, bit for
@@ -29,7 +30,7 @@ from plant import ArmPlant
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "controller_fmu_src"
 HARNESS = Path(__file__).resolve().parent / "harness"
-MODEL = ["model.c", "planner.c", "control.c", "predictor.c", "fmi2Functions.c"]
+MODEL = ["model.c", "planner.c", "control.c", "predictor.c"]
 CC = shutil.which("gcc") or shutil.which("cc")
 
 
@@ -38,11 +39,11 @@ def _fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def _compile(driver: str, out: Path, flags: list[str], extra: list[str] = ()) -> Path:
+def _compile(driver: str, out: Path, flags: list[str], extra: list[str] = (), shell: str = "fmi2Functions.c") -> Path:
     if CC is None:
         pytest.skip("no C compiler (gcc or cc) on PATH")
     cmd = [CC, "-std=c99", "-D_POSIX_C_SOURCE=200112L", *flags, "-I", str(SRC), "-I", str(_fmi_headers()),
-           str(HARNESS / driver), *[str(SRC / m) for m in MODEL], "-lm", *extra, "-o", str(out)]
+           str(HARNESS / driver), *[str(SRC / m) for m in MODEL + [shell]], "-lm", *extra, "-o", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
         probe = subprocess.run([CC, *[f for f in flags if f.startswith("-fsanitize")], "-x", "c", "-", "-o",
@@ -61,9 +62,11 @@ SAN_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0:exitcode=86",
            "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1:exitcode=87"}
 
 
-@pytest.fixture(scope="module")
-def fuzzer(tmp_path_factory):
-    return _compile("fuzz_fmi2.c", tmp_path_factory.mktemp("fuzz") / "fuzz_fmi2", SANITIZE)
+@pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
+def fuzzer(request, tmp_path_factory):
+    v = request.param
+    return _compile(f"fuzz_fmi{v}.c", tmp_path_factory.mktemp("fuzz") / f"fuzz_fmi{v}", SANITIZE,
+                    shell=f"fmi{v}Functions.c")
 
 
 def _env():
@@ -81,7 +84,8 @@ def test_random_api_calls_under_asan_ubsan(fuzzer, seed):
     stats = dict(kv.split("=") for kv in r.stdout.split())
     stats = {k: int(v) for k, v in stats.items()}
     assert stats["calls"] == 20000 and stats["violations"] == 0
-    assert stats["steps"] > 1000 and stats["error"] > 1000 and stats["warning"] > 0 and stats["discard"] > 0
+    assert stats["steps"] > 1000 and stats["error"] > 1000 and stats["warning"] > 0
+    assert stats["discard"] > 0 or "fmi3" in fuzzer.name  # FMI 3 has no asynchronous status queries
     assert stats["ok"] > 5000
 
 
