@@ -130,3 +130,21 @@ def test_exports_exactly_the_fmi3_api(fmu3_file, tmp_path):
     assert syms and all(s.startswith("fmi3") for s in syms), syms
     expected = {n for n, _ in inspect.getmembers(FMU3Slave) if n.startswith("fmi3")}
     assert expected == syms, (expected - syms, syms - expected)
+
+
+def test_build_commands_write_either_or_both_fmus(tmp_path, capsys):
+    """`python controller_fmu_src/build_fmu.py --fmi 3 --out X` and `cosim build --fmi 3 --out X`
+    write a valid FMI 3 FMU; --out with both versions is refused."""
+    out = tmp_path / "tc3.fmu"
+    r = subprocess.run([sys.executable, str(SRC / "build_fmu.py"), "--fmi", "3", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == str(out), r.stderr
+    assert read_model_description(str(out)).fmiVersion == "3.0" and validate_fmu(str(out)) == []
+    r = subprocess.run([sys.executable, str(SRC / "build_fmu.py"), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and "--out needs --fmi 2 or --fmi 3" in r.stderr
+    from cosim.cli import main
+    out2 = tmp_path / "tc3b.fmu"
+    assert main(["build", "--fmi", "3", "--force", "--out", str(out2)]) == 0
+    assert capsys.readouterr().out.strip() == str(out2)
+    assert read_model_description(str(out2)).fmiVersion == "3.0"
+    assert main(["build", "--out", str(out2)]) == 2
