@@ -38,17 +38,18 @@ def main():
         def cosim(record):
             return lambda: master.run_throw(controller, plant, params, record=record)
 
-        timings = {}
-        for name, fn in (("plant alone (replayed torques)", plant_alone),
-                         ("co-simulated throw, no trace", cosim(False)),
-                         ("co-simulated throw, full trace", cosim(True))):
+        cases = {"plant alone (replayed torques)": plant_alone,
+                 "co-simulated throw, no trace": cosim(False),
+                 "co-simulated throw, full trace": cosim(True)}
+        runs = {name: [] for name in cases}
+        for fn in cases.values():
             fn()  # warm-up
-            runs = []
-            for _ in range(args.runs):
+        for _ in range(args.runs):  # interleaved, so a slow spell of the machine hits all cases alike
+            for name, fn in cases.items():
                 t0 = time.perf_counter()
                 fn()
-                runs.append(time.perf_counter() - t0)
-            timings[name] = statistics.median(runs)
+                runs[name].append(time.perf_counter() - t0)
+        timings = {name: statistics.median(r) for name, r in runs.items()}
     base = timings["plant alone (replayed torques)"]
     print(f"one throw: {len(tau)} samples of {Ts * 1e3:.0f} ms, median of {args.runs} runs")
     for name, t in timings.items():
