@@ -1,6 +1,5 @@
 /* FMI 2.0 co-simulation shell over model.c: call-sequence checks, callbacks, FMU state. */
 #include <math.h>
-#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,13 +15,6 @@ typedef struct {
     ModelInstance m;
     fmi2CallbackFunctions cb;
 } Fmi2Instance;
-
-typedef struct {
-    uint32_t magic, size;
-    ModelData d;
-} Snapshot;
-
-#define SNAPSHOT_MAGIC 0x54435331u /* "TCS1" */
 
 static void shell_log(void *shell, Status status, const char *category, const char *message) {
     Fmi2Instance *inst = (Fmi2Instance *)shell;
@@ -211,36 +203,21 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return fmi2OK;
 }
 
-/* FMU state: a copy of the model data; callbacks, names and logging flags stay with the instance. */
+/* FMU state: model.c's tagged copy of the model data (model_state_*). */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK(fmi2GetFMUstate, MASK_STATE);
     if (!FMUstate) return unsupported(c, "fmi2GetFMUstate with FMUstate == NULL", fmi2Error);
-    Snapshot *s = (Snapshot *)*FMUstate;
-    if (!s) {
-        s = (Snapshot *)calloc(1, sizeof *s);
-        if (!s) { model_log(M, StatusError, LOG_ERROR, "fmi2GetFMUstate: out of memory"); return fmi2Error; }
-        *FMUstate = s;
-    }
-    s->magic = SNAPSHOT_MAGIC;
-    s->size = (uint32_t)sizeof(ModelData);
-    s->d = M->d;
-    return fmi2OK;
+    return (fmi2Status)model_state_get(M, FMUstate, "fmi2GetFMUstate");
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     CHECK(fmi2SetFMUstate, MASK_STATE);
-    const Snapshot *s = (const Snapshot *)FMUstate;
-    if (!s || s->magic != SNAPSHOT_MAGIC || s->size != sizeof(ModelData)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi2SetFMUstate: not an FMU state of this FMU");
-        return fmi2Error;
-    }
-    M->d = s->d;
-    return fmi2OK;
+    return (fmi2Status)model_state_set(M, FMUstate, "fmi2SetFMUstate");
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK(fmi2FreeFMUstate, MASK_STATE);
-    if (FMUstate) { free(*FMUstate); *FMUstate = NULL; }
+    model_state_free(FMUstate);
     return fmi2OK;
 }
 
@@ -248,41 +225,18 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     (void)FMUstate;
     CHECK(fmi2SerializedFMUstateSize, MASK_STATE);
     if (!size) return unsupported(c, "fmi2SerializedFMUstateSize with size == NULL", fmi2Error);
-    *size = sizeof(Snapshot);
+    *size = model_state_size();
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     CHECK(fmi2SerializeFMUstate, MASK_STATE);
-    const Snapshot *s = (const Snapshot *)FMUstate;
-    if (!s || s->magic != SNAPSHOT_MAGIC || !serializedState || size < sizeof(Snapshot)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi2SerializeFMUstate: invalid FMU state or buffer smaller than %lu bytes", (unsigned long)sizeof(Snapshot));
-        return fmi2Error;
-    }
-    memcpy(serializedState, s, sizeof *s);
-    return fmi2OK;
+    return (fmi2Status)model_state_serialize(M, FMUstate, (unsigned char *)serializedState, size, "fmi2SerializeFMUstate");
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size, fmi2FMUstate *FMUstate) {
     CHECK(fmi2DeSerializeFMUstate, MASK_STATE);
-    Snapshot tmp;
-    if (!serializedState || !FMUstate || size != sizeof(Snapshot)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi2DeSerializeFMUstate: expected %lu bytes, got %lu", (unsigned long)sizeof(Snapshot), (unsigned long)size);
-        return fmi2Error;
-    }
-    memcpy(&tmp, serializedState, sizeof tmp);
-    if (tmp.magic != SNAPSHOT_MAGIC || tmp.size != sizeof(ModelData)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi2DeSerializeFMUstate: data is not a serialized state of this FMU build");
-        return fmi2Error;
-    }
-    Snapshot *s = (Snapshot *)*FMUstate;
-    if (!s) {
-        s = (Snapshot *)malloc(sizeof *s);
-        if (!s) { model_log(M, StatusError, LOG_ERROR, "fmi2DeSerializeFMUstate: out of memory"); return fmi2Error; }
-        *FMUstate = s;
-    }
-    *s = tmp;
-    return fmi2OK;
+    return (fmi2Status)model_state_deserialize(M, (const unsigned char *)serializedState, size, FMUstate, "fmi2DeSerializeFMUstate");
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

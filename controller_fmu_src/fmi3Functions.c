@@ -2,7 +2,6 @@
    Step mode only (no event mode, no clocks, no Model Exchange / Scheduled Execution); the FMU state and
    its serialized form are a copy of ModelData, as in the FMI 2 shell. */
 #include <math.h>
-#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -23,13 +22,6 @@ typedef struct {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logMessage;
 } Fmi3Instance;
-
-typedef struct {
-    uint32_t magic, size;
-    ModelData d;
-} Snapshot;
-
-#define SNAPSHOT_MAGIC 0x54435333u /* "TCS3" */
 
 static void shell_log(void *shell, Status status, const char *category, const char *message) {
     Fmi3Instance *inst = (Fmi3Instance *)shell;
@@ -310,36 +302,21 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     return unsupported(instance, "fmi3GetVariableDependencies (see ModelStructure)");
 }
 
-/* FMU state: a copy of the model data; callbacks, names and logging flags stay with the instance. */
+/* FMU state: model.c's tagged copy of the model data (model_state_*). */
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     CHECK(fmi3GetFMUState, MASK_STATE);
     if (!FMUState) return unsupported(instance, "fmi3GetFMUState with FMUState == NULL");
-    Snapshot *s = (Snapshot *)*FMUState;
-    if (!s) {
-        s = (Snapshot *)calloc(1, sizeof *s);
-        if (!s) { model_log(M, StatusError, LOG_ERROR, "fmi3GetFMUState: out of memory"); return fmi3Error; }
-        *FMUState = s;
-    }
-    s->magic = SNAPSHOT_MAGIC;
-    s->size = (uint32_t)sizeof(ModelData);
-    s->d = M->d;
-    return fmi3OK;
+    return (fmi3Status)model_state_get(M, FMUState, "fmi3GetFMUState");
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     CHECK(fmi3SetFMUState, MASK_STATE);
-    const Snapshot *s = (const Snapshot *)FMUState;
-    if (!s || s->magic != SNAPSHOT_MAGIC || s->size != sizeof(ModelData)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi3SetFMUState: not an FMU state of this FMU");
-        return fmi3Error;
-    }
-    M->d = s->d;
-    return fmi3OK;
+    return (fmi3Status)model_state_set(M, FMUState, "fmi3SetFMUState");
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     CHECK(fmi3FreeFMUState, MASK_STATE);
-    if (FMUState) { free(*FMUState); *FMUState = NULL; }
+    model_state_free(FMUState);
     return fmi3OK;
 }
 
@@ -347,41 +324,18 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
     (void)FMUState;
     CHECK(fmi3SerializedFMUStateSize, MASK_STATE);
     if (!size) return unsupported(instance, "fmi3SerializedFMUStateSize with size == NULL");
-    *size = sizeof(Snapshot);
+    *size = model_state_size();
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
     CHECK(fmi3SerializeFMUState, MASK_STATE);
-    const Snapshot *s = (const Snapshot *)FMUState;
-    if (!s || s->magic != SNAPSHOT_MAGIC || !serializedState || size < sizeof(Snapshot)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi3SerializeFMUState: invalid FMU state or buffer smaller than %lu bytes", (unsigned long)sizeof(Snapshot));
-        return fmi3Error;
-    }
-    memcpy(serializedState, s, sizeof *s);
-    return fmi3OK;
+    return (fmi3Status)model_state_serialize(M, FMUState, serializedState, size, "fmi3SerializeFMUState");
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState) {
     CHECK(fmi3DeserializeFMUState, MASK_STATE);
-    Snapshot tmp;
-    if (!serializedState || !FMUState || size != sizeof(Snapshot)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi3DeserializeFMUState: expected %lu bytes, got %lu", (unsigned long)sizeof(Snapshot), (unsigned long)size);
-        return fmi3Error;
-    }
-    memcpy(&tmp, serializedState, sizeof tmp);
-    if (tmp.magic != SNAPSHOT_MAGIC || tmp.size != sizeof(ModelData)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi3DeserializeFMUState: data is not a serialized state of this FMU build");
-        return fmi3Error;
-    }
-    Snapshot *s = (Snapshot *)*FMUState;
-    if (!s) {
-        s = (Snapshot *)malloc(sizeof *s);
-        if (!s) { model_log(M, StatusError, LOG_ERROR, "fmi3DeserializeFMUState: out of memory"); return fmi3Error; }
-        *FMUState = s;
-    }
-    *s = tmp;
-    return fmi3OK;
+    return (fmi3Status)model_state_deserialize(M, serializedState, size, FMUState, "fmi3DeserializeFMUState");
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,

@@ -2,7 +2,9 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define PLAN_STAGE_NODES 17  /* torque check points per acceleration/deceleration stage */
@@ -566,5 +568,77 @@ Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, doub
         model_sample(comp, d->n, 0);
         d->n++;
     }
+    return StatusOK;
+}
+
+/* ---- FMU state ------------------------------------------------------------------------------ */
+typedef struct {
+    uint32_t magic, size;
+    ModelData d;
+} Snapshot;
+
+#define SNAPSHOT_MAGIC 0x54435331u /* "TCS1" */
+
+static int snapshot_ok(const Snapshot *s) {
+    return s && s->magic == SNAPSHOT_MAGIC && s->size == sizeof(ModelData);
+}
+
+size_t model_state_size(void) { return sizeof(Snapshot); }
+
+Status model_state_get(ModelInstance *comp, void **state, const char *fn) {
+    Snapshot *s = (Snapshot *)*state;
+    if (!s) {
+        s = (Snapshot *)calloc(1, sizeof *s);
+        if (!s) { model_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn); return StatusError; }
+        *state = s;
+    }
+    s->magic = SNAPSHOT_MAGIC;
+    s->size = (uint32_t)sizeof(ModelData);
+    s->d = comp->d;
+    return StatusOK;
+}
+
+Status model_state_set(ModelInstance *comp, const void *state, const char *fn) {
+    const Snapshot *s = (const Snapshot *)state;
+    if (!snapshot_ok(s)) {
+        model_log(comp, StatusError, LOG_ERROR, "%s: not an FMU state of this FMU", fn);
+        return StatusError;
+    }
+    comp->d = s->d;
+    return StatusOK;
+}
+
+void model_state_free(void **state) {
+    if (state) { free(*state); *state = NULL; }
+}
+
+Status model_state_serialize(ModelInstance *comp, const void *state, unsigned char *buf, size_t size, const char *fn) {
+    const Snapshot *s = (const Snapshot *)state;
+    if (!snapshot_ok(s) || !buf || size < sizeof(Snapshot)) {
+        model_log(comp, StatusError, LOG_ERROR, "%s: invalid FMU state or buffer smaller than %lu bytes", fn, (unsigned long)sizeof(Snapshot));
+        return StatusError;
+    }
+    memcpy(buf, s, sizeof *s);
+    return StatusOK;
+}
+
+Status model_state_deserialize(ModelInstance *comp, const unsigned char *buf, size_t size, void **state, const char *fn) {
+    Snapshot tmp;
+    if (!buf || !state || size != sizeof(Snapshot)) {
+        model_log(comp, StatusError, LOG_ERROR, "%s: expected %lu bytes, got %lu", fn, (unsigned long)sizeof(Snapshot), (unsigned long)size);
+        return StatusError;
+    }
+    memcpy(&tmp, buf, sizeof tmp);
+    if (!snapshot_ok(&tmp)) {
+        model_log(comp, StatusError, LOG_ERROR, "%s: data is not a serialized state of this FMU build", fn);
+        return StatusError;
+    }
+    Snapshot *s = (Snapshot *)*state;
+    if (!s) {
+        s = (Snapshot *)malloc(sizeof *s);
+        if (!s) { model_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn); return StatusError; }
+        *state = s;
+    }
+    *s = tmp;
     return StatusOK;
 }

@@ -93,4 +93,15 @@ Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, doub
 void model_sample(ModelInstance *comp, long k, int preview);
 double model_time(const ModelData *d);
 
+
+/* FMU state (shared by the FMI 2 and FMI 3 shells): a tagged copy of ModelData; callbacks, names
+   and logging flags stay with the instance. `fn` names the calling API function in messages.
+   Serialized, a state is the same bytes, so it can be restored in another instance of this build. */
+size_t model_state_size(void);
+Status model_state_get(ModelInstance *comp, void **state, const char *fn);
+Status model_state_set(ModelInstance *comp, const void *state, const char *fn);
+void model_state_free(void **state);
+Status model_state_serialize(ModelInstance *comp, const void *state, unsigned char *buf, size_t size, const char *fn);
+Status model_state_deserialize(ModelInstance *comp, const unsigned char *buf, size_t size, void **state, const char *fn);
+
 #endif
