@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import ArmPlant, FlightResult
+from .arm import ArmPlant
 from .config import PlantConfig, rigid_parameters, rigid_model_torque
 
 

@@ -145,7 +145,7 @@ def main() -> int:
     ordinary = statistics.median(r[0] for r in runs)
     window = statistics.median(r[1] for r in runs)
     k0, n_window = runs[0][2], runs[0][3]
-    print(f"C, one control sample (model.c, -O2), median of 5 runs x 3000 throws:")
+    print("C, one control sample (model.c, -O2), median of 5 runs x 3000 throws:")
     print(f"  ordinary sample (k < {k0}):                  {ordinary:8.1f} ns")
     print(f"  release-window sample with predictor ({n_window} samples): {window:8.1f} ns")
     print(f"  goal < 2000 ns per sample: {'met' if max(ordinary, window) < 2000 else 'NOT met'}")

@@ -1,4 +1,8 @@
-"""Shared fixture: the controller FMU, built once per test session (cosim.fmu.build_fmu)."""
+"""Shared fixtures: the controller FMU, built once per test session (cosim.fmu.build_fmu), and
+one co-simulated throw of the paper scenario whose controller inputs other tests replay."""
+from dataclasses import dataclass
+
+import numpy as np
 import pytest
 
 
@@ -6,3 +10,30 @@ import pytest
 def fmu_file():
     from cosim.fmu import build_fmu
     return build_fmu()
+
+
+@dataclass(frozen=True)
+class RecordedThrow:
+    params: dict            # the controller FMU's parameters (proposed controller, mode 2)
+    inputs: np.ndarray      # (samples, 4): theta1_m, theta2_m, omega1_m, omega2_m per sample
+    names: list             # the FMU's output names, in ControllerFMU.output_names order
+    types: dict             # output name -> model-description type
+    outputs: np.ndarray     # (samples, len(names)): the outputs fmpy read after each doStep
+    result: object          # the whole cosim.master.ThrowResult
+
+
+@pytest.fixture(scope="session")
+def recorded_throw(fmu_file):
+    """One undisturbed throw of the proposed controller, co-simulated with fmpy and the plant."""
+    from cosim.master import INPUTS, ControllerFMU, run_throw
+    from cosim.scenario import load_scenario
+    from plant import ArmPlant
+    scenario = load_scenario()
+    params = scenario.controller_parameters(2)
+    with ControllerFMU(fmu_file) as ctl:
+        result = run_throw(ctl, ArmPlant(scenario.plant), params)
+        names = list(ctl.output_names)
+        types = {n: ctl.variables[n].type for n in names}
+    a = result.columns.index(names[0])
+    inputs = np.column_stack([result.column(n) for n in INPUTS])
+    return RecordedThrow(params, inputs, names, types, result.data[:, a:a + len(names)], result)

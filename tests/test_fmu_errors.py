@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from test_fmu_harness import INPUTS, Controller
+from test_fmu_harness import Controller
 
 ERROR, DISCARD = 3, 2
 

@@ -28,25 +28,16 @@ from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
 
 from cosim.fmu import build_fmu  # noqa: E402
-from cosim.master import INPUTS, ControllerFMU, run_throw  # noqa: E402
-from cosim.scenario import load_scenario  # noqa: E402
-from plant import ArmPlant  # noqa: E402
+from cosim.master import INPUTS  # noqa: E402
 
 STEP_NS = 6_000_000  # 6 ms; libcosim counts time in integer nanoseconds
 
 
 @pytest.fixture(scope="module")
-def recorded():
-    """One fmpy co-simulated throw: parameters, inputs per sample, outputs per sample."""
-    scenario = load_scenario()
-    params = scenario.controller_parameters(2)
-    with ControllerFMU(build_fmu()) as ctl:
-        result = run_throw(ctl, ArmPlant(scenario.plant), params)
-        names = list(ctl.output_names)
-        types = {n: ctl.variables[n].type for n in names}
-    a = result.columns.index(names[0])
-    inputs = np.column_stack([result.column(n) for n in INPUTS])
-    return params, inputs, names, types, result.data[:, a:a + len(names)], result
+def recorded(recorded_throw):
+    """One fmpy co-simulated throw (tests/conftest.py): parameters, inputs and outputs per sample."""
+    r = recorded_throw
+    return r.params, r.inputs, r.names, r.types, r.outputs, r.result
 
 
 def _run_libcosim(params, inputs, names, types):

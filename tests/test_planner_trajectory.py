@@ -180,7 +180,7 @@ def test_torque_is_the_rigid_model_along_the_reference():
     assert np.allclose(p.tau_max, tau.max(axis=0), rtol=1e-12)
     M12, M11, Mg1, D1, F1, M22, Mg2, D2, F2 = P.NOMINAL_PHI
     (t1, t2), (w1, w2) = p.theta_r, p.omega_r
-    s, c = math.sin(t2 - t1), math.cos(t2 - t1)
+    s = math.sin(t2 - t1)  # c multiplies only accelerations, zero at release
     tau1 = -M12 * s * w2**2 + D1 * w1 + F1 * np.sign(w1) + Mg1 * math.cos(t1)
     tau2 = M12 * s * w1**2 + D2 * (w2 - w1) + F2 * np.sign(w2 - w1) + Mg2 * math.cos(t2)
     tr = P.rigid_torque(*P.reference(p, p.t_r))

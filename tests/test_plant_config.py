@@ -1,7 +1,6 @@
 """Configuration contract: bad values refused early with the parameter's name, value and range;
 files round-trip."""
 
-import math
 
 import pytest
 

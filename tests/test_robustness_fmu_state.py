@@ -10,18 +10,13 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from cosim.fmu import build_fmu
-from cosim.master import INPUTS, ControllerFMU, run_throw
-from cosim.scenario import load_scenario
-from plant import ArmPlant
+from cosim.master import ControllerFMU
 
 
 @pytest.fixture(scope="module")
-def recorded():
-    scenario = load_scenario()
-    params = scenario.controller_parameters(2)
-    with ControllerFMU(build_fmu()) as ctl:
-        result = run_throw(ctl, ArmPlant(scenario.plant), params)
-    return params, np.column_stack([result.column(n) for n in INPUTS])
+def recorded(recorded_throw):
+    """Parameters and per-sample inputs of one fmpy co-simulated throw (tests/conftest.py)."""
+    return recorded_throw.params, recorded_throw.inputs
 
 
 class States:

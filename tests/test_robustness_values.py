@@ -13,9 +13,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from cosim.fmu import build_fmu
-from cosim.master import INPUTS, ControllerError, ControllerFMU, run_throw
+from cosim.master import INPUTS, ControllerError, ControllerFMU
 from cosim.scenario import load_scenario
-from plant import ArmPlant
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 # parameters that must be strictly positive: the XML can only say min="0", the setter refuses 0 too
@@ -25,12 +24,9 @@ STRICT = {"Ts", "l1", "l2", "t_t", "t_c", "Lambda1", "Lambda2", "KD1", "KD2", "t
 
 
 @pytest.fixture(scope="module")
-def recorded():
-    scenario = load_scenario()
-    params = scenario.controller_parameters(2)
-    with ControllerFMU(build_fmu()) as ctl:
-        result = run_throw(ctl, ArmPlant(scenario.plant), params)
-    return params, np.column_stack([result.column(n) for n in INPUTS])
+def recorded(recorded_throw):
+    """Parameters and per-sample inputs of one fmpy co-simulated throw (tests/conftest.py)."""
+    return recorded_throw.params, recorded_throw.inputs
 
 
 def _set(ctl, name, value):
