@@ -199,3 +199,19 @@ def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu
     for v in (2, 3):
         assert main(["throw", "--fmi", str(v), "--out", str(tmp_path), "--trace", str(tmp_path / f"fmi{v}.csv")]) == 0
     assert (tmp_path / "fmi2.csv").read_bytes() == (tmp_path / "fmi3.csv").read_bytes()
+
+
+def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
+    # the TOML block of README.md "The commands" must load and pass the FMU's own checks
+    import re
+    from pathlib import Path
+    from fmpy import read_model_description
+    from cosim.scenario import check_with_fmu
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
+    path = tmp_path / "example.toml"
+    path.write_text(block)
+    scenario = load_scenario(path, model_description=read_model_description(str(fmu_file)))
+    check_with_fmu(scenario, fmu_file)
+    assert scenario.controller["KD1"] == 3.0 and scenario.experiment.seed == 7
+    assert scenario.plant.belt_stiffness_Nm_per_rad == 300.0 and scenario.disturbance.latency_sd_s == 0.001
