@@ -6,8 +6,8 @@
 
 #define MODEL_IDENTIFIER ThrowController
 #define MODEL_NAME "ThrowController"
-#define INSTANTIATION_TOKEN "{3eb7fe1f-d9f7-42a7-8ec4-e6040eb66690}"
-#define INSTANTIATION_TOKEN_FMI3 "{4f3e67e8-6a0a-4342-b7ad-150813fe6384}" /* modelDescription3.xml; distinct, so tools that cache by GUID keep the two FMUs apart */
+#define INSTANTIATION_TOKEN "{36ee09f3-f991-4305-8a36-4b57086b3967}"
+#define INSTANTIATION_TOKEN_FMI3 "{3a8d2b14-d600-4dc2-b06e-d80cbeb1cf5a}" /* modelDescription3.xml; distinct, so tools that cache by GUID keep the two FMUs apart */
 
 typedef enum {
     vr_mode = 1,
@@ -105,7 +105,8 @@ typedef enum {
     vr_n_solutions = 93,
     vr_tau_plan_max1 = 94,
     vr_tau_plan_max2 = 95,
-    VR_COUNT = 96 /* one past the largest value reference */
+    vr_release_latency = 96, /* a parameter added after the first release; listed after n_mod_after */
+    VR_COUNT = 97 /* one past the largest value reference */
 } ValueReference;
 
 #endif

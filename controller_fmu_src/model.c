@@ -57,6 +57,7 @@ static const char *const vr_names[VR_COUNT] = {
     [vr_n_est_stop] = "n_est_stop",
     [vr_n_mod_before] = "n_mod_before",
     [vr_n_mod_after] = "n_mod_after",
+    [vr_release_latency] = "release_latency",
     [vr_theta1_m] = "theta1_m",
     [vr_theta2_m] = "theta2_m",
     [vr_omega1_m] = "omega1_m",
@@ -116,7 +117,7 @@ static const char *vr_name(unsigned int vr) {
 typedef enum { K_PARAMETER, K_INPUT, K_OUTPUT, K_CALCULATED, K_NONE } Kind;
 
 static Kind vr_kind(unsigned int vr) {
-    if (vr >= vr_mode && vr <= vr_n_mod_after) return K_PARAMETER;
+    if ((vr >= vr_mode && vr <= vr_n_mod_after) || vr == vr_release_latency) return K_PARAMETER;
     if (vr >= vr_theta1_m && vr <= vr_omega2_m) return K_INPUT;
     if (vr >= vr_tau1 && vr <= vr_t_release) return K_OUTPUT;
     if (vr >= vr_t_r_plan && vr <= vr_tau_plan_max2) return K_CALCULATED;
@@ -182,6 +183,7 @@ static double *real_ptr(ModelData *d, unsigned int vr) {
     case vr_t_t: return &d->t_t;
     case vr_t_c: return &d->t_c;
     case vr_T_dec: return &d->T_dec;
+    case vr_release_latency: return &d->release_latency;
     case vr_theta1_0: return &d->theta0[0];
     case vr_theta2_0: return &d->theta0[1];
     case vr_x_r: return &d->x_r;
@@ -319,7 +321,7 @@ Status model_set_real(ModelInstance *comp, unsigned int vr, double value) {
     case vr_KD1: case vr_KD2: case vr_tau_max1: case vr_tau_max2:
         if (!(value > 0.0)) return out_of_range(comp, vr, value, "> 0");
         break;
-    case vr_g: case vr_T_dec: case vr_lambda_pen1: case vr_lambda_pen2:
+    case vr_g: case vr_T_dec: case vr_lambda_pen1: case vr_lambda_pen2: case vr_release_latency:
         if (!(value >= 0.0)) return out_of_range(comp, vr, value, ">= 0");
         break;
     default:
@@ -359,6 +361,7 @@ static Status fail(ModelInstance *comp, const char *fmt_name, double value, cons
 
 static void predictor_input(const ModelData *d, PredictorInput *pi) {
     pi->l1 = d->l1; pi->l2 = d->l2; pi->g = d->g; pi->x_e = d->x_e; pi->y_e = d->y_e; pi->Ts = d->Ts;
+    pi->latency = d->release_latency;
     for (int j = 0; j < 2; j++) { pi->Lambda[j] = d->gains.Lambda[j]; pi->KD[j] = d->gains.KD[j]; }
 }
 
@@ -376,6 +379,7 @@ Status model_exit_initialization(ModelInstance *comp) {
     for (unsigned int vr = vr_gamma1_M12; vr <= vr_gamma2_F2; vr++)
         if (!(*real_ptr(d, vr) > 0.0)) return fail(comp, vr_name(vr), *real_ptr(d, vr), "must be > 0");
     if (d->mode < 0 || d->mode > 2) return fail(comp, "mode", d->mode, "must be 0, 1 or 2");
+    if (!(d->release_latency >= 0.0)) return fail(comp, "release_latency", d->release_latency, "must be >= 0");
 
     const double kappa = penalty_factor(&d->gains);
     if (!(kappa > 0.0 && kappa < 2.0)) {

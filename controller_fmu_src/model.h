@@ -34,6 +34,7 @@ typedef struct {
     /* parameters */
     int mode, n_est_stop, n_mod_before, n_mod_after;
     double Ts, l1, l2, g, x_e, y_e, t_t, t_c, T_dec, theta0[2], x_r, y_r;
+    double release_latency;       /* s, the object leaves this long after the release sample (predictor) */
     double phi0[2][N_PHI];
     ControlGains gains;
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */

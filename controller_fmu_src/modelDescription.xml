@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="ThrowController" guid="{3eb7fe1f-d9f7-42a7-8ec4-e6040eb66690}"
+<fmiModelDescription fmiVersion="2.0" modelName="ThrowController" guid="{36ee09f3-f991-4305-8a36-4b57086b3967}"
   description="Adaptive nonlinear compensation with release-time modification for a 2-DOF throwing robot (sampled controller, Ts per parameter)"
   generationTool="hand-written (controller_fmu_src)" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="ThrowController" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"
@@ -171,6 +171,9 @@
     <!-- 45 --><ScalarVariable name="n_mod_after" valueReference="45" causality="parameter" variability="fixed" description="Release-time modification window ends at k_r_plan + n_mod_after (mode 2)">
       <Integer start="4" min="0"/>
     </ScalarVariable>
+    <!-- 96 --><ScalarVariable name="release_latency" valueReference="96" causality="parameter" variability="fixed" description="Release latency the predictor allows for: the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)">
+      <Real unit="s" start="0.0" min="0"/>
+    </ScalarVariable>
     <!-- 46 --><ScalarVariable name="theta1_m" valueReference="46" causality="input" variability="continuous" description="Measured motor angle 1 (= theta1)">
       <Real unit="rad" start="0.0"/>
     </ScalarVariable>
@@ -324,7 +327,6 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="50"/>
       <Unknown index="51"/>
       <Unknown index="52"/>
       <Unknown index="53"/>
@@ -356,9 +358,9 @@
       <Unknown index="79"/>
       <Unknown index="80"/>
       <Unknown index="81"/>
+      <Unknown index="82"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="50"/>
       <Unknown index="51"/>
       <Unknown index="52"/>
       <Unknown index="53"/>
@@ -404,6 +406,7 @@
       <Unknown index="93"/>
       <Unknown index="94"/>
       <Unknown index="95"/>
+      <Unknown index="96"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

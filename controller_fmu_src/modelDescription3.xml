@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="ThrowController" instantiationToken="{4f3e67e8-6a0a-4342-b7ad-150813fe6384}"
+<fmiModelDescription fmiVersion="3.0" modelName="ThrowController" instantiationToken="{3a8d2b14-d600-4dc2-b06e-d80cbeb1cf5a}"
   description="Adaptive nonlinear compensation with release-time modification for a 2-DOF throwing robot (sampled controller, Ts per parameter)"
   generationTool="hand-written (controller_fmu_src)" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="ThrowController" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"
@@ -74,6 +74,7 @@
     <Int32 name="n_est_stop" valueReference="43" causality="parameter" variability="fixed" description="Estimation runs for samples k &lt; k_r_plan - n_est_stop, frozen after" start="5" min="0"/>
     <Int32 name="n_mod_before" valueReference="44" causality="parameter" variability="fixed" description="Release-time modification window starts at k_r_plan - n_mod_before (mode 2)" start="4" min="0"/>
     <Int32 name="n_mod_after" valueReference="45" causality="parameter" variability="fixed" description="Release-time modification window ends at k_r_plan + n_mod_after (mode 2)" start="4" min="0"/>
+    <Float64 name="release_latency" valueReference="96" causality="parameter" variability="fixed" description="Release latency the predictor allows for: the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)" unit="s" start="0.0" min="0"/>
     <Float64 name="theta1_m" valueReference="46" causality="input" variability="continuous" description="Measured motor angle 1 (= theta1)" unit="rad" start="0.0"/>
     <Float64 name="theta2_m" valueReference="47" causality="input" variability="continuous" description="Measured motor angle 2 (= theta2 through the belt)" unit="rad" start="0.0"/>
     <Float64 name="omega1_m" valueReference="48" causality="input" variability="continuous" description="Measured motor rate 1" unit="rad/s" start="0.0"/>

@@ -78,7 +78,7 @@ int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const d
 
 void predict_release(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
                      const double q[2], const double q_dot[2], long k, long k_last, PredictorResult *res) {
-    double A[16], Phi[16], x[4], qd[2], qd_dot[2], qd_ddot[2];
+    double A[16], Phi[16], PhiL[16], x[4], qd[2], qd_dot[2], qd_ddot[2];
     res->best = -1;
     res->e_y = NAN;
     res->e_y_now = NAN;
@@ -86,6 +86,12 @@ void predict_release(const PredictorInput *in, const Plan *plan, const double ph
     res->ok = error_dynamics(in, phi, q, A);
     plan_eval(plan, k * in->Ts, qd, qd_dot, qd_ddot);
     x[0] = qd[0] - q[0]; x[1] = qd[1] - q[1]; x[2] = qd_dot[0] - q_dot[0]; x[3] = qd_dot[1] - q_dot[1];
+    const int latent = res->ok && in->latency > 0.0;
+    if (latent) {
+        double AL[16];
+        for (int i = 0; i < 16; i++) AL[i] = A[i] * in->latency;
+        expm4(AL, PhiL);
+    }
     if (res->ok) {
         for (int i = 0; i < 16; i++) A[i] *= in->Ts;
         expm4(A, Phi);
@@ -99,8 +105,14 @@ void predict_release(const PredictorInput *in, const Plan *plan, const double ph
             for (int i = 0; i < 4; i++) x[i] = xn[i];
             plan_eval(plan, n * in->Ts, qd, qd_dot, qd_ddot);
         }
-        const double qp[2] = { qd[0] - x[0], qd[1] - x[1] };
-        const double qp_dot[2] = { qd_dot[0] - x[2], qd_dot[1] - x[3] };
+        double qp[2] = { qd[0] - x[0], qd[1] - x[1] };
+        double qp_dot[2] = { qd_dot[0] - x[2], qd_dot[1] - x[3] };
+        if (latent) { /* the object leaves `latency` after sample n: the state predicted then */
+            double xl[4], ql[2], ql_dot[2], ql_ddot[2];
+            for (int i = 0; i < 4; i++) xl[i] = PhiL[4 * i] * x[0] + PhiL[4 * i + 1] * x[1] + PhiL[4 * i + 2] * x[2] + PhiL[4 * i + 3] * x[3];
+            plan_eval(plan, n * in->Ts + in->latency, ql, ql_dot, ql_ddot);
+            for (int j = 0; j < 2; j++) { qp[j] = ql[j] - xl[j]; qp_dot[j] = ql_dot[j] - xl[2 + j]; }
+        }
         double ey;
         if (!target_error(in, qp, qp_dot, &ey)) continue;
         res->n_valid++;

@@ -9,6 +9,7 @@ typedef struct {
     double l1, l2, g, x_e, y_e;
     double Lambda[2], KD[2];
     double Ts;
+    double latency;   /* s: the object leaves this long after the release sample; 0 = the paper's predictor */
 } PredictorInput;
 
 typedef struct {
@@ -31,7 +32,8 @@ int target_error(const PredictorInput *in, const double q[2], const double q_dot
 int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const double q[2], double A[16]);
 
 /* Predict from the measured state at sample k for candidates n = k .. k_last and choose the one with
-   the smallest |e_y| (first on ties). Plan time of sample n is n * Ts. */
+   the smallest |e_y| (first on ties). Plan time of sample n is n * Ts; the hand state of candidate n is the
+   one predicted at n * Ts + latency, when the object actually leaves. */
 void predict_release(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
                      const double q[2], const double q_dot[2], long k, long k_last, PredictorResult *res);
 

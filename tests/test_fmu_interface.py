@@ -22,7 +22,7 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    "Lambda1", "Lambda2", "KD1", "KD2",
                    "gamma1_M12", "gamma1_M11", "gamma1_Mg1", "gamma1_D1", "gamma1_F1",
                    "gamma2_M12", "gamma2_M22", "gamma2_Mg2", "gamma2_D2", "gamma2_F2",
-                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2"]
+                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency"]
 PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
@@ -38,7 +38,7 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "phi1_M12_0": 0.0462, "phi1_M11_0": 0.1332, "phi1_Mg1_0": 4.47, "phi1_D1_0": 0.05, "phi1_F1_0": 0.1,
             "phi2_M12_0": 0.0462, "phi2_M22_0": 0.0408, "phi2_Mg2_0": 1.49, "phi2_D2_0": 0.05, "phi2_F2_0": 0.1,
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
-            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4}
+            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0}
 
 
 def test_fmpy_validate_reports_no_problem(fmu_file):
