@@ -81,12 +81,21 @@ class ThrowRecord:
     params: dict = field(default_factory=dict)
 
 
+class ExperimentInterrupted(RuntimeError):
+    """A throw failed; `results` holds the throws completed before it."""
+
+    def __init__(self, message: str, results: dict):
+        super().__init__(message)
+        self.results = results
+
+
 def run_series(scenario: Scenario, controller: ControllerFMU, name: str, *, progress: Progress | None = None,
-               record: bool = True) -> list[ThrowRecord]:
-    """`n_throws` throws of one controller; the proposed/adaptive ones carry their estimates over."""
+               record: bool = True, into: list | None = None) -> list[ThrowRecord]:
+    """`n_throws` throws of one controller; the proposed/adaptive ones carry their estimates over.
+    Each finished throw is appended to `into` at once, so a later failure loses nothing before it."""
     mode = MODES[name]
     params = prepared_parameters(scenario, mode)
-    records = []
+    records = [] if into is None else into
     for i in range(scenario.experiment.n_throws):
         plant = make_plant(scenario, i)
         result = master.run_throw(controller, plant, params, t_max=scenario.experiment.t_max, record=record)
@@ -106,22 +115,33 @@ def paper_experiment(scenario: Scenario | None = None, *, progress: bool = True,
     from cosim.fmu import build_fmu
     scenario = scenario or load_scenario()
     bar = Progress(2 * scenario.experiment.n_throws, enabled=progress)
+    results = {"nominal": [], "proposed": []}
     with ControllerFMU(build_fmu(fmi_version=fmi_version)) as controller:
-        nominal = run_series(scenario, controller, "nominal", progress=bar, record=record)
-        proposed = run_series(scenario, controller, "proposed", progress=bar, record=record)
-    return {"nominal": nominal, "proposed": proposed}
+        for name in results:
+            try:
+                run_series(scenario, controller, name, progress=bar, record=record, into=results[name])
+            except (RuntimeError, ValueError) as exc:
+                raise ExperimentInterrupted(f"{name} throw {len(results[name]) + 1} failed: {exc}", results) from exc
+    return results
 
 
 # --- reports -------------------------------------------------------------------------------------
+TABLE1_FIELDS = ("no", "nominal_release_s", "nominal_measured_m", "proposed_release_s",
+                 "proposed_predicted_m", "proposed_measured_m")
+
+
 def table1_rows(results) -> list[dict]:
+    """One row per throw number; a throw that was not run (an interrupted experiment) is NaN."""
+    from itertools import zip_longest
     rows = []
-    for nom, pro in zip(results["nominal"], results["proposed"]):
-        rows.append({"no": nom.index,
-                     "nominal_release_s": nom.result.release_time,
-                     "nominal_measured_m": nom.result.target_error,
-                     "proposed_release_s": pro.result.release_time,
-                     "proposed_predicted_m": pro.result.predicted_error,
-                     "proposed_measured_m": pro.result.target_error})
+    for i, (nom, pro) in enumerate(zip_longest(results["nominal"], results["proposed"])):
+        nan = math.nan
+        rows.append({"no": i + 1,
+                     "nominal_release_s": nom.result.release_time if nom else nan,
+                     "nominal_measured_m": nom.result.target_error if nom else nan,
+                     "proposed_release_s": pro.result.release_time if pro else nan,
+                     "proposed_predicted_m": pro.result.predicted_error if pro else nan,
+                     "proposed_measured_m": pro.result.target_error if pro else nan})
     return rows
 
 
@@ -134,14 +154,17 @@ def table1_markdown(results) -> str:
     out = ["| No. | Nominal release (s) | Nominal measured (m) | Proposed release (s) | Proposed predicted (m) "
            "| Proposed measured (m) |", "|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['no']} | {r['nominal_release_s']:.3f} | {_fmt(r['nominal_measured_m'])} | "
-                   f"{r['proposed_release_s']:.3f} | {_fmt(r['proposed_predicted_m'])} | {_fmt(r['proposed_measured_m'])} |")
+        nom = (f"{r['nominal_release_s']:.3f} | {_fmt(r['nominal_measured_m'])}"
+               if np.isfinite(r["nominal_release_s"]) else "not run | not run")
+        pro = (f"{r['proposed_release_s']:.3f} | {_fmt(r['proposed_predicted_m'])} | {_fmt(r['proposed_measured_m'])}"
+               if np.isfinite(r["proposed_release_s"]) else "not run | not run | not run")
+        out.append(f"| {r['no']} | {nom} | {pro} |")
 
     def ms(key):
         m, s = mean_std([r[key] for r in rows])
         return f"{m:+.3f} ± {s:.3f}"
-    out.append(f"| mean ± std | {np.nanmean([r['nominal_release_s'] for r in rows]):.3f} | {ms('nominal_measured_m')} | "
-               f"{np.nanmean([r['proposed_release_s'] for r in rows]):.3f} | {ms('proposed_predicted_m')} | "
+    out.append(f"| mean ± std | {mean_std([r['nominal_release_s'] for r in rows])[0]:.3f} | {ms('nominal_measured_m')} | "
+               f"{mean_std([r['proposed_release_s'] for r in rows])[0]:.3f} | {ms('proposed_predicted_m')} | "
                f"{ms('proposed_measured_m')} |")
     p = PAPER_TABLE1
     pm = {k: mean_std(p[k]) for k in ("nominal", "proposed_predicted", "proposed_measured")}
@@ -171,7 +194,7 @@ def write_reports(results, scenario: Scenario, out: Path) -> dict:
                 rec.result.write_csv(out / "traces" / f"{rec.controller}_{rec.index:02d}.csv")
     rows = table1_rows(results)
     with open(out / "table1.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=TABLE1_FIELDS)
         w.writeheader()
         w.writerows(rows)
     md = table1_markdown(results)
@@ -231,8 +254,14 @@ def run_experiment(args) -> int:
         scenario.experiment.n_throws = args.throws
         scenario.experiment.__post_init__()
     t0 = time.perf_counter()
-    results = paper_experiment(scenario, progress=not args.no_progress, fmi_version=args.fmi)
     out = Path(scenario.experiment.out)
+    try:
+        results = paper_experiment(scenario, progress=not args.no_progress, fmi_version=args.fmi)
+    except ExperimentInterrupted as exc:
+        done = sum(map(len, exc.results.values()))
+        if done:
+            write_reports(exc.results, scenario, out)
+        raise RuntimeError(f"{exc}\n  the {done} throws done before it are written to {out}/") from None
     write_reports(results, scenario, out)
     print(table1_markdown(results))
     print(f"{2 * scenario.experiment.n_throws} throws in {time.perf_counter() - t0:.1f} s; "

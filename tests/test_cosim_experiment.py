@@ -215,3 +215,25 @@ def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
     check_with_fmu(scenario, fmu_file)
     assert scenario.controller["KD1"] == 3.0 and scenario.experiment.seed == 7
     assert scenario.plant.belt_stiffness_Nm_per_rad == 300.0 and scenario.disturbance.latency_sd_s == 0.001
+
+
+def test_a_failing_throw_keeps_the_throws_done_before_it(tmp_path, capsys, fmu_file, monkeypatch):
+    # the third throw fails inside the master: the CLI reports it (exit 2) and the two throws
+    # done before it are written (traces, Table 1 rows, summary), not lost
+    from cosim.cli import main
+    real = master.run_throw
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise master.ControllerError("controller FMU failed at t = 0.1 s (injected)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(master, "run_throw", flaky)
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "proposed throw 1 failed" in err and "injected" in err and "the 2 throws done" in err
+    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == ["nominal_01.csv", "nominal_02.csv"]
+    rows = (tmp_path / "table1.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1].split(",")[5] == "nan"
