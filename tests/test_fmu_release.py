@@ -41,16 +41,20 @@ def target_error(q, qdot):
     return YE - (y + yd * tf - 0.5 * G * tf ** 2)
 
 
-def predict(r, k, k_last):
+def predict(r, k, k_last, latency=0.0, plan=None):
     """Eq. 20 with M_hat from the estimates at sample k (M12 = mean of the two), constant; exact
-    one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties."""
+    one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties.
+    latency > 0 (with the `plan` for the reference between samples): the object leaves `latency`
+    after the candidate sample, so the error state is propagated by expm(A latency) beyond t_n and
+    the reference is taken at t_n + latency."""
+    from cosim.planner import reference
     q, qdot = r["x"][k, :2], r["x"][k, 2:]
     phi = r["phi"][k]
     m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
     M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
     MK = np.linalg.solve(M, np.diag(KD))
     A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
-    Phi = expm(A * r["Ts"])
+    Phi, PhiL = expm(A * r["Ts"]), expm(A * latency)
     qd = np.stack([r["qd1"], r["qd2"]], axis=1)
     qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)
     x = np.concatenate([qd[k] - q, qd_dot[k] - qdot])
@@ -58,7 +62,12 @@ def predict(r, k, k_last):
     for n in range(k, k_last + 1):
         if n > k:
             x = Phi @ x
-        e_y = target_error(qd[n] - x[:2], qd_dot[n] - x[2:])
+        if latency > 0.0:
+            xl = PhiL @ x
+            ql, ql_dot, _ = reference(plan, n * r["Ts"] + latency)
+            e_y = target_error(ql - xl[:2], ql_dot - xl[2:])
+        else:
+            e_y = target_error(qd[n] - x[:2], qd_dot[n] - x[2:])
         if e_y is not None and (best is None or abs(e_y) < abs(best_e)):
             best, best_e = n, e_y
     return best, best_e
@@ -119,32 +128,6 @@ def test_mode_2_releases_where_the_predictor_says(fmu_file, t_c_grid, gain_scale
     assert any("release at sample" in m for _, _, m in r["log"])
 
 
-def predict_latent(r, k, k_last, latency, plan):
-    """As `predict`, but the object leaves `latency` after the candidate sample: the error state is
-    propagated by expm(A latency) beyond t_n and the reference is taken at t_n + latency."""
-    from cosim.planner import reference
-    q, qdot = r["x"][k, :2], r["x"][k, 2:]
-    phi = r["phi"][k]
-    m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
-    M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
-    MK = np.linalg.solve(M, np.diag(KD))
-    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
-    Phi, PhiL = expm(A * r["Ts"]), expm(A * latency)
-    qd = np.stack([r["qd1"], r["qd2"]], axis=1)
-    qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)
-    x = np.concatenate([qd[k] - q, qd_dot[k] - qdot])
-    best, best_e = None, None
-    for n in range(k, k_last + 1):
-        if n > k:
-            x = Phi @ x
-        xl = PhiL @ x
-        ql, ql_dot, _ = reference(plan, n * r["Ts"] + latency)
-        e_y = target_error(ql - xl[:2], ql_dot - xl[2:])
-        if e_y is not None and (best is None or abs(e_y) < abs(best_e)):
-            best, best_e = n, e_y
-    return best, best_e
-
-
 def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves(fmu_file, t_c_grid):
     """release_latency = 3 ms: each candidate's hand state is the one predicted 3 ms after its
     sample (error dynamics propagated, reference taken then). The FMU's t_R and e_y_pred in the
@@ -161,10 +144,10 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     k0, k_last = k_r - 4, k_r + 4
     k_rel = rises_once(r["release"])
     for k in range(k0, k_rel + 1):
-        best, e_y = predict_latent(r, k, k_last, latency, plan)
+        best, e_y = predict(r, k, k_last, latency, plan)
         assert r["t_R"][k] == pytest.approx(best * Ts, abs=1e-12), k
         assert abs(r["e_y_pred"][k] - e_y) < 1e-9, (k, r["e_y_pred"][k], e_y)
-    _, e_now = predict_latent(r, k_rel, k_rel, latency, plan)
-    _, e_now0 = predict_latent(r, k_rel, k_rel, 0.0, plan)
+    _, e_now = predict(r, k_rel, k_rel, latency, plan)
+    _, e_now0 = predict(r, k_rel, k_rel)
     assert r["e_y_pred"][k_rel] == pytest.approx(e_now, abs=1e-9)
     assert 0.02 < abs(e_now - e_now0) < 0.04
