@@ -57,11 +57,6 @@ class Progress:
         sys.stderr.flush()
 
 
-def prepared_parameters(scenario: Scenario, mode: int) -> dict:
-    """Controller parameters of a throw with the given mode (see Scenario.controller_parameters)."""
-    return scenario.controller_parameters(mode)
-
-
 def make_plant(scenario: Scenario, throw_index: int | None):
     """The plant for one throw: the scenario's config with the seeded disturbance of throw
     `throw_index` (None: undisturbed). Throw i of every controller sees the same realisation,
@@ -94,7 +89,7 @@ def run_series(scenario: Scenario, controller: ControllerFMU, name: str, *, prog
     """`n_throws` throws of one controller; the proposed/adaptive ones carry their estimates over.
     Each finished throw is appended to `into` at once, so a later failure loses nothing before it."""
     mode = MODES[name]
-    params = prepared_parameters(scenario, mode)
+    params = scenario.controller_parameters(mode)
     records = [] if into is None else into
     for i in range(scenario.experiment.n_throws):
         plant = make_plant(scenario, i)
@@ -280,7 +275,7 @@ def configure_throw(parser):
 
 def run_throw_cli(args) -> int:
     scenario = _load(args)
-    params = prepared_parameters(scenario, MODES[args.controller])
+    params = scenario.controller_parameters(MODES[args.controller])
     from cosim.fmu import build_fmu
     with ControllerFMU(build_fmu(fmi_version=args.fmi)) as controller:
         result = master.run_throw(controller, make_plant(scenario, args.throw_index), params, t_max=scenario.experiment.t_max)

@@ -19,7 +19,7 @@ def main():
     ap.add_argument("--runs", type=int, default=15)
     args = ap.parse_args()
     scenario = load_scenario()
-    params = experiment.prepared_parameters(scenario, 2)
+    params = scenario.controller_parameters(2)
     with master.ControllerFMU() as controller:
         plant = experiment.make_plant(scenario, None)
         ref = master.run_throw(controller, plant, params)

@@ -27,7 +27,7 @@ def paper_results(fmu_file, scenario):
 
 
 def _undisturbed(scenario, controller, name):
-    params = experiment.prepared_parameters(scenario, experiment.MODES[name])
+    params = scenario.controller_parameters(experiment.MODES[name])
     return master.run_throw(controller, experiment.make_plant(scenario, None), params, t_max=2.0), params
 
 
@@ -95,7 +95,7 @@ def test_estimates_carry_over_from_throw_to_throw(paper_results):
 
 
 def test_rerun_with_the_same_seed_is_bit_identical_and_another_seed_differs(controller, scenario):
-    params = experiment.prepared_parameters(scenario, 2)
+    params = scenario.controller_parameters(2)
     a = master.run_throw(controller, experiment.make_plant(scenario, 3), params).data
     b = master.run_throw(controller, experiment.make_plant(scenario, 3), params).data
     assert a.shape == b.shape and np.array_equal(a, b)
