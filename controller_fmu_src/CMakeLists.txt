@@ -17,7 +17,7 @@ if(NOT FMI_HEADERS_DIR)
   endif()
 endif()
 
-set(MODEL_SOURCES model.c planner.c control.c predictor.c)
+set(MODEL_SOURCES model.c planner.c control.c predictor.c observer.c linalg.c)
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})
   add_library(${target} SHARED ${MODEL_SOURCES} fmi${fmi}Functions.c)

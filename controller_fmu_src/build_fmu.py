@@ -24,11 +24,11 @@ SRC_DIR = Path(__file__).resolve().parent
 REPO = SRC_DIR.parent
 DEFAULT_OUT = REPO / "fmus" / f"{MODEL_IDENTIFIER}.fmu"
 DEFAULT_OUT3 = REPO / "fmus" / f"{MODEL_IDENTIFIER}3.fmu"
-MODEL_SOURCES = ["model.c", "planner.c", "control.c", "predictor.c"]
+MODEL_SOURCES = ["model.c", "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c"]
 SOURCES = MODEL_SOURCES + ["fmi2Functions.c"]
 SOURCES3 = MODEL_SOURCES + ["fmi3Functions.c"]
 DESCRIPTION = {2: "modelDescription.xml", 3: "modelDescription3.xml"}
-HEADERS = ["config.h", "model.h", "planner.h", "control.h", "predictor.h"]
+HEADERS = ["config.h", "model.h", "planner.h", "control.h", "predictor.h", "observer.h", "linalg.h"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-D_POSIX_C_SOURCE=200112L"]
 

@@ -9,6 +9,8 @@
       <File name="planner.c"/>
       <File name="control.c"/>
       <File name="predictor.c"/>
+      <File name="observer.c"/>
+      <File name="linalg.c"/>
       <File name="fmi2Functions.c"/>
     </SourceFiles>
   </CoSimulation>

@@ -107,7 +107,8 @@ def test_archive_has_fmi3_binary_and_sources(fmu3_file):
         names = set(z.namelist())
         assert "binaries/x86_64-linux/ThrowController.so" in names
         assert not any(n.startswith("binaries/linux64") for n in names)
-        c_files = {"model.c", "planner.c", "control.c", "predictor.c", "fmi3Functions.c"}
+        c_files = {"model.c", "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c",
+                   "fmi3Functions.c"}
         headers = {p.name for p in SRC.glob("*.h")}
         assert {f"sources/{n}" for n in c_files | headers} <= names
         assert "sources/fmi2Functions.c" not in names

@@ -30,7 +30,7 @@ from plant import ArmPlant
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "controller_fmu_src"
 HARNESS = Path(__file__).resolve().parent / "harness"
-MODEL = ["model.c", "planner.c", "control.c", "predictor.c"]
+MODEL = ["model.c", "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c"]
 CC = shutil.which("gcc") or shutil.which("cc")
 
 
