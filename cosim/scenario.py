@@ -1,5 +1,5 @@
-"""Scenario settings: one TOML file with the tables [controller], [nominal_model], [plant],
-[disturbance] and [experiment]. The defaults are the paper scenario (`cosim/data/paper.toml`); a
+"""Scenario settings: one TOML file with the tables [scenario], [controller], [nominal_model],
+[plant], [disturbance] and [experiment]. The defaults are the paper scenario (`cosim/data/paper.toml`); a
 user file only needs the keys it changes. Everything is checked here, before any throw runs."""
 from __future__ import annotations
 
@@ -10,6 +10,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 PAPER_TOML = Path(__file__).with_name("data") / "paper.toml"
+# [scenario] key -> (controller FMU parameter, plant.PlantConfig field): the physical facts written
+# once and handed to both sides (None: that side has no copy)
+FACTS = {
+    "sample_period_s": ("Ts", "sample_period_s"),
+    "link1_length_m": ("l1", "link1_length_m"),
+    "link2_length_m": ("l2", "link2_length_m"),
+    "gravity_m_per_s2": ("g", "gravity_m_per_s2"),
+    "mark_x_m": ("x_e", "target_x_m"),
+    "mark_y_m": ("y_e", "target_y_m"),
+    "theta1_0_rad": ("theta1_0", None),
+    "theta2_0_rad": ("theta2_0", None),
+    "object_mass_kg": (None, None),
+}
 RIGID_NAMES = ("M11", "M12", "M22", "Mg1", "Mg2", "D1", "D2", "F1", "F2")
 # FMU initial-estimate parameter -> the rigid-model parameter it estimates
 ESTIMATE_OF = {"phi1_M12_0": "M12", "phi1_M11_0": "M11", "phi1_Mg1_0": "Mg1", "phi1_D1_0": "D1",
@@ -59,13 +72,22 @@ class Scenario:
     disturbance: object           # plant.Disturbance
     experiment: ExperimentSettings
     source: str = "paper defaults"
+    facts: dict = field(default_factory=dict)   # the [scenario] table
+
+    @property
+    def start_pose(self) -> tuple[float, float]:
+        return (float(self.facts.get("theta1_0_rad", 0.0)), float(self.facts.get("theta2_0_rad", 0.0)))
+
+    def model_plant(self):
+        """The plant as the controller's model assumes it: the object of [scenario]."""
+        return dataclasses.replace(self.plant, object_mass_kg=float(self.facts["object_mass_kg"]))
 
     def controller_parameters(self, mode: int | None = None) -> dict:
         """FMU parameters for a throw: the [controller] table, with the initial estimates from the
         nominal model where the table does not give them, and t_c moved so that the planned
         release time is a whole number of samples when [experiment] snap_release_to_grid."""
         from plant import rigid_parameters
-        nominal = self.nominal_model.parameters(rigid_parameters(self.plant))
+        nominal = self.nominal_model.parameters(rigid_parameters(self.model_plant()))
         params = {name: nominal[rigid] for name, rigid in ESTIMATE_OF.items()}
         params.update(self.controller)
         if mode is not None:
@@ -84,7 +106,7 @@ class Scenario:
 
     def to_toml(self) -> str:
         """The complete settings as TOML, so a run can be repeated exactly."""
-        tables = {"controller": self.controller,
+        tables = {"scenario": self.facts, "controller": self.controller,
                   "nominal_model": {"scale": self.nominal_model.scale, **self.nominal_model.factors},
                   "plant": dataclasses.asdict(self.plant),
                   "disturbance": dataclasses.asdict(self.disturbance),
@@ -165,11 +187,34 @@ def check_with_fmu(scenario: Scenario, fmu_path) -> None:
     with ControllerFMU(fmu_path, instance_name="settings-check") as c:
         for mode in (0, 2):
             params = scenario.controller_parameters(mode)
-            q0 = (params.get("theta1_0", 0.0), params.get("theta2_0", 0.0))
+            q0 = scenario.start_pose
             try:
                 c.start_throw(params, (*q0, 0.0, 0.0))
             except (ControllerError, ValueError) as exc:
                 raise ValueError(f"{scenario.source}: the controller refuses these settings (mode {mode}): {exc}") from None
+
+
+def _apply_facts(data: dict, where: str) -> tuple[dict, dict]:
+    """Hand each [scenario] fact to the controller table and the plant table; a copy given there
+    with another value is refused, naming both. Returns (facts, plant table)."""
+    facts = data["scenario"]
+    for key in facts:
+        if key not in FACTS:
+            raise ValueError(f"unknown key '{key}' in [scenario] of {where}; allowed: {', '.join(FACTS)}")
+    plant_table = dict(data["plant"])
+    for key, (ctl_name, plant_name) in FACTS.items():
+        value = facts[key]
+        _check_range(f"scenario.{key}", value, -1e3, 1e3)
+        for table, name, target in (("controller", ctl_name, data["controller"]),
+                                    ("plant", plant_name, plant_table)):
+            if name is None:
+                continue
+            if name in target and target[name] != value:
+                raise ValueError(f"{where}: [{table}] {name} = {target[name]!r} contradicts [scenario] {key} = "
+                                 f"{value!r}; the scenario's physical facts are written once: set [scenario] {key}")
+            target[name] = value
+    plant_table.setdefault("object_mass_kg", facts["object_mass_kg"])
+    return facts, plant_table
 
 
 def load_scenario(path: str | Path | None = None, model_description=None) -> Scenario:
@@ -191,13 +236,14 @@ def load_scenario(path: str | Path | None = None, model_description=None) -> Sce
             raise ValueError(f"{path}: not valid TOML: {exc}") from None
         data = _merge(data, user, str(path))
         source = str(path)
+    facts, plant_table = _apply_facts(data, source)
     nm = dict(data["nominal_model"])
     nominal = NominalModel(scale=nm.pop("scale", 0.8), factors=nm)
     scenario = Scenario(controller=dict(data["controller"]), nominal_model=nominal,
-                        plant=_build(PlantConfig, data["plant"], "plant"),
+                        plant=_build(PlantConfig, plant_table, "plant"),
                         disturbance=_build(Disturbance, data["disturbance"], "disturbance"),
                         experiment=_build(ExperimentSettings, data["experiment"], "experiment"),
-                        source=source)
+                        source=source, facts=facts)
     if model_description is not None:
         check_controller_table(scenario.controller, model_description)
     return scenario
