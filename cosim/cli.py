@@ -1,38 +1,164 @@
-"""The `cosim` command line. Each subcommand lives in its own module, which provides
-`configure(parser)` (add the arguments) and `run(args) -> int` (do the work)."""
+"""The `cosim` command line: a thin layer over the library (cosim.api, cosim.design, cosim.fmu).
+
+    cosim build        build the FMUs
+    cosim throw        one throw, its trace and its target error
+    cosim experiment   the paper experiment: Table 1, Fig. 9, traces
+    cosim plan         the trajectory design maps and the release point for a mark
+
+Each subcommand is a pair (add its arguments, run it) in the table SUBCOMMANDS below.
+"""
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
+from pathlib import Path
 
-# subcommand -> (module, one-line help)
+EXIT_ERROR, EXIT_SIGINT, EXIT_SIGTERM = 2, 130, 143
+
+
+# --- build ---------------------------------------------------------------------------------------
+def add_build(p):
+    p.add_argument("--force", action="store_true", help="rebuild even when the FMU is up to date")
+    p.add_argument("--fmi", choices=("2", "3", "both"), default="both", help="FMI version(s) to build (default: both)")
+    p.add_argument("--out", type=Path, default=None, help="FMU file to write, with --fmi 2 or 3 "
+                   "(default: fmus/ThrowController.fmu and fmus/ThrowController3.fmu)")
+    p.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
+    p.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
+
+
+def cmd_build(args) -> int:
+    from cosim.fmu import FMI_VERSIONS, build_fmu
+    versions = FMI_VERSIONS if args.fmi == "both" else (int(args.fmi),)
+    if args.out is not None and len(versions) > 1:
+        raise ValueError("--out needs --fmi 2 or --fmi 3")
+    for v in versions:
+        print(build_fmu(force=args.force, out=args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
+    return 0
+
+
+# --- throw and experiment ------------------------------------------------------------------------
+def _common(p):
+    p.add_argument("--config", metavar="TOML", help="scenario file; keys not given keep the paper defaults")
+    p.add_argument("--seed", type=int, help="seed of the disturbance model (overrides [experiment] seed)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="run the controller FMU for FMI 2.0 (fmus/ThrowController.fmu) or 3.0 (ThrowController3.fmu)")
+
+
+def add_throw(p):
+    from cosim.runner import PRESETS
+    _common(p)
+    p.add_argument("--controller", choices=list(PRESETS), default="proposed",
+                   help="nominal compensator, adaptive only, the paper's proposed controller, or ours (default)")
+    p.add_argument("--throw-index", type=int, default=None,
+                   help="use the disturbance realisation of this throw (default: undisturbed)")
+    p.add_argument("--trace", metavar="CSV", help="trace file to write (default: no trace file)")
+
+
+def cmd_throw(args) -> int:
+    from cosim import api
+    fmu = api.controller_fmu(args.fmi)
+    scenario = api.scenario_of(args.config, fmu, seed=args.seed)
+    trace = Path(args.trace) if args.trace else None
+    if trace is not None:
+        _writable_file(trace, "--trace")
+    result = api.simulate_throw(scenario, args.controller, throw_index=args.throw_index, fmu=fmu)
+    f = result.flight
+    print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, "
+          f"actual {result.release_time:.4f} s")
+    if f["status"] == "hit":
+        print(f"target error e = y_e - y_hit: measured {result.target_error:+.4f} m, "
+              f"predicted {result.predicted_error:+.4f} m")
+    else:
+        print(f"the object did not reach the mark plane: {f['status']} (ended at x = {f.get('end_x')}, "
+              f"y = {f.get('end_y')} m)")
+    if trace is not None:
+        result.write_csv(trace)
+        print(f"trace: {trace} (units in {trace.stem}.units.json)")
+    return 0
+
+
+def _writable_file(path: Path, option: str) -> None:
+    """Refuse a path that cannot become a file before any work is done."""
+    if path.is_dir():
+        raise ValueError(f"{option} {path} is a folder; give a file name, e.g. {path / 'throw.csv'}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: the folder {parent} does not exist")
+    import os
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{option} {path}: the folder {parent} is not writable")
+
+
+def add_experiment(p):
+    _common(p)
+    p.add_argument("--out", help="output folder (overrides [experiment] out)")
+    p.add_argument("--throws", type=int, help="throws per controller (default 10, the paper's)")
+    p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    p.add_argument("--force", action="store_true", help="start over in a non-empty --out")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1: this process)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_experiment(args) -> int:
+    import time
+    from cosim import api
+    t0 = time.perf_counter()
+    res = api.run_experiment(args.config, out=args.out, seed=args.seed, throws=args.throws, fmi_version=args.fmi,
+                             resume=args.resume, force=args.force, progress=not args.no_progress,
+                             workers=args.workers)
+    print(res.table1_markdown())
+    print(f"{len(res.rows)} throws in {time.perf_counter() - t0:.1f} s; Table 1, Fig. 9, traces and settings "
+          f"in {res.folder}/")
+    return 0
+
+
+# --- plan ------------------------------------------------------------------------------------------
+def add_plan(p):
+    from cosim import design
+    design.add_arguments(p)
+
+
+def cmd_plan(args) -> int:
+    from cosim import design
+    return design.run_from_args(args)
+
+
+# subcommand -> (add its arguments, run it, one-line help)
 SUBCOMMANDS = {
-    "build": ("cosim.fmu", "build fmus/ThrowController.fmu from controller_fmu_src/"),
-    "throw": ("cosim.experiment", "co-simulate one throw and write its trace"),
-    "experiment": ("cosim.experiment", "run the paper experiment: 10 nominal + 10 proposed throws, Table 1, Fig. 9"),
-    "plan": ("cosim.design", "trajectory design maps (Figs. 4-7) and the release point for a mark"),
+    "build": (add_build, cmd_build, "build fmus/ThrowController.fmu (FMI 2) and ThrowController3.fmu (FMI 3)"),
+    "throw": (add_throw, cmd_throw, "co-simulate one throw and print its target error"),
+    "experiment": (add_experiment, cmd_experiment,
+                   "run the paper experiment: nominal, the paper's and our proposed controller; Table 1, Fig. 9"),
+    "plan": (add_plan, cmd_plan, "trajectory design maps (Figs. 4-7) and the release point for a mark"),
 }
 
 
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = importlib.import_module(module_name)
+    for name, (add, run, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        getattr(module, f"configure_{name}")(p)
-        p.set_defaults(_run=getattr(module, f"run_{name}"))
+        add(p)
+        p.set_defaults(_run=run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from cosim.runner import RunInterrupted
     args = make_parser().parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+    except RunInterrupted as exc:
+        where = getattr(args, "out", None) or "the output folder"
+        print(f"cosim {args.command}: {exc}; every finished throw is kept in {where}; "
+              f"complete the run with --resume", file=sys.stderr)
+        return EXIT_SIGTERM if exc.signum == 15 else EXIT_SIGINT
+    except KeyboardInterrupt:
+        print(f"cosim {args.command}: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
+    except (ValueError, FileNotFoundError, RuntimeError, OSError) as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":

@@ -23,37 +23,42 @@ Everything is computed on a grid of release points with the vectorised planner
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from cosim import planner as P
+from cosim.paper import design_defaults
 
 STATUS_TORQUE = 4  # map-only status: throwable, but the planned torque exceeds tau_max
 WEIGHTS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
+_D = design_defaults()
+
+
 @dataclass(frozen=True)
 class DesignConfig:
-    """Inputs of the design maps.  Lengths in m, times in s, torques in N m."""
-    x_e: float = -2.0
-    y_e: float = 0.5
-    t_t: float = 0.7
-    t_c: float = 0.05
-    l1: float = 0.304
-    l2: float = 0.304
-    g: float = 9.81
-    theta0: tuple[float, float] = (0.0, 0.0)
+    """Inputs of the design maps.  Lengths in m, times in s, torques in N m.  Defaults: the paper
+    scenario (cosim/data/paper.toml)."""
+    x_e: float = _D["x_e"]
+    y_e: float = _D["y_e"]
+    t_t: float = _D["t_t"]
+    t_c: float = _D["t_c"]
+    l1: float = _D["l1"]
+    l2: float = _D["l2"]
+    g: float = _D["g"]
+    theta0: tuple[float, float] = _D["theta0"]
     T_dec: float = 0.0
     n: int = 200                      # grid points per axis
     shift: float = 0.05               # release position shift of Fig. 6a [m]
     vel_scale: float = 0.10           # relative release velocity shift of Fig. 6b
     tau_max: tuple[float, float] = (40.0, 20.0)  # the controller FMU's default limits
-    phi: tuple = P.NOMINAL_PHI
+    phi: tuple | None = None          # rigid model of the torque check; None: the paper's nominal model
     torque_nodes: int = 64            # time nodes per trajectory for the map's torque check
 
     def planner_kwargs(self) -> dict:
@@ -167,20 +172,27 @@ def compute_maps(config: DesignConfig | None = None, **overrides) -> Maps:
                 e_vel=e_vel, tau=tau, feasible=within, norms=norms)
 
 
+GRID_MAX = 600     # grid points per axis: the maps' arrays grow with n^2 (600: about 1.5 GB at the peak)
+
+
 def _check_config(cfg: DesignConfig):
-    if not (math.isfinite(cfg.x_e) and math.isfinite(cfg.y_e)):
-        raise ValueError(f"mark (x_e, y_e) = ({cfg.x_e}, {cfg.y_e}) m must be finite")
+    from cosim.scenario import SettingsError, check_number
+    errors = [check_number("x_e [m]", cfg.x_e, -1e3, 1e3), check_number("y_e [m]", cfg.y_e, -1e3, 1e3),
+              check_number("t_t [s]", cfg.t_t, 0.0, P.T_MAX, lo_open=True),
+              None if (isinstance(cfg.t_c, (int, float)) and isinstance(cfg.t_t, (int, float))
+                       and 0 < cfg.t_c < cfg.t_t) else f"t_c = {cfg.t_c} s must satisfy 0 < t_c < t_t = {cfg.t_t} s",
+              check_number("T_dec [s]", cfg.T_dec, 0.0, P.T_MAX),
+              check_number("grid", cfg.n, 10, GRID_MAX, integer=True),
+              check_number("theta0[0] [rad]", cfg.theta0[0], -10, 10), check_number("theta0[1] [rad]", cfg.theta0[1], -10, 10)]
+    errors += [check_number(f"tau_max[{j}] [N m]", t, 0.0, math.inf, lo_open=True) for j, t in enumerate(cfg.tau_max)]
+    errors = [e for e in errors if e]
+    if errors:
+        raise SettingsError("cosim plan", errors)
     reach = cfg.l1 + cfg.l2
     if abs(cfg.x_e) <= reach:
         raise ValueError(f"mark x_e = {cfg.x_e} m lies within the arm's reach |x| <= {reach:.3f} m: "
                          "the planner throws to a vertical plane x = x_e outside it; move the mark "
                          f"to |x_e| > {reach:.3f} m")
-    if not cfg.t_t > 0:
-        raise ValueError(f"t_t = {cfg.t_t} s must be positive")
-    if not 0 < cfg.t_c < cfg.t_t:
-        raise ValueError(f"t_c = {cfg.t_c} s must satisfy 0 < t_c < t_t = {cfg.t_t} s")
-    if cfg.n < 10:
-        raise ValueError(f"grid size n = {cfg.n} too small (use >= 10)")
 
 
 def _no_domain_message(cfg: DesignConfig, b: P.Batch) -> str:
@@ -344,11 +356,11 @@ def figure7(maps_list, weights, path):
 # the paper scenario (SPEC.md section 4)
 # --------------------------------------------------------------------------------------------
 
-PAPER_POINT = (0.265, 0.54)
+PAPER_POINT = (_D["x_r"], _D["y_r"])
 PAPER_T_R = 0.324
 
 
-def t_t_for_sample_grid(x_r, y_r, *, t_c, Ts=0.006, k, t_t_range=(0.3, 2.0), **kwargs) -> float:
+def t_t_for_sample_grid(x_r, y_r, *, t_c, Ts=_D["Ts"], k, t_t_range=(0.3, 2.0), **kwargs) -> float:
     """t_t such that t_r = k Ts at fixed t_c (brentq on a scan of t_t); ValueError if none."""
     from scipy.optimize import brentq
     grid = np.linspace(*t_t_range, 341)
@@ -366,7 +378,7 @@ def t_t_for_sample_grid(x_r, y_r, *, t_c, Ts=0.006, k, t_t_range=(0.3, 2.0), **k
                      f"with t_c = {t_c} s")
 
 
-def scenario_report(*, Ts=0.006, t_c=0.05, x_e=-2.0, y_e=0.5) -> str:
+def scenario_report(*, Ts=_D["Ts"], t_c=_D["t_c"], x_e=_D["x_e"], y_e=_D["y_e"]) -> str:
     """SPEC.md section 4: the planned t_r at the paper's release point for t_t = 0.7 and 0.8 s."""
     x_r, y_r = PAPER_POINT
     kw = dict(x_e=x_e, y_e=y_e)
@@ -412,14 +424,14 @@ def scenario_report(*, Ts=0.006, t_c=0.05, x_e=-2.0, y_e=0.5) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# `cosim plan`
+# `cosim plan` (the command line is cosim.cli; these are its arguments and its work)
 # --------------------------------------------------------------------------------------------
 
-def configure_plan(parser: argparse.ArgumentParser):
+def add_arguments(parser):
     d = DesignConfig()
     parser.add_argument("--x-e", type=float, default=d.x_e, help="mark x_e [m] (default %(default)s)")
     parser.add_argument("--y-e", type=float, default=d.y_e, help="mark y_e [m] (default %(default)s)")
-    parser.add_argument("--t-t", type=float, default=0.8,
+    parser.add_argument("--t-t", type=float, default=d.t_t,
                         help="total time t_t = t_r + t_f [s] for Figs. 4-6 and the choice (default %(default)s)")
     parser.add_argument("--t-c", type=float, default=d.t_c,
                         help="t_c = t_r - t_S1, half the release stage [s] (default %(default)s)")
@@ -428,19 +440,19 @@ def configure_plan(parser: argparse.ArgumentParser):
                              "(default %(default)s)")
     parser.add_argument("--snap", type=float, metavar="TS", default=None,
                         help="move t_c so that the planned t_r is a multiple of the sample period TS [s]")
-    parser.add_argument("--grid", type=int, default=d.n, help="grid points per axis (default %(default)s)")
+    parser.add_argument("--grid", type=int, default=d.n, help=f"grid points per axis, 10 to {GRID_MAX} (default %(default)s)")
     parser.add_argument("--tau-max", type=float, nargs=2, default=d.tau_max, metavar=("TAU1", "TAU2"),
                         help="torque limits [N m] for the feasible domain (default %(default)s; 'inf inf' ignores)")
     parser.add_argument("--theta0", type=float, nargs=2, default=d.theta0, metavar=("TH1", "TH2"),
                         help="initial joint angles [rad] (default %(default)s)")
     parser.add_argument("--fig7-t-t", type=float, nargs="+", default=[0.7, 0.8], metavar="T_T",
-                        help="t_t values of the Fig. 7 panels (default %(default)s)")
+                        help="t_t values of the Fig. 7 panels (default %(default)s, the paper's)")
     parser.add_argument("--out", default="runs/plan", help="directory for the figures (default %(default)s)")
     parser.add_argument("--no-figures", action="store_true", help="only print the choice")
     parser.add_argument("--write-toml", metavar="FILE", default=None,
-                        help="write the choice as a [controller] table (x_r, y_r, t_t, t_c, x_e, y_e)")
+                        help="write the choice as a scenario file (mark, start pose, release point, timing)")
     parser.add_argument("--scenario", action="store_true",
-                        help="print the paper scenario of SPEC.md section 4 (t_r at p_r = [0.265, 0.54] m)")
+                        help="print the paper scenario's planned release times (p_r = [0.265, 0.54] m)")
 
 
 def _config_from_args(args, t_t) -> DesignConfig:
@@ -448,14 +460,32 @@ def _config_from_args(args, t_t) -> DesignConfig:
                         tau_max=tuple(args.tau_max), theta0=tuple(args.theta0))
 
 
-def run_plan(args) -> int:
+def _check_args(args) -> None:
+    from cosim.scenario import SettingsError, check_number
     if not 0.0 <= args.weight <= 1.0:
         raise ValueError(f"--weight {args.weight} must lie in [0, 1] (0: max joint speed only, "
                          "1: target error only)")
-    if args.snap is not None and not args.snap > 0:
-        raise ValueError(f"--snap {args.snap}: the sample period must be positive, e.g. --snap 0.006")
+    errors = [
+              None if args.snap is None else check_number("--snap [s]", args.snap, 1e-4, 1.0)]
+    errors += [check_number("--fig7-t-t [s]", t, 0.0, P.T_MAX, lo_open=True) for t in args.fig7_t_t]
+    if len(args.fig7_t_t) > 6:
+        errors.append(f"--fig7-t-t has {len(args.fig7_t_t)} values; at most 6 panels")
+    errors = [e for e in errors if e]
+    if errors:
+        raise SettingsError("cosim plan", errors)
+    if args.write_toml:
+        from cosim.cli import _writable_file
+        _writable_file(Path(args.write_toml), "--write-toml")
+    if not args.no_figures:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file, not a folder")
+
+
+def run_from_args(args) -> int:
+    _check_args(args)
     if args.scenario:
-        print(scenario_report(Ts=args.snap or 0.006, t_c=args.t_c, x_e=args.x_e, y_e=args.y_e))
+        print(scenario_report(Ts=args.snap or _D["Ts"], t_c=args.t_c, x_e=args.x_e, y_e=args.y_e))
         print()
     cfg = _config_from_args(args, args.t_t)
     maps = compute_maps(cfg)
@@ -465,7 +495,7 @@ def run_plan(args) -> int:
                l1=cfg.l1, l2=cfg.l2, g=cfg.g)
     if args.snap is not None:
         t_c = P.t_c_for_sample_grid(x_r, y_r, Ts=args.snap, t_c=args.t_c, **pkw)
-    plan = P.plan_throw(x_r, y_r, t_c=t_c, Ts=args.snap or 0.006, **pkw)
+    plan = P.plan_throw(x_r, y_r, t_c=t_c, Ts=args.snap or _D["Ts"], **pkw)
     iy, ix = int(np.argmin(abs(maps.y - y_r))), int(np.argmin(abs(maps.x - x_r)))
     print(f"cosim plan: mark [{cfg.x_e:g}, {cfg.y_e:g}] m, t_t = {cfg.t_t:g} s, weight w = {args.weight:g} "
           f"(J = w e_norm + (1 - w) w_norm, each normalised by its min/max over the feasible domain)")
@@ -484,35 +514,40 @@ def run_plan(args) -> int:
         print("  warning: the planned torque exceeds tau_max (the FMU would refuse this plan); "
               "change --snap/--t-c or --weight")
     if not args.no_figures:
-        os.makedirs(args.out, exist_ok=True)
-        figure4(maps, os.path.join(args.out, "fig4_domain.png"))
-        figure5(maps, os.path.join(args.out, "fig5_max_joint_speed.png"))
-        figure6a(maps, os.path.join(args.out, "fig6a_error_position.png"))
-        figure6b(maps, os.path.join(args.out, "fig6b_error_velocity.png"))
-        panels = []
-        for tt in args.fig7_t_t:
-            try:
-                panels.append(maps if tt == cfg.t_t else compute_maps(_config_from_args(args, tt)))
-            except ValueError as exc:
-                print(f"  Fig. 7: no panel for t_t = {tt:g} s: {exc}")
-        if panels:
-            figure7(panels, WEIGHTS, os.path.join(args.out, "fig7_release_points.png"))
-        print(f"  figures written to {args.out}/")
+        write_figures(maps, args, cfg)
     if args.write_toml:
         write_toml(args.write_toml, plan, Ts=args.snap, weight=args.weight)
         print(f"  throw settings written to {args.write_toml}")
     return 0
 
 
+def write_figures(maps: Maps, args, cfg: DesignConfig) -> None:
+    os.makedirs(args.out, exist_ok=True)
+    figure4(maps, os.path.join(args.out, "fig4_domain.png"))
+    figure5(maps, os.path.join(args.out, "fig5_max_joint_speed.png"))
+    figure6a(maps, os.path.join(args.out, "fig6a_error_position.png"))
+    figure6b(maps, os.path.join(args.out, "fig6b_error_velocity.png"))
+    panels = []
+    for tt in args.fig7_t_t:
+        try:
+            panels.append(maps if tt == cfg.t_t else compute_maps(_config_from_args(args, tt)))
+        except ValueError as exc:
+            print(f"  Fig. 7: no panel for t_t = {tt:g} s: {exc}")
+    if panels:
+        figure7(panels, WEIGHTS, os.path.join(args.out, "fig7_release_points.png"))
+    print(f"  figures written to {args.out}/")
+
+
 def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
-    """The choice as a [controller] table usable directly as throw settings."""
-    lines = [f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s",
-             "[controller]",
-             f"x_r = {plan.x_r!r}", f"y_r = {plan.y_r!r}", f"t_t = {plan.t_t!r}", f"t_c = {plan.t_c!r}",
-             f"x_e = {plan.x_e!r}", f"y_e = {plan.y_e!r}"]
+    """The choice as a scenario file: [scenario] mark and start pose (and the sample period, given
+    Ts), [controller] release point and timing, usable directly as --config of a throw."""
+    import tomli_w
+    from cosim.master import atomic_write
+    scenario = {"mark_x_m": plan.x_e, "mark_y_m": plan.y_e, "theta1_0_rad": plan.theta0[0],
+                "theta2_0_rad": plan.theta0[1]}
     if Ts is not None:
-        lines.append(f"Ts = {float(Ts)!r}")
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    with open(path, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        scenario["sample_period_s"] = float(Ts)
+    controller = {"x_r": plan.x_r, "y_r": plan.y_r, "t_t": plan.t_t, "t_c": plan.t_c}
+    text = (f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s\n"
+            + tomli_w.dumps({"scenario": scenario, "controller": controller}))
+    atomic_write(Path(path), lambda f: f.write(text.encode()))

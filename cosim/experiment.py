@@ -1,23 +1,26 @@
-"""One throw and the paper experiment (Sec. 5): 10 throws with the nominal compensator and the
-planned release time, then 10 with the proposed controller (adaptation + release-time
-modification), estimates carried from throw to throw. Writes traces, Table 1 and Fig. 9."""
+"""The paper experiment (Sec. 5) as a campaign of one point: n throws with the nominal compensator
+and the planned release time, n with the paper's proposed controller exactly as published, and n
+with our proposed controller (the paper's plus the extensions that are on by default), estimates
+carried from throw to throw. Writes Table 1, Fig. 9, the traces and the rows of every throw into
+a run folder (cosim.runs), throw by throw, so an interrupted experiment loses nothing and resumes.
+"""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import sys
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from cosim import master
-from cosim.master import ControllerFMU, ThrowResult
-from cosim.scenario import Scenario, check_with_fmu, load_scenario
+from cosim import runner
+from cosim.runs import RunFolder, write_text
 
-MODES = {"nominal": 0, "adaptive": 1, "proposed": 2}
+SERIES = ("nominal", "paper", "proposed")
+LABELS = {"nominal": "Nominal", "paper": "Paper's proposed", "proposed": "Proposed (ours)"}
+OUTPUTS = ("traces", "table1.md", "table1.csv", "summary.json", "fig9.png", "results.parquet")
 # Table 1 of the paper: nominal measured; proposed predicted, measured (m)
 PAPER_TABLE1 = {
     "nominal_release": 0.324, "proposed_release": 0.312,
@@ -36,263 +39,191 @@ def mean_std(values) -> tuple[float, float]:
     return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
 
 
-class Progress:
-    """A one-line progress bar on stderr (silent when not a terminal unless forced)."""
-
-    def __init__(self, total: int, enabled: bool = True, width: int = 30):
-        self.total, self.done, self.width = total, 0, width
-        self.enabled = enabled
-        self.t0 = time.perf_counter()
-
-    def update(self, label: str):
-        self.done += 1
-        if not self.enabled:
-            return
-        filled = int(self.width * self.done / self.total)
-        elapsed = time.perf_counter() - self.t0
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} "
-                         f"{label:<28} {elapsed:6.1f} s")
-        if self.done == self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+def experiment_series(scenario, names=SERIES) -> list[runner.Series]:
+    """One series per controller at the single point of the experiment (its seed is the
+    experiment's seed, so throw i of every controller sees the same disturbance)."""
+    return [runner.Series(point=0, controller=name, preset=dict(runner.PRESETS[name]), seed=scenario.experiment.seed,
+                          n_throws=scenario.experiment.n_throws, record=True) for name in names]
 
 
-def make_plant(scenario: Scenario, throw_index: int | None):
-    """The plant for one throw: the scenario's config with the seeded disturbance of throw
-    `throw_index` (None: undisturbed). Throw i of every controller sees the same realisation,
-    so the comparison between controllers is paired."""
-    from plant import ArmPlant
-    if throw_index is None:
-        return ArmPlant(scenario.plant)
-    rng = np.random.default_rng([scenario.experiment.seed, throw_index])
-    return ArmPlant(scenario.disturbance.sample(rng).apply(scenario.plant))
+def trace_path(folder: Path, controller: str, throw: int) -> Path:
+    return Path(folder) / "traces" / f"{controller}_{throw + 1:02d}.csv"
 
 
 @dataclass
-class ThrowRecord:
-    controller: str
-    index: int
-    result: ThrowResult
-    params: dict = field(default_factory=dict)
+class ExperimentResult:
+    """What an experiment run left in its folder: the rows of the finished throws (sorted by
+    controller and throw), whether the run is complete, and its summary."""
+    folder: Path
+    rows: list
+    complete: bool
+    summary: dict
+
+    def series(self, name: str) -> list:
+        return [r for r in self.rows if r["controller"] == name]
+
+    def table1_markdown(self) -> str:
+        return table1_markdown(self.rows, self.n_throws)
+
+    @property
+    def n_throws(self) -> int:
+        return self.summary.get("n_throws", 0)
 
 
-class ExperimentInterrupted(RuntimeError):
-    """A throw failed; `results` holds the throws completed before it."""
-
-    def __init__(self, message: str, results: dict):
-        super().__init__(message)
-        self.results = results
+# --- reports ---------------------------------------------------------------------------------------
+def sorted_rows(rows) -> list:
+    order = {name: i for i, name in enumerate(SERIES)}
+    return sorted(rows, key=lambda r: (r["point"], order.get(r["controller"], 99), r["controller"], r["throw"]))
 
 
-def run_series(scenario: Scenario, controller: ControllerFMU, name: str, *, progress: Progress | None = None,
-               record: bool = True, into: list | None = None) -> list[ThrowRecord]:
-    """`n_throws` throws of one controller; the proposed/adaptive ones carry their estimates over.
-    Each finished throw is appended to `into` at once, so a later failure loses nothing before it."""
-    mode = MODES[name]
-    params = scenario.controller_parameters(mode)
-    records = [] if into is None else into
-    for i in range(scenario.experiment.n_throws):
-        plant = make_plant(scenario, i)
-        result = master.run_throw(controller, plant, params, t_max=scenario.experiment.t_max, record=record)
-        records.append(ThrowRecord(name, i + 1, result, dict(params)))
-        if mode != 0:
-            params = dict(params)
-            params.update({f"{k}_0": v for k, v in result.final_estimates.items()})
-        if progress:
-            progress.update(f"{name} throw {i + 1}")
-    return records
-
-
-def paper_experiment(scenario: Scenario | None = None, *, progress: bool = True, record: bool = True,
-                     fmi_version: int = 2):
-    """The experiment of Sec. 5: returns {"nominal": [...], "proposed": [...]} ThrowRecords.
-    fmi_version: run the controller as its FMI 2.0 or its FMI 3.0 FMU (same sources)."""
-    from cosim.fmu import build_fmu
-    scenario = scenario or load_scenario()
-    bar = Progress(2 * scenario.experiment.n_throws, enabled=progress)
-    results = {"nominal": [], "proposed": []}
-    with ControllerFMU(build_fmu(fmi_version=fmi_version)) as controller:
-        for name in results:
-            try:
-                run_series(scenario, controller, name, progress=bar, record=record, into=results[name])
-            except (RuntimeError, ValueError) as exc:
-                raise ExperimentInterrupted(f"{name} throw {len(results[name]) + 1} failed: {exc}", results) from exc
-    return results
-
-
-# --- reports -------------------------------------------------------------------------------------
-TABLE1_FIELDS = ("no", "nominal_release_s", "nominal_measured_m", "proposed_release_s",
-                 "proposed_predicted_m", "proposed_measured_m")
-
-
-def table1_rows(results) -> list[dict]:
+def table1_rows(rows, n_throws: int) -> list[dict]:
     """One row per throw number; a throw that was not run (an interrupted experiment) is NaN."""
-    from itertools import zip_longest
-    rows = []
-    for i, (nom, pro) in enumerate(zip_longest(results["nominal"], results["proposed"])):
-        nan = math.nan
-        rows.append({"no": i + 1,
-                     "nominal_release_s": nom.result.release_time if nom else nan,
-                     "nominal_measured_m": nom.result.target_error if nom else nan,
-                     "proposed_release_s": pro.result.release_time if pro else nan,
-                     "proposed_predicted_m": pro.result.predicted_error if pro else nan,
-                     "proposed_measured_m": pro.result.target_error if pro else nan})
-    return rows
+    by = {(r["controller"], r["throw"]): r for r in rows}
+    out = []
+    for i in range(n_throws):
+        row = {"no": i + 1}
+        for name in SERIES:
+            r = by.get((name, i))
+            row[f"{name}_release_s"] = r["release_s"] if r else math.nan
+            row[f"{name}_predicted_m"] = r["predicted_error_m"] if r else math.nan
+            row[f"{name}_measured_m"] = r["target_error_m"] if r else math.nan
+        out.append(row)
+    return out
 
 
 def _fmt(v, digits=3):
     return "miss" if not np.isfinite(v) else f"{v:+.{digits}f}"
 
 
-def table1_markdown(results) -> str:
-    rows = table1_rows(results)
-    out = ["| No. | Nominal release (s) | Nominal measured (m) | Proposed release (s) | Proposed predicted (m) "
-           "| Proposed measured (m) |", "|---|---|---|---|---|---|"]
-    for r in rows:
-        nom = (f"{r['nominal_release_s']:.3f} | {_fmt(r['nominal_measured_m'])}"
-               if np.isfinite(r["nominal_release_s"]) else "not run | not run")
-        pro = (f"{r['proposed_release_s']:.3f} | {_fmt(r['proposed_predicted_m'])} | {_fmt(r['proposed_measured_m'])}"
-               if np.isfinite(r["proposed_release_s"]) else "not run | not run | not run")
-        out.append(f"| {r['no']} | {nom} | {pro} |")
+def _ms(values) -> str:
+    m, s = mean_std(values)
+    return "n/a" if not np.isfinite(m) else f"{m:+.3f} ± {s:.3f}"
 
-    def ms(key):
-        m, s = mean_std([r[key] for r in rows])
-        return f"{m:+.3f} ± {s:.3f}"
-    out.append(f"| mean ± std | {mean_std([r['nominal_release_s'] for r in rows])[0]:.3f} | {ms('nominal_measured_m')} | "
-               f"{mean_std([r['proposed_release_s'] for r in rows])[0]:.3f} | {ms('proposed_predicted_m')} | "
-               f"{ms('proposed_measured_m')} |")
+
+def table1_markdown(rows, n_throws: int) -> str:
+    """Table 1 beside the paper's figures: release time, predicted and measured target error of
+    each controller per throw, mean ± sample std, and the paper's row."""
+    t = table1_rows(rows, n_throws)
+    head = ["No."]
+    for name in SERIES:
+        head += [f"{LABELS[name]} release (s)"] + ([] if name == "nominal" else [f"{LABELS[name]} predicted (m)"]) \
+            + [f"{LABELS[name]} measured (m)"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def cells(r, name):
+        if not np.isfinite(r[f"{name}_release_s"]):
+            return ["not run"] * (2 if name == "nominal" else 3)
+        c = [f"{r[f'{name}_release_s']:.4f}"]
+        if name != "nominal":
+            c.append(_fmt(r[f"{name}_predicted_m"]))
+        return c + [_fmt(r[f"{name}_measured_m"])]
+
+    for r in t:
+        out.append("| " + " | ".join([str(r["no"])] + sum((cells(r, n) for n in SERIES), [])) + " |")
+    mean = ["mean ± std"]
+    for name in SERIES:
+        mean.append(f"{mean_std([r[f'{name}_release_s'] for r in t])[0]:.4f}")
+        if name != "nominal":
+            mean.append(_ms([r[f"{name}_predicted_m"] for r in t]))
+        mean.append(_ms([r[f"{name}_measured_m"] for r in t]))
+    out.append("| " + " | ".join(mean) + " |")
     p = PAPER_TABLE1
     pm = {k: mean_std(p[k]) for k in ("nominal", "proposed_predicted", "proposed_measured")}
-    out.append(f"| paper | {p['nominal_release']:.3f} | {pm['nominal'][0]:+.2f} ± {pm['nominal'][1]:.2f} | "
-               f"{p['proposed_release']:.3f} | {pm['proposed_predicted'][0]:+.2f} ± {pm['proposed_predicted'][1]:.2f} | "
-               f"{pm['proposed_measured'][0]:+.2f} ± {pm['proposed_measured'][1]:.2f} |")
+    paper = ["paper", f"{p['nominal_release']:.3f}", f"{pm['nominal'][0]:+.2f} ± {pm['nominal'][1]:.2f}",
+             f"{p['proposed_release']:.3f}", f"{pm['proposed_predicted'][0]:+.2f} ± {pm['proposed_predicted'][1]:.2f}",
+             f"{pm['proposed_measured'][0]:+.2f} ± {pm['proposed_measured'][1]:.2f}", "", "", ""]
+    out.append("| " + " | ".join(paper) + " |")
     return "\n".join(out) + "\n"
 
 
-def fig9_throw(results):
+def table1_csv(rows, n_throws: int) -> str:
+    t = table1_rows(rows, n_throws)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(t[0]) if t else ["no"], lineterminator="\n")
+    w.writeheader()
+    w.writerows(t)
+    return buf.getvalue()
+
+
+def summary(rows, scenario_source: str, n_throws: int) -> dict:
+    """Deterministic (a function of the rows only), so an interrupted and resumed run gives the
+    same bytes as an uninterrupted one."""
+    s = {"settings": "settings.toml", "n_throws": n_throws, "throws": []}
+    for r in rows:
+        s["throws"].append({k: v for k, v in r.items() if k not in ("point", "seed")})
+    for name in SERIES:
+        m, sd = mean_std([r["target_error_m"] for r in rows if r["controller"] == name])
+        a = [abs(r["target_error_m"]) for r in rows if r["controller"] == name]
+        s[f"{name}_mean_m"], s[f"{name}_std_m"] = m, sd
+        s[f"{name}_mean_abs_m"] = mean_std(a)[0]
+        s[f"{name}_done"] = len(a)
+    return s
+
+
+def fig9_key(rows):
     """The proposed throw that Fig. 9 shows: the first whose release time was modified (as in the
     paper's figure), else the first one."""
-    pro = [r for r in results.get("proposed", []) if len(r.result.data)]
-    for rec in pro:
-        if abs(rec.result.release_time - rec.result.planned_release_time) > 1e-9:
-            return rec
+    pro = [r for r in rows if r["controller"] == "proposed"]
+    for r in pro:
+        if abs(r["release_s"] - r["planned_release_s"]) > 1e-9:
+            return r
     return pro[0] if pro else None
 
 
-def write_reports(results, scenario: Scenario, out: Path) -> dict:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "traces").mkdir(exist_ok=True)
-    (out / "settings.toml").write_text(scenario.to_toml())
-    for series in results.values():
-        for rec in series:
-            if len(rec.result.data):
-                rec.result.write_csv(out / "traces" / f"{rec.controller}_{rec.index:02d}.csv")
-    rows = table1_rows(results)
-    with open(out / "table1.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=TABLE1_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    md = table1_markdown(results)
-    (out / "table1.md").write_text("# Table 1: target error per throw (e = y_e - y_hit)\n\n" + md)
-    summary = {"settings": scenario.source, "throws": []}
-    for series in results.values():
-        for rec in series:
-            r = rec.result
-            summary["throws"].append({"controller": rec.controller, "no": rec.index,
-                                      "planned_release_s": r.planned_release_time, "release_s": r.release_time,
-                                      "predicted_error_m": r.predicted_error, "target_error_m": r.target_error,
-                                      "flight": r.flight, "final_estimates": r.final_estimates,
-                                      "t_c_s": rec.params.get("t_c")})
-    for key, series in (("nominal", "nominal"), ("proposed", "proposed")):
-        m, s = mean_std([rec.result.target_error for rec in results[series]])
-        summary[f"{key}_mean_m"], summary[f"{key}_std_m"] = m, s
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    shown = fig9_throw(results)
-    if shown is not None:
+def write_reports(folder: Path, rows, scenario) -> dict:
+    """Table 1 (markdown, CSV), summary.json, results.parquet and Fig. 9 from the rows written so far."""
+    from cosim.results import write_parquet
+    folder = Path(folder)
+    rows = sorted_rows(rows)
+    n = scenario.experiment.n_throws
+    write_text(folder / "table1.csv", table1_csv(rows, n))
+    write_text(folder / "table1.md", "# Table 1: target error per throw (e = y_e - y_hit)\n\n" + table1_markdown(rows, n))
+    summ = summary(rows, scenario.source, n)
+    write_text(folder / "summary.json", json.dumps(summ, indent=2) + "\n")
+    if rows:
+        write_parquet(rows, folder / "results.parquet")
+    shown = fig9_key(rows)
+    if shown is not None and trace_path(folder, "proposed", shown["throw"]).is_file():
         from cosim.figures import fig9
-        fig9(shown, out / "fig9.png")
-    return summary
+        from cosim.master import read_trace
+        trace = read_trace(trace_path(folder, "proposed", shown["throw"]))
+        params = scenario.controller_parameters(runner.PRESETS["proposed"])
+        fig9(trace, shown, params, folder / "fig9.png")
+    return summ
 
 
-# --- command line ------------------------------------------------------------------------------
-def _common(parser):
-    parser.add_argument("--config", metavar="TOML", help="scenario file; keys not given keep the paper defaults")
-    parser.add_argument("--seed", type=int, help="seed of the disturbance model (overrides [experiment] seed)")
-    parser.add_argument("--out", help="output folder (overrides [experiment] out)")
-    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2,
-                        help="run the controller FMU for FMI 2.0 (fmus/ThrowController.fmu) or 3.0 (ThrowController3.fmu)")
+def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = False, force: bool = False,
+        progress: bool = True, workers: int = 1, scheduler: str | None = None, names=SERIES) -> ExperimentResult:
+    """Run (or resume) the experiment into its folder; returns what the folder holds. Interrupted
+    (SIGINT/SIGTERM: runner.RunInterrupted) or failed runs leave a valid folder marked
+    "interrupted"/"failed" with every finished throw and the reports of those, then re-raise."""
+    out = Path(out or scenario.experiment.out)
+    series = experiment_series(scenario, names)
+    tables = scenario.tables()
 
+    def keep_trace(s, res):
+        columns, units, data = res.trace
+        from cosim.master import ThrowResult
+        ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(trace_path(out, s.controller, res.row["throw"]))
 
-def _load(args) -> Scenario:
-    from fmpy import read_model_description
-    from cosim.fmu import build_fmu
-    fmu = build_fmu(fmi_version=args.fmi)
-    scenario = load_scenario(args.config, model_description=read_model_description(str(fmu)))
-    if args.seed is not None:
-        scenario.experiment.seed = args.seed
-        scenario.experiment.__post_init__()
-    if args.out is not None:
-        scenario.experiment.out = args.out
-    check_with_fmu(scenario, fmu)
-    return scenario
-
-
-def configure_experiment(parser):
-    _common(parser)
-    parser.add_argument("--throws", type=int, help="throws per controller (default 10, the paper's)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def run_experiment(args) -> int:
-    scenario = _load(args)
-    if args.throws is not None:
-        scenario.experiment.n_throws = args.throws
-        scenario.experiment.__post_init__()
-    t0 = time.perf_counter()
-    out = Path(scenario.experiment.out)
-    try:
-        results = paper_experiment(scenario, progress=not args.no_progress, fmi_version=args.fmi)
-    except ExperimentInterrupted as exc:
-        done = sum(map(len, exc.results.values()))
-        if done:
-            write_reports(exc.results, scenario, out)
-        raise RuntimeError(f"{exc}\n  the {done} throws done before it are written to {out}/") from None
-    write_reports(results, scenario, out)
-    print(table1_markdown(results))
-    print(f"{2 * scenario.experiment.n_throws} throws in {time.perf_counter() - t0:.1f} s; "
-          f"Table 1, Fig. 9, traces and settings in {out}/")
-    return 0
-
-
-def configure_throw(parser):
-    _common(parser)
-    parser.add_argument("--controller", choices=list(MODES), default="proposed",
-                        help="nominal compensator, adaptive only, or proposed (adaptive + release modification)")
-    parser.add_argument("--throw-index", type=int, default=None,
-                        help="use the disturbance realisation of this throw (default: undisturbed)")
-    parser.add_argument("--trace", metavar="CSV", help="trace file (default OUT/throw.csv)")
-
-
-def run_throw_cli(args) -> int:
-    scenario = _load(args)
-    params = scenario.controller_parameters(MODES[args.controller])
-    from cosim.fmu import build_fmu
-    with ControllerFMU(build_fmu(fmi_version=args.fmi)) as controller:
-        result = master.run_throw(controller, make_plant(scenario, args.throw_index), params, t_max=scenario.experiment.t_max)
-    out = Path(scenario.experiment.out)
-    out.mkdir(parents=True, exist_ok=True)
-    trace = Path(args.trace) if args.trace else out / "throw.csv"
-    result.write_csv(trace)
-    f = result.flight
-    print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, "
-          f"actual {result.release_time:.3f} s")
-    if np.isfinite(result.target_error):
-        print(f"target error e = y_e - y_hit: measured {result.target_error:+.4f} m, "
-              f"predicted {result.predicted_error:+.4f} m")
-    else:
-        print(f"the object did not reach the mark plane: {f}")
-    print(f"trace: {trace}")
-    return 0
-
-
-run_throw = run_throw_cli  # `cosim throw`
+    folder = RunFolder(out, resume=resume, force=force, outputs=OUTPUTS)
+    with folder.open(scenario.to_toml()):
+        (out / "traces").mkdir(exist_ok=True)
+        total = sum(s.n_throws for s in series)
+        try:
+            runner.execute(series, lambda point: tables, fmu_path, folder, workers=workers, scheduler=scheduler,
+                           t_max=scenario.experiment.t_max, on_result=keep_trace, progress=progress)
+        except BaseException as exc:
+            rows = list(folder.rows().values())
+            write_reports(out, rows, scenario)
+            interrupted = isinstance(exc, (runner.RunInterrupted, KeyboardInterrupt))
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            folder.set_status("interrupted" if interrupted else "failed", done=len(rows), total=total, message=message)
+            if interrupted or not isinstance(exc, Exception):
+                raise
+            raise RuntimeError(f"{exc}\n  the {len(rows)} throws done before it are written to {out}/; "
+                               "complete the run with --resume") from exc
+        rows = list(folder.rows().values())
+        summ = write_reports(out, rows, scenario)
+        folder.set_status("complete", done=len(rows), total=total)
+    return ExperimentResult(out, sorted_rows(rows), True, summ)

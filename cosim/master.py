@@ -13,7 +13,9 @@ So the torque over [t_k, t_k+1) comes from the measurements at t_k (Gauss-Seidel
 from __future__ import annotations
 
 import ctypes
+import json
 import math
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -56,10 +58,7 @@ class ControllerFMU:
     reuse one instance (estimates are carried by the caller as parameters).
     """
 
-    def __init__(self, fmu_path: str | Path | None = None, instance_name: str = "controller"):
-        if fmu_path is None:
-            from cosim.fmu import build_fmu
-            fmu_path = build_fmu()
+    def __init__(self, fmu_path: str | Path, instance_name: str = "controller", tmp_dir: str | Path | None = None):
         fmu_path = Path(fmu_path)
         if not fmu_path.is_file():
             raise FileNotFoundError(f"controller FMU not found: {fmu_path} (build it with `cosim build`)")
@@ -69,7 +68,7 @@ class ControllerFMU:
         if self.fmi_version not in (2, 3):
             raise ValueError(f"{fmu_path}: FMI {self.model_description.fmiVersion} is not supported (2.0 or 3.0)")
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="throwctl_"))
+        self._unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="throwctl_", dir=tmp_dir))
         self.messages: list[str] = []
         args = dict(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
                     modelIdentifier=self.model_description.coSimulation.modelIdentifier, instanceName=instance_name)
@@ -232,12 +231,17 @@ class ControllerFMU:
         return into
 
     def close(self):
+        if self.slave is None:
+            return
         try:
             self.slave.terminate()
         except Exception:  # noqa: BLE001 - terminate may be illegal in the current state
             pass
-        self.slave.freeInstance()
-        shutil.rmtree(self._unzipdir, ignore_errors=True)
+        try:
+            self.slave.freeInstance()
+        finally:
+            self.slave = None
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
 
     def __enter__(self):
         return self
@@ -263,13 +267,55 @@ class ThrowResult:
     final_estimates: dict = field(default_factory=dict)
     planned_release_time: float = math.nan
     log: list[str] = field(default_factory=list)
+    saturated_samples: int = 0        # samples whose torque the controller saturated
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
 
-    def write_csv(self, path: str | Path):
-        header = ",".join(f"{c} [{u}]" if u else c for c, u in zip(self.columns, self.units))
-        np.savetxt(path, self.data, delimiter=",", header=header, comments="", fmt="%.17g")
+    def write_csv(self, path: str | Path) -> Path:
+        """The trace in fmpy's CSV convention (quoted column names, `time` first, one row per
+        sample, readable by fmpy.util.read_csv and plottable with fmpy.util.plot_result) and its
+        units beside it in `<name>.units.json`. Written atomically (temporary file, rename)."""
+        path = Path(path)
+        header = ",".join(f'"{c}"' for c in self.columns)
+        atomic_write(path, lambda f: np.savetxt(f, self.data, delimiter=",", header=header, comments="", fmt="%.17g"))
+        units = json.dumps(dict(zip(self.columns, self.units)), indent=1)
+        atomic_write(units_path(path), lambda f: f.write(units.encode()))
+        return path
+
+
+def read_trace(path: str | Path) -> ThrowResult:
+    """A trace written by ThrowResult.write_csv (its columns, units and data; the outcome fields
+    are NaN: they live in the run's rows)."""
+    path = Path(path)
+    with open(path) as f:
+        columns = [c.strip().strip('"') for c in f.readline().rstrip("\n").split(",")]
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    try:
+        units_of = json.loads(units_path(path).read_text())
+    except (OSError, ValueError):
+        units_of = {}
+    return ThrowResult(columns, [units_of.get(c, "") for c in columns], data, math.nan, math.nan, math.nan)
+
+
+def units_path(trace: Path) -> Path:
+    """The units sidecar of a trace CSV."""
+    return trace.with_name(trace.stem + ".units.json")
+
+
+def atomic_write(path: Path, write) -> None:
+    """Write a file so that it is either complete or absent: `write(f)` fills a temporary file in
+    the same folder (binary mode), which is then renamed over `path`; the temporary file is removed
+    on every failure."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 # plant trace columns: PlantState fields (true state) with their units
@@ -320,12 +366,12 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     if flight.status in ("held", "pending"):
         flight = plant.finish_flight()
     est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
-    e_pred, t_plan = controller.get(["e_y_pred", "t_r_plan"])
+    e_pred, t_plan, n_sat = controller.get(["e_y_pred", "t_r_plan", "sat_count"])
     target = flight.target_error if flight.target_error is not None else math.nan
     return ThrowResult(columns=columns, units=units, data=data[:n] if record else data,
                        release_time=released_at, predicted_error=e_pred, target_error=target,
                        flight=_as_dict(flight), final_estimates=est, planned_release_time=t_plan,
-                       log=list(controller.messages))
+                       log=list(controller.messages), saturated_samples=int(n_sat))
 
 
 def _as_dict(flight) -> dict:

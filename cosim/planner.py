@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cosim.paper import design_defaults, nominal_phi
+
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1
 STATUS_NO_SOLUTION = 2
@@ -50,18 +52,19 @@ TOL = 1e-12  # design.md section 2: tolerance on the validity comparisons and fo
 NEWTON_STEPS = 4
 SINGULAR_TOL = 1e-9  # |sin(theta2 - theta1)| below this: stretched/folded arm, treated as unreachable
 
-# Nominal rigid-model parameters a = [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2] (SPEC.md section 2) used
-# for the torque check when the caller gives none: the controller FMU's default initial
-# estimates (two 1 kg, 0.304 m links as uniform rods, 0.01 kg rotor inertia, light friction).
-# Pass `phi=` (e.g. from plant.rigid_parameters) for other values.
-NOMINAL_PHI = (0.0462, 0.1332, 4.47, 0.05, 0.1, 0.0408, 1.49, 0.05, 0.1)
+# Defaults of the keyword arguments: the paper scenario (cosim/data/paper.toml, via cosim.paper).
+# The rigid-model parameters a = [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2] of the torque check default to
+# the paper scenario's nominal model (phi=None); pass `phi=` for other values.
+_D = design_defaults()
+T_MAX = 60.0       # s: upper bound of t_t and T_dec (the torque check's grid grows with them)
+TS_MIN = 1e-4      # s: smallest sample period of the torque check's grid
 
 
 # --------------------------------------------------------------------------------------------
 # kinematics
 # --------------------------------------------------------------------------------------------
 
-def inverse_kinematics(x, y, l1=0.304, l2=0.304):
+def inverse_kinematics(x, y, l1=_D["l1"], l2=_D["l2"]):
     """Release angles with theta1 >= theta2 (elbow angle theta2 - theta1 = -acos(D) <= 0).
 
     Returns (theta1, theta2, reachable); angles are NaN where |D| >= 1."""
@@ -74,12 +77,12 @@ def inverse_kinematics(x, y, l1=0.304, l2=0.304):
     return th1, th1 + delta, reachable
 
 
-def forward_kinematics(th1, th2, l1=0.304, l2=0.304):
+def forward_kinematics(th1, th2, l1=_D["l1"], l2=_D["l2"]):
     """Hand position (Eq. 15)."""
     return l1 * np.cos(th1) + l2 * np.cos(th2), l1 * np.sin(th1) + l2 * np.sin(th2)
 
 
-def hand_velocity(th1, th2, w1, w2, l1=0.304, l2=0.304):
+def hand_velocity(th1, th2, w1, w2, l1=_D["l1"], l2=_D["l2"]):
     """Hand velocity J(q) q' (Eq. 15)."""
     return (-l1 * np.sin(th1) * w1 - l2 * np.sin(th2) * w2,
             l1 * np.cos(th1) * w1 + l2 * np.cos(th2) * w2)
@@ -173,8 +176,8 @@ class Batch:
     y_r: np.ndarray
 
 
-def solve(x_r, y_r, *, x_e=-2.0, y_e=0.5, t_t=0.8, t_c=0.02, l1=0.304, l2=0.304, g=9.81,
-          theta0=(0.0, 0.0), T_dec=0.0) -> Batch:
+def solve(x_r, y_r, *, x_e=_D["x_e"], y_e=_D["y_e"], t_t=_D["t_t"], t_c=_D["t_c"], l1=_D["l1"],
+          l2=_D["l2"], g=_D["g"], theta0=_D["theta0"], T_dec=0.0) -> Batch:
     """Vectorised planner (docs/design.md section 2); all numeric arguments broadcast."""
     x_r, y_r, x_e, y_e, t_t, t_c, l1, l2, g, T_dec_in = np.broadcast_arrays(
         *(np.asarray(v, float) for v in (x_r, y_r, x_e, y_e, t_t, t_c, l1, l2, g, T_dec)))
@@ -291,8 +294,10 @@ def reference_arrays(theta0, t_start, T_acc, omega, t_S2, T_dec, t):
     return q, qd, qdd
 
 
-def rigid_torque(q, qd, qdd, phi=NOMINAL_PHI):
-    """tau = Y(q, q', q'') a of SPEC.md section 2 (sgn(0) = 0).  q, qd, qdd: (..., 2)."""
+def rigid_torque(q, qd, qdd, phi=None):
+    """tau = Y(q, q', q'') a of the rigid model (docs/paper.md, Eq. 1-2; sgn(0) = 0).  q, qd, qdd:
+    (..., 2); phi in the order [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2], None: the paper's nominal model."""
+    phi = nominal_phi() if phi is None else phi
     M12, M11, Mg1, D1, F1, M22, Mg2, D2, F2 = (np.asarray(p, float) for p in phi)
     th1, th2 = q[..., 0], q[..., 1]
     w1, w2 = qd[..., 0], qd[..., 1]
@@ -319,7 +324,7 @@ def batch_reference(batch: Batch, t):
 STAGE_NODES = 17   # torque check points per acceleration/deceleration stage (as the FMU)
 
 
-def batch_max_torque(batch: Batch, *, phi=NOMINAL_PHI, n_nodes=None, Ts=0.006):
+def batch_max_torque(batch: Batch, *, phi=None, n_nodes=None, Ts=_D["Ts"]):
     """max_t |tau_j| along each planned trajectory with the rigid model `phi`, shape S + (2,).
 
     n_nodes=None: what the controller FMU checks (docs/design.md section 2): every sample and
@@ -387,7 +392,7 @@ class Plan:
         """End of the deceleration (t_S3)."""
         return self.t_S2 + max(self.T_dec)
 
-    def release_sample(self, Ts: float = 0.006) -> int:
+    def release_sample(self, Ts: float = _D["Ts"]) -> int:
         return int(round(self.t_r / Ts))
 
 
@@ -407,13 +412,15 @@ def _check_inputs(x_r, y_r, x_e, t_t, t_c, l1, l2, g, T_dec):
                          "(t_c = t_r - t_S1 is half the constant-speed release stage)")
     if T_dec < 0:
         raise ValueError(f"T_dec = {T_dec} s must be >= 0 (0 = mirror of the acceleration)")
+    if t_t > T_MAX or T_dec > T_MAX:
+        raise ValueError(f"t_t = {t_t} s and T_dec = {T_dec} s must be at most {T_MAX:g} s")
     if abs(x_e - x_r) < 1e-9:
         raise ValueError(f"x_r = {x_r} m equals x_e = {x_e} m: the object must fly horizontally "
                          "to the mark; move the release point or the mark")
 
 
-def plan_throw(x_r, y_r, *, x_e=-2.0, y_e=0.5, t_t=0.8, t_c, l1=0.304, l2=0.304, g=9.81,
-               theta0=(0.0, 0.0), T_dec=0.0, phi=NOMINAL_PHI, Ts=0.006) -> Plan:
+def plan_throw(x_r, y_r, *, x_e=_D["x_e"], y_e=_D["y_e"], t_t=_D["t_t"], t_c, l1=_D["l1"], l2=_D["l2"],
+               g=_D["g"], theta0=_D["theta0"], T_dec=0.0, phi=None, Ts=_D["Ts"]) -> Plan:
     """Plan one throw from release point (x_r, y_r) to the mark (x_e, y_e) in total time t_t.
 
     Raises ValueError saying what failed and what to change.  `phi` (nominal rigid-model
@@ -441,6 +448,8 @@ def plan_throw(x_r, y_r, *, x_e=-2.0, y_e=0.5, t_t=0.8, t_c, l1=0.304, l2=0.304,
                          "away from its release angle, or an acceleration stage of length <= 0); "
                          "decrease t_c, change t_t or pick a point inside the throwable domain "
                          "(`cosim plan`)")
+    if not (isinstance(Ts, (int, float)) and TS_MIN <= Ts <= 1.0):
+        raise ValueError(f"Ts = {Ts!r} s must lie in [{TS_MIN:g}, 1] s")
     tau = batch_max_torque(b, phi=phi, Ts=Ts)
     tup = lambda a: (float(a[0]), float(a[1]))
     return Plan(x_r=x_r, y_r=y_r, x_e=x_e, y_e=y_e, t_t=t_t, t_c=t_c, l1=l1, l2=l2, g=g,
@@ -465,7 +474,7 @@ def eq18_residual(plan: Plan) -> float:
     return plan.t_t - (plan.t_f + 2 * max(r) - plan.t_c)
 
 
-def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> float:
+def t_c_for_sample_grid(x_r, y_r, *, Ts=_D["Ts"], k=None, t_c0=_D["t_c"], **kwargs) -> float:
     """t_c such that the planned release time is exactly k samples, t_r = k * Ts (to 1e-12 s).
 
     kwargs are plan_throw's (x_e, y_e, t_t, l1, l2, g, theta0, T_dec); a `t_c` among them is
@@ -475,9 +484,11 @@ def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> f
     plans and refines the one nearest t_c0 with brentq.  Raises ValueError if no t_c works."""
     from scipy.optimize import brentq
 
-    if not Ts > 0:
-        raise ValueError(f"Ts = {Ts} s must be positive")
-    t_t = float(kwargs.get("t_t", 0.8))
+    if not (isinstance(Ts, (int, float)) and TS_MIN <= Ts <= 1.0):
+        raise ValueError(f"Ts = {Ts!r} s must lie in [{TS_MIN:g}, 1] s")
+    t_t = float(kwargs.get("t_t", _D["t_t"]))
+    if not 0 < t_t <= T_MAX:
+        raise ValueError(f"t_t = {t_t} s must lie in (0, {T_MAX:g}] s")
     t_c0 = float(kwargs.pop("t_c", t_c0))
     kwargs["t_t"] = t_t
     skw = {key: v for key, v in kwargs.items() if key != "phi"}
@@ -525,8 +536,14 @@ def t_c_for_sample_grid(x_r, y_r, *, Ts=0.006, k=None, t_c0=0.02, **kwargs) -> f
                      "choose another k, t_t or release point")
 
 
-def plan_on_grid(x_r, y_r, *, Ts=0.006, k=None, **kwargs) -> Plan:
+def plan_on_grid(x_r, y_r, *, Ts=_D["Ts"], k=None, **kwargs) -> Plan:
     """plan_throw with t_c from t_c_for_sample_grid (kwargs go to both)."""
     t_c = t_c_for_sample_grid(x_r, y_r, Ts=Ts, k=k, **kwargs)
     kwargs.pop("t_c", None)
     return plan_throw(x_r, y_r, t_c=t_c, Ts=Ts, **kwargs)
+
+
+def __getattr__(name):
+    if name == "NOMINAL_PHI":   # the paper scenario's nominal model, computed on first use
+        return nominal_phi()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

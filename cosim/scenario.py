@@ -1,6 +1,11 @@
 """Scenario settings: one TOML file with the tables [scenario], [controller], [nominal_model],
-[plant], [disturbance] and [experiment]. The defaults are the paper scenario (`cosim/data/paper.toml`); a
-user file only needs the keys it changes. Everything is checked here, before any throw runs."""
+[plant], [disturbance] and [experiment] (the layout is documented in cosim/data/paper.toml).
+
+The defaults are the paper scenario (`cosim/data/paper.toml`); a user file only needs the keys it
+changes. Every value is checked here, before any throw runs: unknown tables and keys, wrong types
+(a TOML bool for a bool, an integer for an integer, a number for a number, a string for a path),
+values outside their range. All errors of a file are reported at once (`SettingsError`).
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -10,18 +15,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 PAPER_TOML = Path(__file__).with_name("data") / "paper.toml"
-# [scenario] key -> (controller FMU parameter, plant.PlantConfig field): the physical facts written
-# once and handed to both sides (None: that side has no copy)
+TABLES = ("scenario", "controller", "nominal_model", "plant", "disturbance", "experiment")
+
+# [scenario] key -> (controller FMU parameter, plant.PlantConfig field, lower, upper bound): the
+# physical facts written once and handed to both sides (None: that side has no copy)
 FACTS = {
-    "sample_period_s": ("Ts", "sample_period_s"),
-    "link1_length_m": ("l1", "link1_length_m"),
-    "link2_length_m": ("l2", "link2_length_m"),
-    "gravity_m_per_s2": ("g", "gravity_m_per_s2"),
-    "mark_x_m": ("x_e", "target_x_m"),
-    "mark_y_m": ("y_e", "target_y_m"),
-    "theta1_0_rad": ("theta1_0", None),
-    "theta2_0_rad": ("theta2_0", None),
-    "object_mass_kg": (None, None),
+    "sample_period_s": ("Ts", "sample_period_s", 1e-4, 1.0),
+    "link1_length_m": ("l1", "link1_length_m", 1e-3, 10.0),
+    "link2_length_m": ("l2", "link2_length_m", 1e-3, 10.0),
+    "gravity_m_per_s2": ("g", "gravity_m_per_s2", 0.1, 100.0),
+    "mark_x_m": ("x_e", "target_x_m", -1e3, 1e3),
+    "mark_y_m": ("y_e", "target_y_m", -1e3, 1e3),
+    "theta1_0_rad": ("theta1_0", None, -10.0, 10.0),
+    "theta2_0_rad": ("theta2_0", None, -10.0, 10.0),
+    "object_mass_kg": (None, None, 1e-4, 10.0),
 }
 RIGID_NAMES = ("M11", "M12", "M22", "Mg1", "Mg2", "D1", "D2", "F1", "F2")
 # FMU initial-estimate parameter -> the rigid-model parameter it estimates
@@ -30,6 +37,52 @@ ESTIMATE_OF = {"phi1_M12_0": "M12", "phi1_M11_0": "M11", "phi1_Mg1_0": "Mg1", "p
                "phi2_D2_0": "D2", "phi2_F2_0": "F2"}
 
 
+class SettingsError(ValueError):
+    """Settings that cannot be used; `errors` lists every problem found (each names the key, the
+    value and what is allowed)."""
+
+    def __init__(self, where: str, errors: list[str]):
+        self.where, self.errors = where, list(errors)
+        n = len(self.errors)
+        super().__init__(f"{where}: {n} error{'s' if n != 1 else ''} in the settings:\n  - "
+                         + "\n  - ".join(self.errors))
+
+
+# --- value checks ---------------------------------------------------------------------------------
+def check_number(name: str, value, lo=-math.inf, hi=math.inf, *, integer=False, lo_open=False,
+                 hi_open=False) -> str | None:
+    """None if `value` is a number (an int when `integer`; never a bool or a string) in the range,
+    else the error message naming it."""
+    lo_s, hi_s = ("(" if lo_open else "["), (")" if hi_open else "]")
+    rng = f"{lo_s}{lo:g}, {hi:g}{hi_s}"
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        return f"{name} = {value!r} must be {kind} in {rng} (got {type(value).__name__})"
+    if not math.isfinite(value):
+        return f"{name} = {value!r} must be finite, in {rng}"
+    if value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi):
+        return f"{name} = {value!r} is out of range {rng}"
+    return None
+
+
+def check_bool(name: str, value) -> str | None:
+    if not isinstance(value, bool):
+        return f"{name} = {value!r} must be true or false (a TOML boolean, not {type(value).__name__})"
+    return None
+
+
+def check_string(name: str, value, max_len: int = 4096) -> str | None:
+    if not isinstance(value, str) or not value or len(value) > max_len or "\0" in value:
+        return f"{name} = {value!r} must be a non-empty string of at most {max_len} characters"
+    return None
+
+
+def _raise_if(errors: list[str], where: str) -> None:
+    if errors:
+        raise SettingsError(where, errors)
+
+
+# --- the tables -----------------------------------------------------------------------------------
 @dataclass
 class ExperimentSettings:
     """How throws are run and where results go."""
@@ -39,10 +92,16 @@ class ExperimentSettings:
     snap_release_to_grid: bool = True   # choose t_c so that the planned t_r is a multiple of Ts
     out: str = "runs/paper"       # output folder (relative to the working directory)
 
+    def errors(self) -> list[str]:
+        found = [check_number("experiment.n_throws", self.n_throws, 1, 10000, integer=True),
+                 check_number("experiment.seed", self.seed, 0, 2**63 - 1, integer=True),
+                 check_number("experiment.t_max", self.t_max, 0.1, 60.0),
+                 check_bool("experiment.snap_release_to_grid", self.snap_release_to_grid),
+                 check_string("experiment.out", self.out)]
+        return [e for e in found if e]
+
     def __post_init__(self):
-        _check_range("experiment.n_throws", self.n_throws, 1, 10000, integer=True)
-        _check_range("experiment.seed", self.seed, 0, 2**63 - 1, integer=True)
-        _check_range("experiment.t_max", self.t_max, 0.1, 60.0)
+        _raise_if(self.errors(), "[experiment]")
 
 
 @dataclass
@@ -53,12 +112,17 @@ class NominalModel:
     scale: float = 0.8
     factors: dict = field(default_factory=dict)
 
-    def __post_init__(self):
-        _check_range("nominal_model.scale", self.scale, 0.1, 10.0)
+    def errors(self) -> list[str]:
+        found = [check_number("nominal_model.scale", self.scale, 0.1, 10.0)]
         for name, value in self.factors.items():
             if name not in RIGID_NAMES:
-                raise ValueError(f"unknown key '{name}' in [nominal_model]; allowed: scale, {', '.join(RIGID_NAMES)}")
-            _check_range(f"nominal_model.{name}", value, 0.0, 10.0)
+                found.append(f"unknown key '{name}' in [nominal_model]; allowed: scale, {', '.join(RIGID_NAMES)}")
+            else:
+                found.append(check_number(f"nominal_model.{name}", value, 0.0, 10.0))
+        return [e for e in found if e]
+
+    def __post_init__(self):
+        _raise_if(self.errors(), "[nominal_model]")
 
     def parameters(self, true_rigid: dict) -> dict:
         return {k: true_rigid[k] * self.factors.get(k, self.scale) for k in RIGID_NAMES}
@@ -66,37 +130,43 @@ class NominalModel:
 
 @dataclass
 class Scenario:
-    controller: dict              # FMU parameters by name
+    facts: dict                   # the [scenario] table (FACTS keys)
+    controller: dict              # FMU parameters by name (the [controller] table)
     nominal_model: NominalModel
     plant: object                 # plant.PlantConfig
     disturbance: object           # plant.Disturbance
     experiment: ExperimentSettings
     source: str = "paper defaults"
-    facts: dict = field(default_factory=dict)   # the [scenario] table
 
     @property
     def start_pose(self) -> tuple[float, float]:
-        return (float(self.facts.get("theta1_0_rad", 0.0)), float(self.facts.get("theta2_0_rad", 0.0)))
+        return (float(self.facts["theta1_0_rad"]), float(self.facts["theta2_0_rad"]))
 
     def model_plant(self):
         """The plant as the controller's model assumes it: the object of [scenario]."""
         return dataclasses.replace(self.plant, object_mass_kg=float(self.facts["object_mass_kg"]))
 
-    def controller_parameters(self, mode: int | None = None) -> dict:
-        """FMU parameters for a throw: the [controller] table, with the initial estimates from the
-        nominal model where the table does not give them, and t_c moved so that the planned
-        release time is a whole number of samples when [experiment] snap_release_to_grid."""
+    def nominal_estimates(self) -> dict:
+        """The initial estimates phi*_0 of the nominal model (FMU parameter names)."""
         from plant import rigid_parameters
         nominal = self.nominal_model.parameters(rigid_parameters(self.model_plant()))
-        params = {name: nominal[rigid] for name, rigid in ESTIMATE_OF.items()}
+        return {name: nominal[rigid] for name, rigid in ESTIMATE_OF.items()}
+
+    def controller_parameters(self, overrides: dict | int | None = None) -> dict:
+        """FMU parameters for a throw: the [scenario] facts, the initial estimates of the nominal
+        model, the [controller] table, then `overrides` (a controller preset, carried estimates;
+        an int is shorthand for {"mode": int});
+        t_c moved so that the planned release time is a whole number of samples when
+        [experiment] snap_release_to_grid."""
+        params = {ctl: self.facts[key] for key, (ctl, _, _, _) in FACTS.items() if ctl}
+        params.update(self.nominal_estimates())
         params.update(self.controller)
-        if mode is not None:
-            params["mode"] = mode
+        params.update({"mode": overrides} if isinstance(overrides, int) else (overrides or {}))
         if self.experiment.snap_release_to_grid:
             from cosim.planner import t_c_for_sample_grid
             kw = {k: float(params[k]) for k in ("x_e", "y_e", "t_t", "t_c", "l1", "l2", "g", "T_dec", "Ts")
                   if k in params}
-            theta0 = (float(params.get("theta1_0", 0.0)), float(params.get("theta2_0", 0.0)))
+            theta0 = (float(params["theta1_0"]), float(params["theta2_0"]))
             try:
                 params["t_c"] = t_c_for_sample_grid(float(params.get("x_r", 0.265)), float(params.get("y_r", 0.54)),
                                                     theta0=theta0, **kw)
@@ -104,146 +174,167 @@ class Scenario:
                 raise ValueError(f"[experiment] snap_release_to_grid: {exc}") from None
         return params
 
+    def tables(self) -> dict:
+        """The complete settings as TOML tables (what `to_toml` writes)."""
+        plant = {k: v for k, v in dataclasses.asdict(self.plant).items()
+                 if k not in {p for _, p, _, _ in FACTS.values() if p}}
+        return {"scenario": dict(self.facts), "controller": dict(self.controller),
+                "nominal_model": {"scale": self.nominal_model.scale, **self.nominal_model.factors},
+                "plant": plant, "disturbance": dataclasses.asdict(self.disturbance),
+                "experiment": dataclasses.asdict(self.experiment)}
+
     def to_toml(self) -> str:
         """The complete settings as TOML, so a run can be repeated exactly."""
-        tables = {"scenario": self.facts, "controller": self.controller,
-                  "nominal_model": {"scale": self.nominal_model.scale, **self.nominal_model.factors},
-                  "plant": dataclasses.asdict(self.plant),
-                  "disturbance": dataclasses.asdict(self.disturbance),
-                  "experiment": dataclasses.asdict(self.experiment)}
-        lines = [f"# settings of this run (from {self.source})"]
-        for table, values in tables.items():
-            lines.append(f"\n[{table}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-        return "\n".join(lines) + "\n"
+        import tomli_w
+        return f"# settings of this run (from {self.source})\n\n" + tomli_w.dumps(self.tables())
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def _check_range(name, value, lo, hi, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"{name} = {value!r} must be {kind} in [{lo}, {hi}]")
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise ValueError(f"{name} = {value!r} is out of range [{lo}, {hi}]")
-
-
-def _build(cls, table: dict, section: str):
-    names = [f.name for f in dataclasses.fields(cls)]
-    for key in table:
-        if key not in names:
-            raise ValueError(f"unknown key '{key}' in [{section}]; allowed: {', '.join(names)}")
-    obj = cls(**table)
-    if hasattr(obj, "validate"):
-        obj.validate()
-    return obj
-
-
-def _merge(base: dict, user: dict, where: str) -> dict:
-    out = {k: dict(v) for k, v in base.items()}
-    for table, values in user.items():
-        if table not in out:
-            raise ValueError(f"unknown table [{table}] in {where}; allowed: {', '.join(out)}")
-        if not isinstance(values, dict):
-            raise ValueError(f"'{table}' in {where} must be a table [{table}]")
-        out[table].update(values)
-    return out
-
-
-def check_controller_table(table: dict, model_description) -> None:
-    """Unknown names, wrong types and values outside the FMU's declared min/max, before any throw."""
+def check_controller_table(table: dict, model_description) -> list[str]:
+    """Unknown names, wrong types and values outside the FMU's declared min/max."""
     params = {v.name: v for v in model_description.modelVariables if v.causality == "parameter"}
+    found = []
     for name, value in table.items():
         v = params.get(name)
         if v is None:
-            raise ValueError(f"unknown key '{name}' in [controller]; allowed: {', '.join(params)}")
-        if v.type == "Real":
+            found.append(f"unknown key '{name}' in [controller]; allowed: {', '.join(params)}")
+        elif v.type in ("Real", "Float64"):
             lo = float(v.min) if v.min is not None else -math.inf
             hi = float(v.max) if v.max is not None else math.inf
-            _check_range(f"controller.{name} [{v.unit or '-'}]", value, lo, hi)
-        elif v.type == "Integer":
+            found.append(check_number(f"controller.{name} [{v.unit or '-'}]", value, lo, hi))
+        elif v.type in ("Integer", "Int32"):
             lo = int(v.min) if v.min is not None else -2**31
             hi = int(v.max) if v.max is not None else 2**31 - 1
-            _check_range(f"controller.{name}", value, lo, hi, integer=True)
-        elif v.type == "Boolean" and not isinstance(value, bool):
-            raise ValueError(f"controller.{name} = {value!r} must be true or false")
+            found.append(check_number(f"controller.{name}", value, lo, hi, integer=True))
+        elif v.type == "Boolean":
+            found.append(check_bool(f"controller.{name}", value))
+    return [e for e in found if e]
 
 
-def check_with_fmu(scenario: Scenario, fmu_path) -> None:
-    """Initialise the controller FMU once per controller mode with the scenario's parameters, so
+def check_with_fmu(scenario: Scenario, fmu_path, presets=None) -> None:
+    """Initialise the controller FMU once per controller preset with the scenario's parameters, so
     that whatever the FMU refuses (non-positive gains, an infeasible plan, a torque limit the plan
     exceeds) is reported at configuration with the FMU's own message."""
     from fmpy import read_model_description
     from cosim.master import ControllerError, ControllerFMU
-    check_controller_table(scenario.controller, read_model_description(str(fmu_path)))
+    _raise_if(check_controller_table(scenario.controller, read_model_description(str(fmu_path))), scenario.source)
+    presets = presets or {"nominal": {"mode": 0}, "proposed": {"mode": 2}}
     with ControllerFMU(fmu_path, instance_name="settings-check") as c:
-        for mode in (0, 2):
-            params = scenario.controller_parameters(mode)
-            q0 = scenario.start_pose
+        for name, preset in presets.items():
+            params = scenario.controller_parameters(preset)
             try:
-                c.start_throw(params, (*q0, 0.0, 0.0))
+                c.start_throw(params, (*scenario.start_pose, 0.0, 0.0))
             except (ControllerError, ValueError) as exc:
-                raise ValueError(f"{scenario.source}: the controller refuses these settings (mode {mode}): {exc}") from None
+                raise ValueError(f"{scenario.source}: the controller refuses these settings ({name}): {exc}") from None
 
 
-def _apply_facts(data: dict, where: str) -> tuple[dict, dict]:
+# --- loading --------------------------------------------------------------------------------------
+def _read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(str(path), [f"not valid TOML: {exc}"]) from None
+    except OSError as exc:
+        raise SettingsError(str(path), [f"cannot read the file: {exc.strerror or exc}"]) from None
+
+
+def _merge(base: dict, user: dict, errors: list[str]) -> dict:
+    out = {k: dict(v) for k, v in base.items()}
+    for table, values in user.items():
+        if table not in out:
+            errors.append(f"unknown table [{table}]; allowed: {', '.join(out)}")
+        elif not isinstance(values, dict):
+            errors.append(f"'{table}' must be a table [{table}], not {type(values).__name__}")
+        else:
+            out[table].update(values)
+    return out
+
+
+def _apply_facts(data: dict, errors: list[str]) -> tuple[dict, dict]:
     """Hand each [scenario] fact to the controller table and the plant table; a copy given there
     with another value is refused, naming both. Returns (facts, plant table)."""
     facts = data["scenario"]
     for key in facts:
         if key not in FACTS:
-            raise ValueError(f"unknown key '{key}' in [scenario] of {where}; allowed: {', '.join(FACTS)}")
+            errors.append(f"unknown key '{key}' in [scenario]; allowed: {', '.join(FACTS)}")
     plant_table = dict(data["plant"])
-    for key, (ctl_name, plant_name) in FACTS.items():
-        value = facts[key]
-        _check_range(f"scenario.{key}", value, -1e3, 1e3)
-        for table, name, target in (("controller", ctl_name, data["controller"]),
-                                    ("plant", plant_name, plant_table)):
+    for key, (ctl_name, plant_name, lo, hi) in FACTS.items():
+        value = facts.get(key)
+        problem = check_number(f"scenario.{key}", value, lo, hi)
+        if problem:
+            errors.append(problem)
+            continue
+        for table, name, target in (("controller", ctl_name, data["controller"]), ("plant", plant_name, plant_table)):
             if name is None:
                 continue
             if name in target and target[name] != value:
-                raise ValueError(f"{where}: [{table}] {name} = {target[name]!r} contradicts [scenario] {key} = "
-                                 f"{value!r}; the scenario's physical facts are written once: set [scenario] {key}")
-            target[name] = value
-    plant_table.setdefault("object_mass_kg", facts["object_mass_kg"])
+                errors.append(f"[{table}] {name} = {target[name]!r} contradicts [scenario] {key} = {value!r}; "
+                              f"the scenario's physical facts are written once: set [scenario] {key}")
+            target.pop(name, None)
+            if table == "plant":
+                target[name] = value
+    if "object_mass_kg" not in plant_table and "object_mass_kg" in facts:
+        plant_table["object_mass_kg"] = facts["object_mass_kg"]
     return facts, plant_table
 
 
-def load_scenario(path: str | Path | None = None, model_description=None) -> Scenario:
-    """The paper scenario, updated by the TOML file at `path` (if given), validated against the
-    table layouts, the plant's ranges and (given `model_description`) the FMU's variable list."""
+def _component(cls, table: dict, section: str, errors: list[str]):
+    """Build a plant-side dataclass from its table, collecting its errors."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = [k for k in table if k not in names]
+    for key in unknown:
+        errors.append(f"unknown key '{key}' in [{section}]; allowed: {', '.join(names)}")
+    known = {k: v for k, v in table.items() if k in names}
+    try:
+        if hasattr(cls, "from_dict"):
+            obj = cls.from_dict(known)
+        else:
+            obj = cls(**known)
+        if hasattr(obj, "validate"):
+            obj.validate()
+        return obj
+    except ValueError as exc:
+        sub = getattr(exc, "errors", None)
+        errors.extend(f"[{section}] {e}" for e in sub) if isinstance(sub, list) else errors.append(f"[{section}] {exc}")
+    except TypeError as exc:
+        errors.append(f"[{section}] {exc}")
+    return None
+
+
+def load_scenario(path: str | Path | None = None, model_description=None, *, overrides: dict | None = None) -> Scenario:
+    """The paper scenario, updated by the TOML file at `path` (if given) and then by `overrides`
+    (tables of keys, as in the file), validated: table layouts, types, ranges, the plant's own
+    checks and (given `model_description`) the FMU's variable list. Raises SettingsError listing
+    every problem at once."""
     from plant import Disturbance, PlantConfig
 
-    with open(PAPER_TOML, "rb") as f:
-        data = tomllib.load(f)
+    data = _read_toml(PAPER_TOML)
     source = "paper defaults"
+    errors: list[str] = []
     if path is not None:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"scenario file not found: {path}")
-        try:
-            with open(path, "rb") as f:
-                user = tomllib.load(f)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML: {exc}") from None
-        data = _merge(data, user, str(path))
+        data = _merge(data, _read_toml(path), errors)
         source = str(path)
-    facts, plant_table = _apply_facts(data, source)
+    if overrides:
+        data = _merge(data, overrides, errors)
+    facts, plant_table = _apply_facts(data, errors)
     nm = dict(data["nominal_model"])
-    nominal = NominalModel(scale=nm.pop("scale", 0.8), factors=nm)
-    scenario = Scenario(controller=dict(data["controller"]), nominal_model=nominal,
-                        plant=_build(PlantConfig, plant_table, "plant"),
-                        disturbance=_build(Disturbance, data["disturbance"], "disturbance"),
-                        experiment=_build(ExperimentSettings, data["experiment"], "experiment"),
-                        source=source, facts=facts)
+    nominal = NominalModel.__new__(NominalModel)
+    nominal.scale, nominal.factors = nm.pop("scale", 0.8), nm
+    errors.extend(nominal.errors())
+    exp = dict(data["experiment"])
+    fields_exp = [f.name for f in dataclasses.fields(ExperimentSettings)]
+    errors.extend(f"unknown key '{k}' in [experiment]; allowed: {', '.join(fields_exp)}" for k in exp if k not in fields_exp)
+    experiment = ExperimentSettings.__new__(ExperimentSettings)
+    for f in dataclasses.fields(ExperimentSettings):
+        setattr(experiment, f.name, exp.get(f.name, f.default))
+    errors.extend(experiment.errors())
+    plant = _component(PlantConfig, plant_table, "plant", errors)
+    disturbance = _component(Disturbance, data["disturbance"], "disturbance", errors)
     if model_description is not None:
-        check_controller_table(scenario.controller, model_description)
-    return scenario
+        errors.extend(check_controller_table(data["controller"], model_description))
+    _raise_if(errors, source)
+    return Scenario(facts=facts, controller=dict(data["controller"]), nominal_model=nominal, plant=plant,
+                    disturbance=disturbance, experiment=experiment, source=source)

@@ -1,12 +1,14 @@
-"""The co-simulation master and the paper experiment, on stepped traces (issue 4)."""
+"""The co-simulation master, the one-call API and the paper experiment, on stepped traces."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 
-from cosim import experiment, master
+import cosim
+from cosim import experiment, master, runner
 from cosim.scenario import load_scenario
 
 
@@ -22,22 +24,31 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def paper_results(fmu_file, scenario):
-    return experiment.paper_experiment(scenario, progress=False)
+def paper_run(fmu_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    return cosim.run_experiment(out=out, fmu=fmu_file, progress=False)
 
 
 def _undisturbed(scenario, controller, name):
-    params = scenario.controller_parameters(experiment.MODES[name])
-    return master.run_throw(controller, experiment.make_plant(scenario, None), params, t_max=2.0), params
+    params = scenario.controller_parameters(runner.PRESETS[name])
+    return master.run_throw(controller, runner.make_plant(scenario, None, None), params, t_max=2.0), params
 
 
 def test_undisturbed_proposed_throw_hits_the_mark_within_5cm(controller, scenario):
     # Nothing perturbed: the only error sources are the 20 % light initial model (which the
     # estimation corrects), the belt the encoders cannot see and release only at samples (about
-    # 9 mm per ms, SPEC.md section 4). 5 cm is a quarter of the paper's measured mean error.
+    # 9 mm per ms, docs/paper.md). 5 cm is a quarter of the paper's measured mean error.
     result, _ = _undisturbed(scenario, controller, "proposed")
     assert result.flight["status"] == "hit", result.flight
     assert abs(result.target_error) < 0.05
+
+
+def test_simulate_throw_is_the_same_throw_in_one_call(fmu_file, controller, scenario):
+    """cosim.simulate_throw (one call) gives the trace of the five-call path, bit for bit."""
+    by_hand, _ = _undisturbed(scenario, controller, "proposed")
+    one = cosim.simulate_throw(fmu=fmu_file)
+    assert one.columns == by_hand.columns and np.array_equal(one.data, by_hand.data)
+    assert one.target_error == by_hand.target_error
 
 
 def test_planned_release_time_is_on_the_sample_grid(controller, scenario):
@@ -71,56 +82,80 @@ def test_torque_over_a_sample_comes_from_that_samples_measurement(controller, sc
     np.testing.assert_allclose(result.column("tau_f1"), KD1 * (e1d + L1 * e1), rtol=1e-12, atol=1e-12)
 
 
-def test_proposed_controller_beats_nominal_over_the_experiment(paper_results):
-    nominal = np.array([r.result.target_error for r in paper_results["nominal"]])
-    proposed = np.array([r.result.target_error for r in paper_results["proposed"]])
+def test_proposed_controller_beats_nominal_over_the_experiment(paper_run):
+    nominal = np.array([r["target_error_m"] for r in paper_run.series("nominal")])
+    proposed = np.array([r["target_error_m"] for r in paper_run.series("proposed")])
+    assert len(nominal) == len(proposed) == 10
     assert np.all(np.isfinite(nominal)) and np.all(np.isfinite(proposed)), "every throw must reach the mark plane"
     # "clearly smaller": at most half the nominal mean absolute error (the paper has 0.15 vs 0.29)
     assert np.mean(np.abs(proposed)) < 0.5 * np.mean(np.abs(nominal))
 
 
-def test_predicted_error_at_release_is_close_to_the_measured_one(paper_results):
-    # The predictor ignores the belt and the plant's latency; the paper's predicted and measured
-    # errors differ by up to 0.22 m (throw 1) and 0.04 m on average. We ask for 5 cm on average.
-    pro = paper_results["proposed"]
-    diff = [abs(r.result.predicted_error - r.result.target_error) for r in pro]
-    assert np.mean(diff) < 0.05
+def test_predicted_error_at_release_is_close_to_the_measured_one(paper_run):
+    # The paper's predicted and measured errors differ by up to 0.22 m (throw 1) and 0.04 m on
+    # average. We ask for 5 cm on average.
+    for name in ("paper", "proposed"):
+        diff = [abs(r["predicted_error_m"] - r["target_error_m"]) for r in paper_run.series(name)]
+        assert np.mean(diff) < 0.05, name
 
 
-def test_estimates_carry_over_from_throw_to_throw(paper_results):
-    pro = paper_results["proposed"]
-    for prev, nxt in zip(pro, pro[1:]):
-        for name, value in prev.result.final_estimates.items():
-            assert nxt.params[f"{name}_0"] == value
+def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenario):
+    """Throw i + 1 of an adaptive controller starts from the final estimates of throw i: redoing
+    throw 2 by hand from the final estimates in throw 1's row gives throw 2's row bit for bit,
+    and starting it from the nominal estimates instead does not."""
+    first, second = paper_run.series("proposed")[:2]
+    carried = {f"{k}_0": first[f"final_{k}"] for k in master.ESTIMATES}
+    plant = lambda: runner.make_plant(scenario, scenario.experiment.seed, 1)
+    redo = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2, **carried}), record=False)
+    assert redo.target_error == second["target_error_m"]
+    assert all(redo.final_estimates[k] == second[f"final_{k}"] for k in master.ESTIMATES)
+    fresh = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2}), record=False)
+    assert fresh.target_error != second["target_error_m"]
 
 
 def test_rerun_with_the_same_seed_is_bit_identical_and_another_seed_differs(controller, scenario):
     params = scenario.controller_parameters(2)
-    a = master.run_throw(controller, experiment.make_plant(scenario, 3), params).data
-    b = master.run_throw(controller, experiment.make_plant(scenario, 3), params).data
+    seed = scenario.experiment.seed
+    a = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
+    b = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
     assert a.shape == b.shape and np.array_equal(a, b)
-    other = load_scenario()
-    other.experiment.seed = scenario.experiment.seed + 1
-    c = master.run_throw(controller, experiment.make_plant(other, 3), params).data
+    c = master.run_throw(controller, runner.make_plant(scenario, seed + 1, 3), params).data
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
-def test_reports_are_written(paper_results, scenario, tmp_path):
-    summary = experiment.write_reports(paper_results, scenario, tmp_path)
-    for name in ("table1.md", "table1.csv", "summary.json", "settings.toml", "fig9.png"):
-        assert (tmp_path / name).stat().st_size > 0, name
-    assert len(list((tmp_path / "traces").glob("*.csv"))) == 2 * scenario.experiment.n_throws
-    # the trace's header carries units and reads back to the same numbers
-    rec = paper_results["proposed"][0].result
-    path = tmp_path / "traces" / "proposed_01.csv"
+def test_reports_are_written(paper_run, scenario):
+    out = paper_run.folder
+    for name in ("table1.md", "table1.csv", "summary.json", "settings.toml", "fig9.png", "results.parquet"):
+        assert (out / name).stat().st_size > 0, name
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    assert len(list((out / "traces").glob("*.csv"))) == 3 * scenario.experiment.n_throws
+    # the trace follows fmpy's CSV convention (quoted names, `time` first) and reads back with
+    # fmpy.util.read_csv to the same numbers; its units are in the sidecar
+    from fmpy.util import read_csv
+    path = experiment.trace_path(out, "proposed", 0)
     header = path.read_text().splitlines()[0].split(",")
-    assert header[0] == "time [s]" and "tau1 [N.m]" in header or "tau1 [N m]" in header or "tau1 [Nm]" in header
-    data = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert np.array_equal(data, rec.data)
+    assert header[0] == '"time"' and '"tau1"' in header
+    fm = read_csv(path)
+    back = master.read_trace(path)
+    assert list(fm.dtype.names) == back.columns
+    assert np.array_equal(np.column_stack([fm[n] for n in fm.dtype.names]), back.data)
+    units = json.loads(master.units_path(path).read_text())
+    assert units["time"] == "s" and units["tau1"] in ("N.m", "N m") and units["theta1_m"] == "rad"
+    summary = json.loads((out / "summary.json").read_text())
     assert math.isfinite(summary["proposed_mean_m"])
     # settings.toml repeats the run: loading it gives the same controller table
-    again = load_scenario(tmp_path / "settings.toml")
-    assert again.controller == scenario.controller
+    again = load_scenario(out / "settings.toml")
+    assert again.controller == scenario.controller and again.facts == scenario.facts
+
+
+def test_results_parquet_has_one_row_per_throw(paper_run):
+    from cosim.results import read_parquet
+    rows = read_parquet(paper_run.folder / "results.parquet")
+    assert len(rows) == 30
+    assert {r["controller"] for r in rows} == {"nominal", "paper", "proposed"}
+    by = {(r["controller"], r["throw"]): r for r in rows}
+    for r in paper_run.rows:
+        assert by[(r["controller"], r["throw"])]["target_error_m"] == r["target_error_m"]
 
 
 @pytest.mark.parametrize("text, words", [
@@ -162,15 +197,17 @@ def test_controller_settings_the_fmu_refuses_are_reported_at_configuration(tmp_p
 def test_missing_fmu_file_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="cosim build"):
         master.ControllerFMU(tmp_path / "nowhere.fmu")
+    with pytest.raises(FileNotFoundError, match="cosim build"):
+        cosim.simulate_throw(fmu=tmp_path / "nowhere.fmu")
 
 
 def test_cli_reports_a_bad_setting_without_a_traceback(tmp_path, capsys, fmu_file):
     from cosim.cli import main
     path = tmp_path / "bad.toml"
     path.write_text("[experiment]\nseed = -4\n")
-    assert main(["throw", "--config", str(path), "--out", str(tmp_path)]) == 2
+    assert main(["throw", "--config", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "experiment.seed" in err and "-4" in err
+    assert "experiment.seed" in err and "-4" in err and "Traceback" not in err
 
 
 def test_cli_experiment_writes_table_figure_and_traces(tmp_path, capsys, fmu_file):
@@ -178,26 +215,26 @@ def test_cli_experiment_writes_table_figure_and_traces(tmp_path, capsys, fmu_fil
     assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--seed", "5"]) == 0
     out = capsys.readouterr().out
     assert "| paper | 0.324 | -0.29 ± 0.09" in out
-    for name in ("table1.md", "table1.csv", "fig9.png", "summary.json", "settings.toml"):
+    for name in ("table1.md", "table1.csv", "fig9.png", "summary.json", "settings.toml", "results.parquet"):
         assert (tmp_path / name).is_file(), name
-    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == [
-        "nominal_01.csv", "nominal_02.csv", "proposed_01.csv", "proposed_02.csv"]
+    assert sorted(p.name for p in (tmp_path / "traces").glob("*.csv")) == [
+        "nominal_01.csv", "nominal_02.csv", "paper_01.csv", "paper_02.csv", "proposed_01.csv", "proposed_02.csv"]
     assert "seed = 5" in (tmp_path / "settings.toml").read_text()
 
 
 def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys, fmu_file):
     from cosim.cli import main
     trace = tmp_path / "t.csv"
-    assert main(["throw", "--controller", "nominal", "--out", str(tmp_path), "--trace", str(trace)]) == 0
+    assert main(["throw", "--controller", "nominal", "--trace", str(trace)]) == 0
     out = capsys.readouterr().out
-    assert "planned release 0.306 s, actual 0.306 s" in out and "measured" in out
-    assert trace.stat().st_size > 0
+    assert "planned release 0.306 s, actual 0.3060 s" in out and "measured" in out
+    assert trace.stat().st_size > 0 and master.units_path(trace).is_file()
 
 
 def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu_file):
     from cosim.cli import main
     for v in (2, 3):
-        assert main(["throw", "--fmi", str(v), "--out", str(tmp_path), "--trace", str(tmp_path / f"fmi{v}.csv")]) == 0
+        assert main(["throw", "--fmi", str(v), "--trace", str(tmp_path / f"fmi{v}.csv")]) == 0
     assert (tmp_path / "fmi2.csv").read_bytes() == (tmp_path / "fmi3.csv").read_bytes()
 
 
@@ -218,22 +255,26 @@ def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
 
 
 def test_a_failing_throw_keeps_the_throws_done_before_it(tmp_path, capsys, fmu_file, monkeypatch):
-    # the third throw fails inside the master: the CLI reports it (exit 2) and the two throws
-    # done before it are written (traces, Table 1 rows, summary), not lost
+    # the fourth throw fails inside the master: the CLI reports it (exit 2) and the three throws
+    # done before it are written (traces, Table 1 rows, summary), not lost; --resume completes it
     from cosim.cli import main
     real = master.run_throw
     calls = {"n": 0}
 
     def flaky(*args, **kwargs):
         calls["n"] += 1
-        if calls["n"] == 3:
+        if calls["n"] == 4:
             raise master.ControllerError("controller FMU failed at t = 0.1 s (injected)")
         return real(*args, **kwargs)
 
     monkeypatch.setattr(master, "run_throw", flaky)
     assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "proposed throw 1 failed" in err and "injected" in err and "the 2 throws done" in err
-    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == ["nominal_01.csv", "nominal_02.csv"]
+    assert "nominal throw 2" in err and "injected" in err and "the 3 throws done" in err
+    assert sorted(p.name for p in (tmp_path / "traces").glob("*.csv")) == ["nominal_01.csv", "paper_01.csv", "proposed_01.csv"]
     rows = (tmp_path / "table1.csv").read_text().splitlines()
-    assert len(rows) == 3 and rows[1].split(",")[5] == "nan"
+    assert len(rows) == 3 and rows[2].split(",")[1] == "nan"
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--resume"]) == 0
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "complete"
+    assert len(list((tmp_path / "traces").glob("*.csv"))) == 6

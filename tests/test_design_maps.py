@@ -15,7 +15,7 @@ from cosim.cli import main
 
 @pytest.fixture(scope="module")
 def maps():
-    return {tt: D.compute_maps(t_t=tt) for tt in (0.7, 0.8)}
+    return {tt: D.compute_maps(t_t=tt, t_c=0.05) for tt in (0.7, 0.8)}  # the maps of the paper's Figs. 4-7
 
 
 def _tangent_angle_deg(p, v):
@@ -135,9 +135,10 @@ def test_cosim_plan_writes_figures_and_a_usable_toml(tmp_path, capsys):
     for name in ("fig4_domain", "fig5_max_joint_speed", "fig6a_error_position",
                  "fig6b_error_velocity", "fig7_release_points"):
         assert (out / f"{name}.png").stat().st_size > 10_000
-    c = tomllib.loads(toml.read_text())["controller"]
+    written = tomllib.loads(toml.read_text())
+    c, sc = written["controller"], written["scenario"]
     assert {"x_r", "y_r", "t_t", "t_c"} <= set(c)
-    p = P.plan_throw(c["x_r"], c["y_r"], t_t=c["t_t"], t_c=c["t_c"], x_e=c["x_e"], y_e=c["y_e"])
+    p = P.plan_throw(c["x_r"], c["y_r"], t_t=c["t_t"], t_c=c["t_c"], x_e=sc["mark_x_m"], y_e=sc["mark_y_m"])
     k = p.t_r / 0.006
     assert abs(k - round(k)) * 0.006 < 1e-9
     assert f"release time t_r = {p.t_r:.6f} s" in capsys.readouterr().out
@@ -145,8 +146,8 @@ def test_cosim_plan_writes_figures_and_a_usable_toml(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, pattern", [
     (["--x-e", "-0.5"], r"mark x_e = -0.5 m lies within the arm's reach.*move the mark"),
-    (["--t-t", "0.1"], r"no release point can throw.*t_t = 0\.1 s.*increase t_t"),
-    (["--x-e", "-20"], r"no release point can throw to the mark \[-20\.0, 0\.5\].*mark too far"),
+    (["--t-t", "0.1", "--t-c", "0.05"], r"no release point can throw.*t_t = 0\.1 s.*increase t_t"),
+    (["--x-e", "-20", "--t-c", "0.05"], r"no release point can throw to the mark \[-20\.0, 0\.5\].*mark too far"),
     (["--weight", "1.5"], r"--weight 1\.5 must lie in \[0, 1\]"),
     (["--t-c", "0"], r"t_c = 0\.0 s must satisfy 0 < t_c < t_t"),
     (["--tau-max", "1", "1"], r"torque limits.*raise the torque limits"),
@@ -163,7 +164,7 @@ def test_cosim_plan_infeasible_input_exits_2_with_advice(args, pattern, capsys):
 def test_scenario_report_numbers():
     """SPEC.md section 4: at p_r = [0.265, 0.54], t_c = 0.05 s, t_r = 0.22124 s for t_t = 0.7 s and
     0.30174 s for t_t = 0.8 s (1e-5 s); 54 samples are out of reach of t_c at t_t = 0.8 s."""
-    text = D.scenario_report()
+    text = D.scenario_report(t_c=0.05)
     assert "t_c = 0.0500 s: t_r = 0.221237 s" in text
     assert "t_c = 0.0500 s: t_r = 0.301742 s" in text
     assert "t_r = 54 samples = 0.324 s: no t_c reaches it" in text

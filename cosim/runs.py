@@ -1,0 +1,192 @@
+"""Result folders that lose nothing: written throw by throw, locked against a second run, marked
+complete or incomplete, resumable.
+
+Layout of a run folder (an experiment's or a campaign's):
+
+    settings.toml      the complete settings (written before the first throw; a resumed run must
+                       have the same)
+    run.json           {"status": "running" | "interrupted" | "failed" | "complete", ...}: anything
+                       but "complete" means the results are a part of the run
+    rows/              one JSON file per finished throw (written atomically as it finishes)
+    traces/            one trace CSV (+ units) per throw, when traces are kept
+    .lock              present while a process writes the folder (its pid and host)
+
+Every file is written to a temporary name in its folder and renamed into place, so a file is
+either complete or absent. `RunFolder.open` checks the folder before any throw: it must be a
+writable directory, empty unless `resume` or `force`, and not locked by a live process.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+from cosim.master import atomic_write
+
+STATUS_FILE = "run.json"
+SETTINGS_FILE = "settings.toml"
+LOCK_FILE = ".lock"
+ROWS_DIR = "rows"
+
+
+class RunFolderError(ValueError):
+    """The output folder cannot be used for this run (the message says why and what to do)."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def same_settings(a: str, b: str) -> bool:
+    """Two settings files describe the same run: equal tables, apart from comments, layout and the
+    output folder itself (which may be spelt differently)."""
+    import tomllib
+    try:
+        ta, tb = tomllib.loads(a), tomllib.loads(b)
+    except tomllib.TOMLDecodeError:
+        return False
+    for t in (ta, tb):
+        t.get("experiment", {}).pop("out", None)
+    return ta == tb
+
+
+def write_text(path: Path, text: str) -> None:
+    atomic_write(Path(path), lambda f: f.write(text.encode()))
+
+
+class RunFolder:
+    """One run's output folder. Use as a context manager: `open()` on entry, `close()` on exit
+    (the lock is released on every exit path)."""
+
+    def __init__(self, path: str | Path, *, resume: bool = False, force: bool = False,
+                 outputs: tuple[str, ...] = ()):
+        self.path = Path(path)
+        self.resume, self.force = resume, force
+        # the files and folders this kind of run writes (removed by --force)
+        self.outputs = (STATUS_FILE, SETTINGS_FILE, ROWS_DIR, *outputs)
+        self._locked = False
+
+    # --- opening -----------------------------------------------------------------------------------
+    def open(self, settings_toml: str) -> "RunFolder":
+        """Check and lock the folder, then write the settings (or, resuming, compare them)."""
+        if self.resume and self.force:
+            raise RunFolderError("--resume and --force exclude each other: resume a run, or start it over")
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise RunFolderError(f"--out {p} is a file, not a folder; choose a folder")
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunFolderError(f"--out {p}: cannot create the folder: {exc.strerror or exc}") from None
+        self._lock()
+        try:
+            self._check_contents(settings_toml)
+            if self.force:
+                self._clear()
+            (p / ROWS_DIR).mkdir(exist_ok=True)
+            if not self.resume or not (p / SETTINGS_FILE).exists():
+                write_text(p / SETTINGS_FILE, settings_toml)
+            self.set_status("running")
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _lock(self) -> None:
+        lock = self.path / LOCK_FILE
+        info = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": time.time()})
+        for _ in range(2):
+            try:
+                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                if not self._stale(lock):
+                    holder = lock.read_text(errors="replace").strip()
+                    raise RunFolderError(f"--out {self.path} is being written by another run ({holder}); "
+                                         "wait for it or choose another folder") from None
+                lock.unlink(missing_ok=True)
+                continue
+            except OSError as exc:
+                raise RunFolderError(f"--out {self.path} is not writable: {exc.strerror or exc}") from None
+            with os.fdopen(fd, "w") as f:
+                f.write(info)
+            self._locked = True
+            return
+        raise RunFolderError(f"--out {self.path}: could not take the lock {lock}")
+
+    @staticmethod
+    def _stale(lock: Path) -> bool:
+        """A lock left by a process that no longer runs on this host (killed, machine restarted)."""
+        try:
+            info = json.loads(lock.read_text())
+        except (OSError, ValueError):
+            return True
+        if info.get("host") != socket.gethostname():
+            return False
+        return not _pid_alive(int(info.get("pid", -1)))
+
+    def _check_contents(self, settings_toml: str) -> None:
+        p = self.path
+        present = [x.name for x in p.iterdir() if x.name != LOCK_FILE]
+        if self.resume:
+            if not (p / SETTINGS_FILE).exists():
+                raise RunFolderError(f"--resume: {p} holds no run to resume (no {SETTINGS_FILE})")
+            if self.status().get("status") == "complete":
+                raise RunFolderError(f"--resume: the run in {p} is complete; nothing to resume")
+            if not same_settings((p / SETTINGS_FILE).read_text(), settings_toml):
+                raise RunFolderError(f"--resume: {p}/{SETTINGS_FILE} holds other settings than this command's; "
+                                     "resume with the same settings, or start over with --force")
+        elif present and not self.force:
+            raise RunFolderError(f"--out {p} is not empty ({', '.join(sorted(present)[:5])}"
+                                 f"{', ...' if len(present) > 5 else ''}); use --resume to complete the run in it, "
+                                 "--force to start it over, or another folder")
+
+    def _clear(self) -> None:
+        for name in self.outputs:
+            target = self.path / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+
+    # --- writing -----------------------------------------------------------------------------------
+    def status(self) -> dict:
+        try:
+            return json.loads((self.path / STATUS_FILE).read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def set_status(self, status: str, **info) -> None:
+        write_text(self.path / STATUS_FILE, json.dumps({"status": status, **info}, indent=1) + "\n")
+
+    def rows(self) -> dict[str, dict]:
+        """The finished throws' rows by key."""
+        out = {}
+        for f in sorted((self.path / ROWS_DIR).glob("*.json")):
+            out[f.stem] = json.loads(f.read_text())
+        return out
+
+    def write_row(self, key: str, row: dict) -> None:
+        write_text(self.path / ROWS_DIR / f"{key}.json", json.dumps(row, allow_nan=True) + "\n")
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    def close(self) -> None:
+        if self._locked:
+            (self.path / LOCK_FILE).unlink(missing_ok=True)
+            self._locked = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
