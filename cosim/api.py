@@ -94,3 +94,18 @@ def run_experiment(config=None, *, out: str | Path | None = None, seed: int | No
     scenario = scenario_of(config, path, seed=seed, throws=throws, out=out)
     return experiment.run(scenario, path, out=out, resume=resume, force=force, progress=progress,
                           workers=workers, scheduler=scheduler)
+
+
+def run_campaign(config: str | Path, *, out: str | Path, workers: int | None = None, scheduler: str | None = None,
+                 resume: bool = False, force: bool = False, progress: bool = True, fmi_version: int = 2,
+                 fmu: str | Path | None = None):
+    """A campaign (cosim.campaign: a scenario file plus a [campaign] table) into the folder `out`:
+    results.parquet, campaign.toml, summary.csv, figures. workers: local processes (default: all
+    cores); scheduler: the address of a Dask distributed scheduler instead."""
+    from cosim import campaign
+    path = controller_fmu(fmi_version, fmu)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024):
+        raise ValueError(f"workers = {workers!r} must be an integer in [1, 1024]")
+    spec, base, per_point = campaign.load_campaign(config, path)
+    return campaign.run(spec, base, per_point, path, Path(out), workers=workers, scheduler=scheduler,
+                        resume=resume, force=force, progress=progress)

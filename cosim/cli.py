@@ -3,6 +3,7 @@
     cosim build        build the FMUs
     cosim throw        one throw, its trace and its target error
     cosim experiment   the paper experiment: Table 1, Fig. 9, traces
+    cosim campaign     many throws over plants, disturbances and designs (Parquet results)
     cosim plan         the trajectory design maps and the release point for a mark
 
 Each subcommand is a pair (add its arguments, run it) in the table SUBCOMMANDS below.
@@ -112,6 +113,33 @@ def cmd_experiment(args) -> int:
     return 0
 
 
+# --- campaign ------------------------------------------------------------------------------------
+def add_campaign(p):
+    p.add_argument("--config", metavar="CAMPAIGN.toml", required=True,
+                   help="a scenario file with a [campaign] table (see cosim/campaign.py)")
+    p.add_argument("--out", required=True, help="output folder (results.parquet, campaign.toml, summary.csv, figures)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on a Dask distributed cluster: the scheduler's address, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true", help="complete an interrupted campaign in --out")
+    p.add_argument("--force", action="store_true", help="start over in a non-empty --out")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="the controller FMU's FMI version")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_campaign(args) -> int:
+    import time
+    from cosim import api
+    t0 = time.perf_counter()
+    res = api.run_campaign(args.config, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                           resume=args.resume, force=args.force, progress=not args.no_progress, fmi_version=args.fmi)
+    dt = time.perf_counter() - t0
+    print(f"{len(res.rows)} throws ({len(res.spec.points)} points x {len(res.spec.controllers)} controllers x "
+          f"{res.spec.throws_per_point}) in {dt:.1f} s; results.parquet, summary.csv"
+          f"{', figures' if res.figures else ''} in {res.folder}/")
+    return 0
+
+
 # --- plan ------------------------------------------------------------------------------------------
 def add_plan(p):
     from cosim import design
@@ -129,6 +157,8 @@ SUBCOMMANDS = {
     "throw": (add_throw, cmd_throw, "co-simulate one throw and print its target error"),
     "experiment": (add_experiment, cmd_experiment,
                    "run the paper experiment: nominal, the paper's and our proposed controller; Table 1, Fig. 9"),
+    "campaign": (add_campaign, cmd_campaign,
+                 "many throws over a grid or Monte-Carlo samples of settings, on all cores or a Dask cluster"),
     "plan": (add_plan, cmd_plan, "trajectory design maps (Figs. 4-7) and the release point for a mark"),
 }
 

@@ -20,6 +20,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -115,14 +116,16 @@ def worker_init() -> None:
 
 
 def _controller(ref: FmuRef) -> master.ControllerFMU:
-    ctl = _WORKER["fmus"].get(ref.sha256)
+    """This worker thread's instance of the FMU (threads of one Dask worker must not share one)."""
+    key = (ref.sha256, threading.get_ident())
+    ctl = _WORKER["fmus"].get(key)
     if ctl is None:
         path = Path(ref.path)
         if ref.data is not None and not (path.is_file() and _sha(path) == ref.sha256):
             path = _worker_tmp() / f"{ref.sha256[:16]}.fmu"
             path.write_bytes(ref.data)
         ctl = master.ControllerFMU(path, instance_name="campaign", tmp_dir=_worker_tmp())
-        _WORKER["fmus"][ref.sha256] = ctl
+        _WORKER["fmus"][key] = ctl
     return ctl
 
 
@@ -173,10 +176,23 @@ def throw_row(series: Series, throw: int, result: master.ThrowResult) -> dict:
 
 def carried_estimates(series: Series, row: dict) -> dict:
     """The initial estimates of the next throw: the final ones of this throw, for the adaptive
-    controllers; nothing for the nominal compensator (its model never changes)."""
-    if series.preset.get("mode", 2) == 0:
+    controllers; nothing for the nominal compensator (its model never changes). A refused throw
+    passes on what it was given (nothing: the nominal model)."""
+    if series.preset.get("mode", 2) == 0 or row.get(f"final_{ESTIMATES[0]}") is None:
         return {}
     return {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
+
+
+def refused_row(task: ThrowTask, message: str) -> dict:
+    """The row of a throw the controller or the plant refused (on_error = "record")."""
+    s = task.series
+    row = {"point": s.point, "controller": s.controller, "throw": task.throw, "seed": s.seed, **s.values,
+           "planned_release_s": math.nan, "release_s": math.nan, "release_instant_s": math.nan,
+           "predicted_error_m": math.nan, "target_error_m": math.nan, "flight_status": "refused",
+           "hit": False, "saturated_samples": 0}
+    row.update({f"final_{k}": task.carried.get(f"{k}_0") for k in ESTIMATES})
+    row["error"] = message
+    return row
 
 
 @dataclass
@@ -334,10 +350,13 @@ def next_tasks(series_list, rows: dict, settings_of, fmu: FmuRef, t_max: float) 
 
 
 def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 1, scheduler: str | None = None,
-            t_max: float = 2.0, on_result=None, progress: bool = True) -> int:
+            t_max: float = 2.0, on_result=None, progress: bool = True, on_error: str = "stop") -> int:
     """Run every unfinished throw of `series_list`, writing each row (and `on_result(result)`, e.g.
     its trace) into the RunFolder `folder` as it finishes. Returns the number of throws run.
-    Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM."""
+    A throw that fails raises ThrowFailed (on_error = "stop") or is written as a "refused" row and
+    its series goes on ("record"). Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM."""
+    if on_error not in ("stop", "record"):
+        raise ValueError(f"on_error = {on_error!r}; allowed: stop, record")
     from tqdm import tqdm
     rows = folder.rows()
     total = sum(s.n_throws for s in series_list)
@@ -361,8 +380,10 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
                     res = engine.result(handle)
                     task = by_key.pop(res.key)
                     if isinstance(res, TaskError):
-                        raise ThrowFailed(task.series, task.throw, res.message)
-                    if on_result is not None:      # e.g. the trace, before the row that marks the throw done
+                        if on_error == "stop":
+                            raise ThrowFailed(task.series, task.throw, res.message)
+                        res = TaskResult(res.key, refused_row(task, res.message))
+                    elif on_result is not None:    # e.g. the trace, before the row that marks the throw done
                         on_result(task.series, res)
                     folder.write_row(res.key, res.row)
                     rows[res.key] = res.row

@@ -68,11 +68,12 @@ class RunFolder:
     (the lock is released on every exit path)."""
 
     def __init__(self, path: str | Path, *, resume: bool = False, force: bool = False,
-                 outputs: tuple[str, ...] = ()):
+                 outputs: tuple[str, ...] = (), settings_name: str = SETTINGS_FILE):
         self.path = Path(path)
         self.resume, self.force = resume, force
+        self.settings_name = settings_name
         # the files and folders this kind of run writes (removed by --force)
-        self.outputs = (STATUS_FILE, SETTINGS_FILE, ROWS_DIR, *outputs)
+        self.outputs = (STATUS_FILE, settings_name, ROWS_DIR, *outputs)
         self._locked = False
 
     # --- opening -----------------------------------------------------------------------------------
@@ -93,8 +94,8 @@ class RunFolder:
             if self.force:
                 self._clear()
             (p / ROWS_DIR).mkdir(exist_ok=True)
-            if not self.resume or not (p / SETTINGS_FILE).exists():
-                write_text(p / SETTINGS_FILE, settings_toml)
+            if not self.resume or not (p / self.settings_name).exists():
+                write_text(p / self.settings_name, settings_toml)
             self.set_status("running")
         except BaseException:
             self.close()
@@ -137,12 +138,12 @@ class RunFolder:
         p = self.path
         present = [x.name for x in p.iterdir() if x.name != LOCK_FILE]
         if self.resume:
-            if not (p / SETTINGS_FILE).exists():
-                raise RunFolderError(f"--resume: {p} holds no run to resume (no {SETTINGS_FILE})")
+            if not (p / self.settings_name).exists():
+                raise RunFolderError(f"--resume: {p} holds no run to resume (no {self.settings_name})")
             if self.status().get("status") == "complete":
                 raise RunFolderError(f"--resume: the run in {p} is complete; nothing to resume")
-            if not same_settings((p / SETTINGS_FILE).read_text(), settings_toml):
-                raise RunFolderError(f"--resume: {p}/{SETTINGS_FILE} holds other settings than this command's; "
+            if not same_settings((p / self.settings_name).read_text(), settings_toml):
+                raise RunFolderError(f"--resume: {p}/{self.settings_name} holds other settings than this command's; "
                                      "resume with the same settings, or start over with --force")
         elif present and not self.force:
             raise RunFolderError(f"--out {p} is not empty ({', '.join(sorted(present)[:5])}"
