@@ -353,7 +353,7 @@ def figure7(maps_list, weights, path):
 
 
 # --------------------------------------------------------------------------------------------
-# the paper scenario (SPEC.md section 4)
+# the paper scenario (docs/paper.md sections 4 and 6)
 # --------------------------------------------------------------------------------------------
 
 PAPER_POINT = (_D["x_r"], _D["y_r"])
@@ -379,10 +379,10 @@ def t_t_for_sample_grid(x_r, y_r, *, t_c, Ts=_D["Ts"], k, t_t_range=(0.3, 2.0), 
 
 
 def scenario_report(*, Ts=_D["Ts"], t_c=_D["t_c"], x_e=_D["x_e"], y_e=_D["y_e"]) -> str:
-    """SPEC.md section 4: the planned t_r at the paper's release point for t_t = 0.7 and 0.8 s."""
+    """The planned t_r at the paper's release point for t_t = 0.7 and 0.8 s (docs/paper.md section 7)."""
     x_r, y_r = PAPER_POINT
     kw = dict(x_e=x_e, y_e=y_e)
-    lines = [f"Paper scenario (SPEC.md section 4): p_r = [{x_r}, {y_r}] m, mark [{x_e}, {y_e}] m, "
+    lines = [f"Paper scenario: p_r = [{x_r}, {y_r}] m, mark [{x_e}, {y_e}] m, "
              f"Ts = {Ts * 1e3:g} ms, paper's planned t_r = {PAPER_T_R} s (= {PAPER_T_R / Ts:.0f} samples)"]
     tcs = np.linspace(0.0005, 0.2, 400)
     for t_t in (0.7, 0.8):

@@ -9,7 +9,7 @@ Two layers:
   ValueError with an actionable message when no trajectory exists; `reference(plan, t)` gives
   qd, qd', qd'' and `t_c_for_sample_grid` picks t_c so that t_r falls on the sample grid.
 
-Units: metres, seconds, radians, N m.  Angles are absolute (SPEC.md section 1).
+Units: metres, seconds, radians, N m.  Angles are absolute (docs/paper.md section 1).
 
 Choices made here beyond docs/design.md (see also the module constants):
 
@@ -424,7 +424,7 @@ def plan_throw(x_r, y_r, *, x_e=_D["x_e"], y_e=_D["y_e"], t_t=_D["t_t"], t_c, l1
     """Plan one throw from release point (x_r, y_r) to the mark (x_e, y_e) in total time t_t.
 
     Raises ValueError saying what failed and what to change.  `phi` (nominal rigid-model
-    parameters, SPEC.md section 2 order) and `Ts` only affect `Plan.tau_max`."""
+    parameters, in the order of docs/paper.md section 2) and `Ts` only affect `Plan.tau_max`."""
     x_r, y_r, x_e, y_e, t_t, t_c, l1, l2, g, T_dec = map(float, (x_r, y_r, x_e, y_e, t_t, t_c,
                                                                  l1, l2, g, T_dec))
     th0 = (float(theta0[0]), float(theta0[1]))
