@@ -10,7 +10,7 @@
    noise on link 1, link 2 and the rotor (N m sqrt(s)), a random walk of the two bias torques
    (N m / sqrt(s)) that stand for the rigid model's error, and the encoder angle noise (rad). */
 static const double OBS_TORQUE_SD[3] = { 1.0, 1.0, 0.1 };
-static const double OBS_BIAS_SD = 30.0;
+static const double OBS_BIAS_SD = 100.0;
 static const double OBS_ENCODER_SD = 2e-5;
 static const double OBS_RICCATI_TOL = 1e-12;
 

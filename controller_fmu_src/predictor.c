@@ -82,6 +82,7 @@ int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const d
 typedef struct {
     long key;                              /* -1: xs at offset 0; m >= 0: candidate m; -2: empty */
     double o;                              /* offset (s into the error dynamics) of the base */
+    int n;                                 /* terms kept */
     double w[PRED_TAYLOR_TERMS][4];        /* A^j x_base / j! */
 } TaylorBase;
 
@@ -94,7 +95,7 @@ typedef struct {
     const PredictorStart *st;
     double t_k, u0;
     double A[16], xs[4];
-    int ok, taylor;                        /* taylor: terms of the series, 0: use exp(A s) */
+    int ok, taylor;                        /* taylor: terms of the series, 0: exp(A s) */
     double xg[PRED_GRID_STORE][4];         /* error state at the candidate samples (scan) */
     int xg_ok[PRED_GRID_STORE];
     double gg[PRED_GRID_STORE];            /* e_y at the candidate samples (scan) */
@@ -138,9 +139,9 @@ static void error_to_link(const Curve *c, double u, const double x[4], double q[
     }
 }
 
-/* Taylor terms for exp(A s) x, 0 <= s <= Ts, to a remainder below 1e-18: the norm of A balanced
-   for x = [e, e' / sigma] (rad and rad/s differ by a rate of order Lambda), 0 if that norm
-   times Ts > 1. */
+/* Terms of a Taylor series of exp(A s) x for 0 <= s <= Ts: the smallest n with z^n / n! below
+   PRED_TAYLOR_TOL, z the norm of A balanced for x = [e, e' / sigma] (rad and rad/s differ by a
+   rate of order Lambda) times Ts; 0 (use exp(A s)) when z > 2. */
 static int taylor_terms(const double A[16], double Ts) {
     double nB = 0.0, nC = 0.0;
     for (int i = 2; i < 4; i++) {
@@ -152,17 +153,25 @@ static int taylor_terms(const double A[16], double Ts) {
     const double sigma = nB > 1.0 ? sqrt(nB) : 1.0;
     const double nb = sigma > nB / sigma + nC ? sigma : nB / sigma + nC;
     const double z = nb * Ts;
-    if (!(z <= 1.0)) {
+    if (!(z <= 2.0)) {
         return 0;
     }
     double term = 1.0;
-    for (int j = 1; j < PRED_TAYLOR_TERMS; j++) {
-        term *= z / j;
-        if (term < 1e-18) {
-            return j + 1;
+    for (int n = 1; n < PRED_TAYLOR_TERMS; n++) {
+        term *= z / n;
+        if (term < PRED_TAYLOR_TOL) {
+            return n;
         }
     }
     return PRED_TAYLOR_TERMS;
+}
+
+/* y = A x for the error dynamics' structure A = [[0, I], [B, C]]. */
+static void error_dynamics_times(const double A[16], const double x[4], double y[4]) {
+    y[0] = x[2];
+    y[1] = x[3];
+    y[2] = A[8] * x[0] + A[9] * x[1] + A[10] * x[2] + A[11] * x[3];
+    y[3] = A[12] * x[0] + A[13] * x[1] + A[14] * x[2] + A[15] * x[3];
 }
 
 static void curve_init(Curve *c, const PredictorInput *in, const Plan *plan,
@@ -228,17 +237,19 @@ static TaylorBase *taylor_base(Curve *c, double o) {
     } else {
         expm4_times(c->A, b->o, c->xs, b->w[0]);
     }
-    for (int j = 1; j < c->taylor; j++) {
-        matvec4(c->A, b->w[j - 1], b->w[j]);
+    b->n = c->taylor;
+    for (int j = 1; j < b->n; j++) {
+        const double inv_j = 1.0 / j;
+        error_dynamics_times(c->A, b->w[j - 1], b->w[j]);
         for (int i = 0; i < 4; i++) {
-            b->w[j][i] /= j;
+            b->w[j][i] *= inv_j;
         }
     }
     return b;
 }
 
 /* Error state at offset o >= 0: a Taylor series about the nearest base at most Ts before it
-   (exact to rounding, see taylor_terms), else exp(A o) xs. */
+   (to PRED_TAYLOR_TOL, see taylor_terms), else exp(A o) xs. */
 static void error_state(Curve *c, double o, double x[4]) {
     if (!c->taylor) {
         expm4_times(c->A, o, c->xs, x);
@@ -247,8 +258,8 @@ static void error_state(Curve *c, double o, double x[4]) {
     const TaylorBase *b = taylor_base(c, o);
     const double s = o - b->o;
     for (int i = 0; i < 4; i++) {
-        double v = b->w[c->taylor - 1][i];
-        for (int j = c->taylor - 2; j >= 0; j--) {
+        double v = b->w[b->n - 1][i];
+        for (int j = b->n - 2; j >= 0; j--) {
             v = v * s + b->w[j][i];
         }
         x[i] = v;
@@ -430,7 +441,10 @@ static int candidate(Curve *c, long n, double *g) {
 }
 
 /* Sub-sample choice once the scan has stopped: the first zero crossing between candidates
-   n_cross - 1 and n_cross if crossed, else the smallest |e_y| around the best candidate i_min. */
+   n_cross - 1 and n_cross if crossed, else the smallest |e_y| around the best candidate i_min.
+   Only an instant inside this sample (tau < Ts) is searched to PRED_TIME_TOL: a later one is
+   only reported (t_R), as the zero of the chord or the best candidate, and searched when its
+   sample comes with a fresher measurement. */
 static void choose_continuous(Curve *c, long k, long N, long n_cross, long i_min, double g_min,
                               PredictorResult *res) {
     const double Ts = c->in->Ts;
@@ -441,8 +455,18 @@ static void choose_continuous(Curve *c, long k, long N, long n_cross, long i_min
         candidate(c, n_cross, &gb);
         const double a = (double)(n_cross - 1) * Ts;
         const double b = (double)n_cross * Ts;
-        const double tau = (ga == 0.0) ? a : (gb == 0.0 ? b : find_root(c, a, ga, b, gb, &e_y));
-        set_instant(c->in, k, tau, (ga == 0.0 || gb == 0.0) ? 0.0 : e_y, res);
+        double tau = a + Ts * ga / (ga - gb);
+        e_y = 0.0;
+        if (ga == 0.0 || gb == 0.0) {
+            tau = (ga == 0.0) ? a : b;
+        } else if (n_cross == 1) {
+            tau = find_root(c, a, ga, b, gb, &e_y);
+        }
+        set_instant(c->in, k, tau, e_y, res);
+        return;
+    }
+    if (i_min >= 2) {
+        set_instant(c->in, k, (double)i_min * Ts, g_min, res);
         return;
     }
     long m = i_min < 1 ? 1 : (i_min > N - 1 ? N - 1 : i_min); /* the middle of three candidates */

@@ -8,7 +8,8 @@
 #include "observer.h"
 #include "planner.h"
 
-#define PRED_TAYLOR_TERMS 20   /* error-dynamics Taylor terms between samples (||A Ts|| <= 1) */
+#define PRED_TAYLOR_TERMS 30   /* most error-dynamics Taylor terms between samples */
+#define PRED_TAYLOR_TOL 1e-14  /* bound of the first Taylor term left out, relative */
 #define PRED_GRID_STORE 24     /* candidate states kept from the scan; beyond, recomputed */
 #define PRED_MAX_ITER 60       /* root finding / minimisation iterations inside one interval */
 #define PRED_TIME_TOL 1e-9     /* s, width at which a release instant counts as found */
@@ -60,7 +61,9 @@ int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const d
    with in->subsample = 1 the earliest instant where the predicted e_y crosses zero, else the
    instant of the smallest |e_y| (a bounded search between the samples). The hand state of an
    instant is the one predicted at the instant + latency, when the object leaves. Plan time of
-   sample n is n * Ts. */
+   sample n is n * Ts. An instant inside sample k (res->best == k) is exact to PRED_TIME_TOL; a
+   later one is an estimate (the zero of the chord between two samples, or the best sample),
+   chosen again at the next samples. */
 void predict_release_time(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
                           const PredictorStart *start, long k, long k_last, PredictorResult *res);
 

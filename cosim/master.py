@@ -3,10 +3,14 @@
 Call order per sample k (t_k = k * Ts), see docs/design.md section 1:
 
 1. ``plant.sensors()``                      measured motor angles and rates at t_k
-2. ``setReal(theta1_m, theta2_m, omega1_m, omega2_m)``
+2. ``setReal(theta1_m, theta2_m, omega1_m, omega2_m[, theta2_l])``
 3. ``doStep(t_k, Ts)``                      the controller samples them and computes sample k
-4. ``getReal(tau1, tau2)``, ``getBoolean(release)``
-5. ``plant.step(tau, release, Ts)``         torque held over [t_k, t_k+1)
+4. ``getReal(tau1, tau2[, release_delay])``, ``getBoolean(release)``
+5. ``plant.step(tau, release, Ts, release_delay)``   torque held over [t_k, t_k+1); the hand is
+                                            commanded open at t_k + release_delay
+
+An FMU with the input ``theta2_l`` (a link-side encoder on link 2) gets the plant's true link-2
+angle there (an ideal encoder); one without ``release_delay`` releases at the sample.
 
 So the torque over [t_k, t_k+1) comes from the measurements at t_k (Gauss-Seidel, no extra delay).
 """
@@ -20,6 +24,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -29,6 +34,15 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi3 import FMU3Slave
 
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
+LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2
+
+
+class Sample(NamedTuple):
+    """What the master reads after one doStep."""
+    tau1: float                  # N m, held over [t_k, t_k+1)
+    tau2: float
+    release: bool                # the release command (a level: true from the release sample on)
+    release_delay: float         # s in [0, Ts): the hand opens this long after the sample
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 # variable types of the model description, FMI 2 and FMI 3 spellings
 REAL_TYPES, INT_TYPES, BOOL_TYPES = ("Real", "Float64"), ("Integer", "Int32"), ("Boolean",)
@@ -98,10 +112,14 @@ class ControllerFMU:
         raw = getattr(self.slave, "_functions", {})
         self._raw = {key: raw.get(name) or _checked(getattr(self.slave, name)) for key, name in names.items()}
         # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
-        self._vr_in = self._vr_array(INPUTS)
-        self._u = (ctypes.c_double * 4)()
-        self._vr_tau = self._vr_array(("tau1", "tau2"))
-        self._tau = (ctypes.c_double * 2)()
+        self.has_link_input = LINK_INPUT in self.variables
+        self.has_release_delay = "release_delay" in self.variables
+        self._n_in = 5 if self.has_link_input else 4
+        self._vr_in = self._vr_array(INPUTS + ((LINK_INPUT,) if self.has_link_input else ()))
+        self._u = (ctypes.c_double * self._n_in)()
+        self._n_tau = 3 if self.has_release_delay else 2
+        self._vr_tau = self._vr_array(("tau1", "tau2") + (("release_delay",) if self.has_release_delay else ()))
+        self._tau = (ctypes.c_double * self._n_tau)()
         self._vr_rel = self._vr_array(("release",))
         self._rel = (c_bool * 1)()
         outs = [v for v in self.model_description.modelVariables if v.causality == "output"]
@@ -189,24 +207,28 @@ class ControllerFMU:
         self._call("exitInitializationMode (the FMU plans the throw here)", self.slave.exitInitializationMode)
         self.Ts = self.get(["Ts"])[0]
 
-    def sample(self, t: float, inputs) -> tuple[float, float, bool]:
-        """One controller sample at t with the measured inputs: returns (tau1, tau2, release)."""
+    def sample(self, t: float, inputs, link_angle: float = 0.0) -> Sample:
+        """One controller sample at t with the measured inputs (the four motor-encoder values;
+        link_angle goes to the input theta2_l if the FMU has it)."""
         c, f = self.slave.component, self._raw
-        self._u[:] = inputs
+        n_in, n_out = self._n_in, self._n_tau
+        self._u[:4] = inputs
+        if n_in == 5:
+            self._u[4] = link_angle
         if self._v3:
-            status = max(f["set_real"](c, self._vr_in, 4, self._u, 4),
+            status = max(f["set_real"](c, self._vr_in, n_in, self._u, n_in),
                          f["do_step"](c, t, self.Ts, True, *self._step_ref),
-                         f["get_real"](c, self._vr_tau, 2, self._tau, 2),
+                         f["get_real"](c, self._vr_tau, n_out, self._tau, n_out),
                          f["get_bool"](c, self._vr_rel, 1, self._rel, 1))
         else:
-            status = max(f["set_real"](c, self._vr_in, 4, self._u),
+            status = max(f["set_real"](c, self._vr_in, n_in, self._u),
                          f["do_step"](c, t, self.Ts, 1),
-                         f["get_real"](c, self._vr_tau, 2, self._tau),
+                         f["get_real"](c, self._vr_tau, n_out, self._tau),
                          f["get_bool"](c, self._vr_rel, 1, self._rel))
         if status > 1:
             raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                   f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
-        return self._tau[0], self._tau[1], bool(self._rel[0])
+        return Sample(self._tau[0], self._tau[1], bool(self._rel[0]), self._tau[2] if n_out == 3 else 0.0)
 
     def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
         """All outputs (in `output_names` order) as floats, written into `into` if given."""
@@ -260,7 +282,8 @@ class ThrowResult:
     columns: list[str]
     units: list[str]
     data: np.ndarray                  # one row per sample
-    release_time: float               # s, time of the release edge (nan if never released)
+    release_time: float               # s, the release command: the sample of the release edge plus the
+                                      # FMU's release_delay (nan if never released)
     predicted_error: float            # m, the controller's predicted target error at release
     target_error: float               # m, measured e = y_e - y_hit (nan if the mark plane was not reached)
     flight: dict = field(default_factory=dict)   # the plant's flight result
@@ -346,20 +369,21 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     data = np.full((n_max if record else 0, len(columns)), np.nan)
     a, b = 6, 6 + len(out_names)       # the controller outputs' columns
     released_at = math.nan
+    link_encoder = controller.has_link_input and int(parameters.get("link_state_source", 0)) == 2
     n = 0
     for k in range(n_max):
         t = k * Ts
         y = plant.sensors()
-        tau1, tau2, release = controller.sample(t, y)
+        tau1, tau2, release, delay = controller.sample(t, y, plant.state().theta2 if link_encoder else 0.0)
         if release and math.isnan(released_at):
-            released_at = t
+            released_at = t + delay
         if record:
             row = data[k]
             row[0], row[1], row[2:6] = t, plant.t, y
             controller.outputs(into=row[a:b])
             row[b:] = _plant_row(plant.state())
         n = k + 1
-        plant.step((tau1, tau2), release, Ts)
+        plant.step((tau1, tau2), release, Ts, release_delay=delay)
         if plant.flight_result().status not in ("held", "pending"):
             break
     flight = plant.flight_result()

@@ -193,7 +193,7 @@ def test_flex_propagation_and_its_dense_output_follow_an_accurate_integration(so
 
 # --- the observer -------------------------------------------------------------------------------
 
-def numpy_gain(phi, c, k, d, Jr, Ts, n_meas, sd_torque=(1.0, 1.0, 0.1), sd_bias=30.0, sd_enc=2e-5):
+def numpy_gain(phi, c, k, d, Jr, Ts, n_meas, sd_torque=(1.0, 1.0, 0.1), sd_bias=100.0, sd_enc=2e-5):
     """The observer design written out with scipy: continuous model (belt, mass matrix at the
     elbow cosine c, bias torques), Van Loan discretisation, solve_discrete_are."""
     M12 = 0.5 * (phi[0][0] + phi[1][0]) * c
@@ -243,14 +243,15 @@ def test_observer_recovers_the_link_state_of_its_own_model(so):
     """The truth is the observer's own model (same parameters) driven by a chirp torque; the
     observer starts with the belt twist 2 mrad wrong, the link-2 rate 0.5 rad/s wrong and sees
     noise-free motor angles only. Its error then decays like the linear observer's (spectral
-    radius of (I - K H) Phi: 0.84 per sample): after 80 samples the link-2 angle is within 1e-7
-    rad and its rate within 1e-5 rad/s (the nonlinear terms are not in the gain design)."""
+    radius of (I - K H) Phi: 0.56 per sample, below 0.7 asserted): after 80 samples the link-2
+    angle is within 1e-7 rad and its rate within 1e-5 rad/s (the nonlinear terms are not in the
+    gain design, so the decay is slower than 0.56^80)."""
     m = model(so)
     c = math.cos(-0.3)
     ok, g, msg = c_gain(so, m, c, 2)
     K, Phi, H = numpy_gain(PHI, c, K_BELT, D_BELT, J_ROTOR, TS, 2)
     rho = np.max(np.abs(np.linalg.eigvals((np.eye(8) - K @ H) @ Phi)))
-    assert rho < 0.9
+    assert rho < 0.7
     truth = arr([0.2, -0.1, -0.1 + 0.004, 0.0, 0.0, 0.0, 0.0, 0.0])
     est = arr(np.array(truth[:]) + [0, -0.002, 0, 0, 0.5, 0, 0, 0])
     for n in range(80):
@@ -326,36 +327,45 @@ OFFSETS = [((-1e-3, 2e-3), (-0.02, 0.03)), ((4e-3, -3e-3), (0.1, -0.2)), ((0.0, 
 @pytest.mark.parametrize("latency", [0.0, 0.002, 0.009])
 @pytest.mark.parametrize("de,dw", OFFSETS)
 def test_sub_sample_instant_is_the_first_zero_of_the_predicted_error(so, plans, latency, de, dw):
-    """At every window sample k = 47 .. 55 the C choice (sample + delay) is the first zero of the
-    numpy curve e_y(tau) on [0, (55 - k) Ts] (brentq on the first sign change of a 0.25 ms scan),
-    to 1e-8 s, with |e_y| < 1e-6 m there; the delay is in [0, Ts); without a zero the C choice is
-    the instant of the smallest |e_y| (scipy's bounded minimiser), to 1e-6 s."""
+    """At every window sample k = 47 .. 55 against the numpy curve e_y(tau) on [0, (55 - k) Ts]
+    (brentq on the first sign change of a 0.25 ms scan): when its first zero lies in this sample
+    (tau < Ts) the C releases there (best = k, delay = tau to 1e-8 s, |e_y| < 1e-6 m); when it lies
+    later the C waits and reports the zero of the chord between the two samples around it, within
+    2e-4 s (e_y's slope changes by a few % per sample); without a zero the C takes the smallest
+    |e_y| (scipy's bounded minimiser) when it lies in this sample, to 1e-6 s, and waits otherwise.
+    At the last sample it releases with delay 0."""
     plan = plans[1]
     for k in range(47, 56):
         q, qdot = offset_state(plan, k, de, dw)
         res = c_choose(so, plans, q, qdot, k, 55, latency, 1)
         f = numpy_curve(plan, PHI, q, qdot, k * TS, latency)
-        T = (55 - k) * TS
-        grid = np.linspace(0, T, 24 * (55 - k) + 1) if k < 55 else np.array([0.0])
+        grid = np.linspace(0, (55 - k) * TS, 24 * (55 - k) + 1) if k < 55 else np.array([0.0])
         vals = np.array([f(t) for t in grid])
         tau_c = (res.best - k) * TS + res.delay
         assert 0.0 <= res.delay < TS
+        assert res.e_y_now == pytest.approx(f(0.0), abs=1e-9)
+        assert res.n_eval <= (55 - k) + 1 + 2 * 60
         cross = np.flatnonzero(vals[:-1] * vals[1:] <= 0)
         if k == 55:
             assert res.best == 55 and res.delay == 0.0
-        elif len(cross):
+            continue
+        if len(cross):
             tau = brentq(f, grid[cross[0]], grid[cross[0] + 1], xtol=1e-13)
-            assert tau_c == pytest.approx(tau, abs=1e-8), k
-            assert abs(res.e_y) < 1e-6
+            tol = 1e-8 if tau < TS else 2e-4
         else:
             i = int(np.argmin(np.abs(vals)))
             lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
             tau = minimize_scalar(lambda t: abs(f(t)), bounds=(lo, hi), method="bounded",
                                   options={"xatol": 1e-10}).x
-            assert tau_c == pytest.approx(tau, abs=1e-6), k
-        assert res.e_y == pytest.approx(f(tau_c), abs=1e-9)
-        assert res.e_y_now == pytest.approx(f(0.0), abs=1e-9)
-        assert res.n_eval <= (55 - k) + 1 + 2 * 60
+            tol = 1e-6 if tau < TS else None
+        assert (res.best == k) == (tau < TS), (k, tau, tau_c)
+        if res.best == k:
+            assert tau_c == pytest.approx(tau, abs=tol), k
+            assert res.e_y == pytest.approx(f(tau_c), abs=1e-9)
+            if len(cross):
+                assert abs(res.e_y) < 1e-6
+        elif tol is not None:
+            assert tau_c == pytest.approx(tau, abs=tol), k
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.003])
