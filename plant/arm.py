@@ -278,12 +278,10 @@ class ArmPlant:
         """Current time (s), n * internal_step_s."""
         return self._n * self._hi
 
-    def step(self, tau, release: bool = False, h: Optional[float] = None,
-             release_delay: float = 0.0) -> None:
+    def step(self, tau, release: bool = False, h: Optional[float] = None) -> None:
         """Advance exactly h (default sample_period_s; a multiple of internal_step_s) with the
-        torques tau = (tau1, tau2) (N m) held; release=True commands the release at
-        t + release_delay (0 <= release_delay < h; the object leaves release_latency_s later).
-        Later release commands are ignored."""
+        torques tau = (tau1, tau2) (N m) held; release=True commands the release at the current
+        time (the object leaves release_latency_s later). Later release commands are ignored."""
         hi = self._hi
         if h is None:
             h = self.config.sample_period_s
@@ -298,16 +296,8 @@ class ArmPlant:
         t1, t2 = float(tau[0]), float(tau[1])
         if not (math.isfinite(t1) and math.isfinite(t2)):
             raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
-        try:
-            delay = float(release_delay)
-        except (TypeError, ValueError):
-            raise ValueError(f"step: release_delay = {release_delay!r} must be a number of "
-                             f"seconds in [0, h = {h}) s") from None
-        if not (math.isfinite(delay) and 0.0 <= delay < h):
-            raise ValueError(f"step: release_delay = {release_delay!r} s is out of range; "
-                             f"allowed: [0, h = {h}) s")
         if release and self._release_cmd_t is None:
-            self._command_release(delay)
+            self._command_release()
         if (t1, t2) != self._tau:
             self._mbs.SetObjectParameter(self._tree, "jointForceVector", [t1 + t2, 0.0, t2])
             self._tau = (t1, t2)
@@ -360,9 +350,9 @@ class ArmPlant:
             self._check_flight(q_old, v_old, seg * self._hi)
 
     # ------------------------------------------------------------------------------- release
-    def _command_release(self, delay: float = 0.0) -> None:
-        L = self.config.release_latency_s + delay
-        self._release_cmd_t = self.t + delay
+    def _command_release(self) -> None:
+        L = self.config.release_latency_s
+        self._release_cmd_t = self.t
         k = math.floor(L / self._hi + 1e-9)
         self._release_grid = self._n + k
         frac = L - k * self._hi
