@@ -28,6 +28,7 @@ from exudyn.itemInterface import (NodeGenericODE2, ObjectKinematicTree, NodePoin
                                   MarkerNodePosition, LoadForceVector)
 
 from .config import PlantConfig
+from .stepping import Numerics, choose_numerics
 
 _TWO_PI = 2.0 * math.pi
 
@@ -127,7 +128,9 @@ class ArmPlant:
     def __init__(self, config: Optional[PlantConfig] = None):
         self.config = (config if config is not None else PlantConfig()).validate()
         c = self.config
-        self._hi = c.internal_step_s
+        self.numerics: Numerics = choose_numerics(c)
+        """The internal step and friction band this plant integrates with, and why."""
+        self._hi = self.numerics.internal_step_s
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
@@ -183,7 +186,7 @@ class ArmPlant:
         mbs.AddObject(CoordinateSpringDamper(markerNumbers=[mq[1], mq[2]],
                                              stiffness=c.belt_stiffness_Nm_per_rad,
                                              damping=c.belt_damping_Nms_per_rad))
-        v_reg = c.friction_regularisation_rad_per_s
+        v_reg = self.numerics.friction_regularisation_rad_per_s
         for marker, D, F in ((mq[0], c.shoulder_viscous_Nms_per_rad, c.shoulder_coulomb_Nm),
                              (mq[1], c.elbow_viscous_Nms_per_rad, c.elbow_coulomb_Nm)):
             if D > 0 or F > 0:
@@ -256,7 +259,6 @@ class ArmPlant:
         self._flying_phys = False
         self._build([th1, th2 - th1, th2 + twist - th1], [0.0, 0.0, 0.0])
         self._n = 0
-        self._n_end = 0
         self._tau = (0.0, 0.0)
         self._release_cmd_t = None
         self._release_grid = None
@@ -269,17 +271,16 @@ class ArmPlant:
         self._rng = np.random.default_rng(c.encoder_noise_seed)
         q = self._sd.GetODE2Coordinates()
         self._q, self._v = q.copy(), np.zeros_like(q)
-        self._prev_motor = (th1, th2 + twist)  # motor angles one internal step ago (at rest)
-        self._update_sensors()
+        self._update_sensors(at_rest=True)
 
     # ------------------------------------------------------------------------------ stepping
     @property
     def t(self) -> float:
-        """Current time (s), n * internal_step_s."""
+        """Current time (s), n * numerics.internal_step_s."""
         return self._n * self._hi
 
     def step(self, tau, release: bool = False, h: Optional[float] = None) -> None:
-        """Advance exactly h (default sample_period_s; a multiple of internal_step_s) with the
+        """Advance exactly h (default sample_period_s; a multiple of numerics.internal_step_s) with the
         torques tau = (tau1, tau2) (N m) held; release=True commands the release at the current
         time (the object leaves release_latency_s later). Later release commands are ignored."""
         hi = self._hi
@@ -291,8 +292,8 @@ class ArmPlant:
             raise ValueError(f"step: h = {h!r} must be a number of seconds") from None
         n = round(h / hi) if math.isfinite(h) else 0
         if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
-            raise ValueError(f"step: h = {h!r} s must be a positive multiple of internal_step_s = "
-                             f"{hi} s")
+            raise ValueError(f"step: h = {h!r} s must be a positive multiple of the internal step "
+                             f"{hi!r} s (plant.numerics)")
         t1, t2 = float(tau[0]), float(tau[1])
         if not (math.isfinite(t1) and math.isfinite(t2)):
             raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
@@ -302,11 +303,6 @@ class ArmPlant:
             self._mbs.SetObjectParameter(self._tree, "jointForceVector", [t1 + t2, 0.0, t2])
             self._tau = (t1, t2)
         n_end = self._n + n
-        self._n_end = n_end
-        need_prev = not self._ideal_encoders
-        if need_prev and n == 1:  # the drive's previous reading is the one at the chunk start
-            q = self._q
-            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
         while self._n < n_end:
             seg = n_end - self._n
             if self._status == "held" and self._release_grid is not None:
@@ -316,8 +312,6 @@ class ArmPlant:
                 seg = min(seg, self._release_grid - self._n)
             if self._status == "pending" and self._near_plane(seg):
                 seg = 1
-            if need_prev and self._n < n_end - 1:
-                seg = min(seg, n_end - 1 - self._n)
             self._advance(seg)
         self._update_sensors()
 
@@ -343,9 +337,6 @@ class ArmPlant:
         self._n += seg
         self._q = self._sd.GetODE2Coordinates()
         self._v = self._sd.GetODE2Coordinates_t()
-        if self._n == self._n_end - 1 and not self._ideal_encoders:
-            q = self._q
-            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
         if self._status == "pending":
             self._check_flight(q_old, v_old, seg * self._hi)
 
@@ -493,22 +484,32 @@ class ArmPlant:
             angle = math.floor(angle / self._enc_quantum) * self._enc_quantum
         return angle
 
-    def _update_sensors(self) -> None:
+    def _update_sensors(self, at_rest: bool = False) -> None:
         q, v, i = self._q, self._v, self._iq
         th1, phi = q[i], q[i] + q[i + 2]
         if self._ideal_encoders:
             self._sensors = (float(th1), float(phi), float(v[i]), float(v[i] + v[i + 2]))
+            return
+        # the drive's previous reading, a window w ago: backward Taylor step from the end state
+        # with the accelerations of the last RK4 stage (plant/README.md, "sensors")
+        w = self.config.encoder_rate_window_s
+        if at_rest:
+            p1, p2 = th1, phi
         else:
-            m1, m2 = self._measure(th1), self._measure(phi)
-            p1, p2 = self._measure(self._prev_motor[0]), self._measure(self._prev_motor[1])
-            self._sensors = (m1, m2, (m1 - p1) / self._hi, (m2 - p2) / self._hi)
+            a = self._sd.GetODE2Coordinates_tt()
+            hw = 0.5 * w * w
+            p1 = th1 - v[i] * w + a[i] * hw
+            p2 = phi - (v[i] + v[i + 2]) * w + (a[i] + a[i + 2]) * hw
+        m1, m2 = self._measure(th1), self._measure(phi)
+        p1, p2 = self._measure(p1), self._measure(p2)
+        self._sensors = (m1, m2, (m1 - p1) / w, (m2 - p2) / w)
 
     def sensors(self) -> tuple:
         """(theta1_m, theta2_m, omega1_m, omega2_m) at the current time: the encoder angles of
         motor 1 (= theta1) and motor 2 (= the rotor angle phi_m2, not link 2) in rad and their
         rates in rad/s. Ideal encoders (no resolution, no noise): true angles and rates. Otherwise
         each reading is quantised (floor to a count) after noise, and the rate is the drive's
-        difference of its last two readings, one internal step apart."""
+        difference of its last two readings, config.encoder_rate_window_s apart."""
         return self._sensors
 
     def state(self) -> PlantState:

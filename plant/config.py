@@ -17,16 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Criterion for the internal step to resolve the fastest mode: f_max * h_int <= this, i.e. at
-#: least 20 RK4 steps per period. At omega*h = 2*pi*0.05 = 0.31 the RK4 amplitude error per step is
-#: (omega h)^6/144 ~ 7e-6 (about 1.4e-4 per period, far below the belt's physical damping) and
-#: the phase error per period is below 1e-4 rad.
-MAX_MODE_FREQ_TIMES_STEP = 0.05
-
-#: Criterion for the regularised Coulomb friction: near zero speed its slope F / v_reg acts like a
-#: viscous damper c on its coordinate that the explicit integrator must resolve:
-#: c * h_int * (M^-1)_ii <= this (RK4's real-axis stability limit is 2.78, so a factor 5 margin).
-MAX_FRICTION_SLOPE_TIMES_STEP = 0.5
+from .stepping import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
+                       belt_mode_hz, choose_numerics, flexible_mass_matrix)
 
 
 @dataclass
@@ -79,9 +71,10 @@ class PlantConfig:
     """Viscous friction in the elbow bearing on theta2' - theta1' (paper's D2)."""
     elbow_coulomb_Nm: float = 0.1
     """Coulomb friction in the elbow bearing on theta2' - theta1' (paper's F2)."""
-    friction_regularisation_rad_per_s: float = 0.025
+    friction_regularisation_rad_per_s: float = 0.0
     """Coulomb friction is F * v / v_reg for |v| <= v_reg and F sgn(v) beyond (Exudyn's
-    CoordinateSpringDamperExt with frictionProportionalZone = v_reg)."""
+    CoordinateSpringDamperExt with frictionProportionalZone = v_reg). 0 = automatic: the narrowest
+    band RK4 resolves at the internal step, at least 0.025 rad/s (plant/stepping.py)."""
 
     # --- environment, object, target -----------------------------------------------------------
     gravity_m_per_s2: float = 9.81
@@ -109,8 +102,9 @@ class PlantConfig:
     """A flight still pending this long after release is reported as 'timeout'."""
 
     # --- integration ---------------------------------------------------------------------------
-    internal_step_s: float = 0.0005
-    """Fixed step of the explicit RK4 integrator."""
+    internal_step_s: float = 0.0
+    """Fixed step of the explicit RK4 integrator, a divisor of sample_period_s. 0 = automatic: the
+    largest divisor that resolves the belt mode and the dampers (plant/stepping.py)."""
     sample_period_s: float = 0.006
     """The master's chunk (paper: Ts = 6 ms); step(h) accepts any multiple of internal_step_s."""
 
@@ -121,6 +115,9 @@ class PlantConfig:
     """Standard deviation of Gaussian noise added to each encoder reading; 0 = none."""
     encoder_noise_seed: int = 0
     """Seed of the encoder-noise generator (reseeded at every reset, so runs repeat)."""
+    encoder_rate_window_s: float = 0.0005
+    """The drive reports as rate the difference of its last two readings, taken this far apart,
+    divided by it (its own sampling period; independent of the integrator's step)."""
 
     # ------------------------------------------------------------------------------------------
     def validate(self) -> "PlantConfig":
@@ -134,15 +131,14 @@ class PlantConfig:
                 bad(f.name, "a finite number")
         positive = ["link1_length_m", "link2_length_m", "link1_mass_kg", "link2_mass_kg",
                     "rotor1_inertia_kgm2", "rotor2_inertia_kgm2", "belt_stiffness_Nm_per_rad",
-                    "friction_regularisation_rad_per_s", "object_mass_kg", "internal_step_s",
-                    "sample_period_s", "flight_time_max_s", "gravity_m_per_s2"]
+                    "object_mass_kg", "sample_period_s", "encoder_rate_window_s", "flight_time_max_s", "gravity_m_per_s2"]
         for n in positive:
             if not getattr(self, n) > 0:
                 bad(n, "> 0")
         nonneg = ["link1_inertia_com_kgm2", "link2_inertia_com_kgm2", "hand_mass_kg",
                   "belt_damping_Nms_per_rad", "shoulder_viscous_Nms_per_rad", "shoulder_coulomb_Nm",
                   "elbow_viscous_Nms_per_rad", "elbow_coulomb_Nm", "release_latency_s",
-                  "encoder_noise_rad"]
+                  "encoder_noise_rad", "internal_step_s", "friction_regularisation_rad_per_s"]
         for n in nonneg:
             if not getattr(self, n) >= 0:
                 bad(n, ">= 0")
@@ -150,6 +146,8 @@ class PlantConfig:
             bad("link1_com_m", f"[0, link1_length_m = {self.link1_length_m}]")
         if not 0 <= self.link2_com_m <= self.link2_length_m:
             bad("link2_com_m", f"[0, link2_length_m = {self.link2_length_m}]")
+        if self.encoder_rate_window_s > 0.002:
+            bad("encoder_rate_window_s", "(0, 0.002] s")
         if self.release_latency_s > 1.0:
             bad("release_latency_s", "[0, 1] s")
         if self.air_drag:
@@ -162,31 +160,12 @@ class PlantConfig:
             bad("encoder_counts_per_rev", "an integer >= 0 (0 = ideal)")
         if not isinstance(self.encoder_noise_seed, int):
             bad("encoder_noise_seed", "an integer")
-        ratio = self.sample_period_s / self.internal_step_s
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            bad("internal_step_s", f"a divisor of sample_period_s = {self.sample_period_s} s "
-                                   f"(ratio is {ratio:.6g})")
-        f_max = belt_mode_hz(self)
-        if f_max * self.internal_step_s > MAX_MODE_FREQ_TIMES_STEP:
-            raise ValueError(
-                f"PlantConfig.belt_stiffness_Nm_per_rad = {self.belt_stiffness_Nm_per_rad!r} gives a "
-                f"belt mode of {f_max:.1f} Hz that internal_step_s = {self.internal_step_s} s cannot "
-                f"resolve; allowed: f_belt * internal_step_s <= {MAX_MODE_FREQ_TIMES_STEP}, i.e. "
-                f"belt mode <= {MAX_MODE_FREQ_TIMES_STEP / self.internal_step_s:.1f} Hz "
-                f"(lower the stiffness or the step)")
-        minv = _max_inverse_mass_diagonal(self)
-        for i, n, F, D in ((0, "shoulder_coulomb_Nm", self.shoulder_coulomb_Nm,
-                            self.shoulder_viscous_Nms_per_rad),
-                           (1, "elbow_coulomb_Nm", self.elbow_coulomb_Nm,
-                            self.elbow_viscous_Nms_per_rad)):
-            slope = F / self.friction_regularisation_rad_per_s + D
-            if slope * self.internal_step_s * minv[i] > MAX_FRICTION_SLOPE_TIMES_STEP:
-                need = F / (MAX_FRICTION_SLOPE_TIMES_STEP / (self.internal_step_s * minv[i]) - D)
-                raise ValueError(
-                    f"PlantConfig.friction_regularisation_rad_per_s = "
-                    f"{self.friction_regularisation_rad_per_s!r} is too small for {n} = {F} at "
-                    f"internal_step_s = {self.internal_step_s}; allowed: >= {need:.3g} rad/s "
-                    f"(criterion (F/v_reg + D) h (M^-1)_ii <= {MAX_FRICTION_SLOPE_TIMES_STEP})")
+        if self.internal_step_s > 0.0:
+            ratio = self.sample_period_s / self.internal_step_s
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                bad("internal_step_s", f"0 (automatic) or a divisor of sample_period_s = "
+                                       f"{self.sample_period_s} s (ratio is {ratio:.6g})")
+        choose_numerics(self)
         return self
 
     # --- files ---------------------------------------------------------------------------------
@@ -264,40 +243,6 @@ def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
         "F1": c.shoulder_coulomb_Nm,
         "F2": c.elbow_coulomb_Nm,
     }
-
-
-def flexible_mass_matrix(config: PlantConfig, elbow_angle: float, held: bool = True) -> np.ndarray:
-    """3x3 mass matrix in the absolute coordinates (theta1, theta2, phi_m2), kg m^2."""
-    p = rigid_parameters(config, held)
-    c = math.cos(elbow_angle)
-    return np.array([[p["M11"], p["M12"] * c, 0.0],
-                     [p["M12"] * c, p["M22"] - config.rotor2_inertia_kgm2, 0.0],
-                     [0.0, 0.0, config.rotor2_inertia_kgm2]])
-
-
-def _elbow_grid():
-    return np.linspace(0.0, math.pi, 13)
-
-
-def belt_mode_hz(config: PlantConfig) -> float:
-    """Highest undamped natural frequency (Hz) of the arm linearised about rest, with the belt as
-    the only spring (gravity and friction neglected), maximised over the elbow angle."""
-    k = config.belt_stiffness_Nm_per_rad
-    K = k * np.array([[0.0, 0.0, 0.0], [0.0, 1.0, -1.0], [0.0, -1.0, 1.0]])
-    f = 0.0
-    for a in _elbow_grid():
-        M = flexible_mass_matrix(config, a)
-        w2 = np.linalg.eigvals(np.linalg.solve(M, K)).real
-        f = max(f, math.sqrt(max(w2.max(), 0.0)) / (2 * math.pi))
-    return f
-
-
-def _max_inverse_mass_diagonal(config: PlantConfig) -> np.ndarray:
-    """Largest diagonal of the inverse mass matrix in the tree's relative coordinates
-    (theta1, theta2 - theta1, phi_m2 - theta1) over the elbow angle, 1/(kg m^2)."""
-    T = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0]])  # abs = T @ rel
-    return np.max([np.diag(np.linalg.inv(T.T @ flexible_mass_matrix(config, a) @ T))
-                   for a in _elbow_grid()], axis=0)
 
 
 def rigid_model_torque(p: dict, q, qd, qdd) -> np.ndarray:

@@ -57,7 +57,7 @@ def main():
 
     def integration_only():
         plant.reset()
-        plant._advance(round(0.804 / cfg.internal_step_s))
+        plant._advance(round(0.804 / plant.numerics.internal_step_s))
 
     rows = [
         ("PD law, 134 x step(6 ms), incl. reset", lambda: pd_only_throw(plant, ref, p, k_r)),
@@ -68,13 +68,14 @@ def main():
     ]
     noisy = ArmPlant(PlantConfig(encoder_counts_per_rev=2**17, encoder_noise_rad=1e-5))
     rows[-1] = (rows[-1][0], lambda: pd_only_throw(noisy, ref, p, k_r))
-    coarse = ArmPlant(PlantConfig(internal_step_s=0.001))
-    rows.append(("PD law, internal step 1 ms (804 RK4 steps)", lambda: pd_only_throw(coarse, ref, p, k_r)))
+    old = ArmPlant(PlantConfig(internal_step_s=0.0005, friction_regularisation_rad_per_s=0.025))
+    rows.append(("PD law, given step 0.5 ms (1608 RK4 steps)", lambda: pd_only_throw(old, ref, p, k_r)))
     print(f"{'case':52s} {'wall median ms':>15s} {'wall min ms':>12s} {'CPU median ms':>14s}")
     for name, fn in rows:
         med, mn, cpu = median_ms(fn, a.runs)
         print(f"{name:52s} {med:15.2f} {mn:12.2f} {cpu:14.2f}")
-    print("goal: <= 15 ms per throw with the default belt (internal step 0.5 ms, 1608 RK4 steps)")
+    print(f"numerics: {plant.numerics.describe()}")
+    print("goal: <= 15 ms per throw with the default belt")
 
 
 if __name__ == "__main__":

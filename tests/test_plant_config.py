@@ -13,7 +13,7 @@ from plant import ArmPlant, PlantConfig, belt_mode_hz
     ("link1_inertia_com_kgm2", -1e-3), ("belt_stiffness_Nm_per_rad", 0.0),
     ("belt_damping_Nms_per_rad", -0.1), ("object_mass_kg", 0.0), ("hand_mass_kg", -0.1),
     ("shoulder_coulomb_Nm", -0.1), ("elbow_viscous_Nms_per_rad", -1.0),
-    ("release_latency_s", -0.001), ("internal_step_s", 0.0), ("link1_com_m", 0.5),
+    ("release_latency_s", -0.001), ("internal_step_s", -0.0005), ("link1_com_m", 0.5),
     ("link2_mass_kg", float("nan")), ("encoder_counts_per_rev", -5),
 ])
 def test_bad_value_raises_valueerror_naming_the_parameter(name, value):
@@ -23,23 +23,28 @@ def test_bad_value_raises_valueerror_naming_the_parameter(name, value):
 
 
 def test_internal_step_must_divide_the_chunk():
-    with pytest.raises(ValueError, match="internal_step_s.*divisor of sample_period_s"):
+    with pytest.raises(ValueError, match="internal_step_s.*0 .automatic. or a divisor of sample_period_s"):
         PlantConfig(internal_step_s=0.0007).validate()
 
 
-def test_belt_mode_the_step_cannot_resolve_is_refused():
+def test_a_given_step_that_cannot_resolve_the_belt_mode_is_refused():
     """Criterion f_belt * h_int <= 0.05 (>= 20 RK4 steps per period). k = 400 gives 39.3 Hz
-    (0.0196 at 0.5 ms, accepted); k = 4000 gives 124 Hz (0.062, refused); k = 4000 with 0.25 ms
-    (0.031) is accepted again."""
+    (0.0196 at 0.5 ms, accepted); k = 4000 gives 124 Hz (0.062 at a given 0.5 ms, refused, and
+    the message gives the stiffness that step allows: 400 (0.05 / 0.0196)^2 = 2600 N m/rad);
+    k = 4000 with 0.25 ms (0.031) or with the automatic step is accepted."""
     assert belt_mode_hz(PlantConfig()) == pytest.approx(39.26, abs=0.05)
-    with pytest.raises(ValueError, match="belt_stiffness_Nm_per_rad = 4000.0.*Hz"):
-        PlantConfig(belt_stiffness_Nm_per_rad=4000.0).validate()
+    with pytest.raises(ValueError, match=r"belt_stiffness_Nm_per_rad = 4000.0.*124.2 Hz.*"
+                                         r"allowed: \(0, 2595\] N m/rad"):
+        PlantConfig(belt_stiffness_Nm_per_rad=4000.0, internal_step_s=0.0005).validate()
     PlantConfig(belt_stiffness_Nm_per_rad=4000.0, internal_step_s=0.00025).validate()
+    assert ArmPlant(PlantConfig(belt_stiffness_Nm_per_rad=4000.0)).numerics.internal_step_s \
+        == pytest.approx(0.006 / 15)  # 124.2 Hz * 6 ms / 0.05 = 14.9: 15 steps per sample
 
 
-def test_friction_regularisation_too_sharp_for_the_step_is_refused():
-    with pytest.raises(ValueError, match="friction_regularisation_rad_per_s"):
-        PlantConfig(friction_regularisation_rad_per_s=0.001).validate()
+def test_a_given_friction_band_too_sharp_for_a_given_step_is_refused():
+    with pytest.raises(ValueError, match="friction_regularisation_rad_per_s = 0.001.*"
+                                         "needs a band >= 0.0111 rad/s"):
+        PlantConfig(friction_regularisation_rad_per_s=0.001, internal_step_s=0.0005).validate()
 
 
 def test_nan_torque_and_bad_chunk_are_refused_at_step():

@@ -126,7 +126,8 @@ def test_stiff_belt_motion_follows_rigid_model():
 
 @pytest.mark.parametrize("w", [0.005, 0.0125, 0.025, 0.05, 0.5])
 def test_coulomb_friction_is_linear_inside_the_regularisation_zone(w):
-    """The documented law: F v / v_reg for |v| <= v_reg, F sgn(v) beyond (v_reg = 0.025 rad/s).
+    """The documented law: F v / v_reg for |v| <= v_reg, F sgn(v) beyond (v_reg = the band the
+    plant chose, plant.numerics: 0.025 rad/s, the floor, with the friction of the other joints off).
     The generalised force the shoulder Coulomb friction adds, M (a_with - a_without), must be
     -0.1 min(|w| / v_reg, 1) sgn(w) N m on theta1 and nothing elsewhere (1e-12 N m)."""
     import dataclasses
@@ -135,7 +136,9 @@ def test_coulomb_friction_is_linear_inside_the_regularisation_zone(w):
                        elbow_coulomb_Nm=0.0, elbow_viscous_Nms_per_rad=0.0)
     fr = dataclasses.replace(base, shoulder_coulomb_Nm=0.1)
     state = ((0.3, 0.1, 0.1), (w, 0.0, 0.0), (0.0, 0.0))
-    da = ArmPlant(fr).accelerations_at(*state) - ArmPlant(base).accelerations_at(*state)
+    plant = ArmPlant(fr)
+    da = plant.accelerations_at(*state) - ArmPlant(base).accelerations_at(*state)
     f = flexible_mass_matrix(base, 0.1 - 0.3) @ da
-    expected = -0.1 * min(abs(w) / base.friction_regularisation_rad_per_s, 1.0) * np.sign(w)
+    v_reg = plant.numerics.friction_regularisation_rad_per_s
+    expected = -0.1 * min(abs(w) / v_reg, 1.0) * np.sign(w)
     assert np.allclose(f, [expected, 0.0, 0.0], atol=1e-12, rtol=0)

@@ -12,8 +12,8 @@ import pytest
 from plant import ArmPlant, PlantConfig, rigid_parameters
 
 
-def lossless():
-    return PlantConfig(shoulder_viscous_Nms_per_rad=0.0, shoulder_coulomb_Nm=0.0,
+def lossless(step=0.0):
+    return PlantConfig(internal_step_s=step, shoulder_viscous_Nms_per_rad=0.0, shoulder_coulomb_Nm=0.0,
                        elbow_viscous_Nms_per_rad=0.0, elbow_coulomb_Nm=0.0,
                        belt_damping_Nms_per_rad=0.0)
 
@@ -35,11 +35,15 @@ def arm_energy(cfg, st, held=True):
 # at 0.5 ms has a relative energy error per step of order (omega h)^6 / 144 for the fastest
 # (belt) mode, omega h = 2 pi 39 Hz * 0.5 ms = 0.12, i.e. 2e-8 per step and ~3e-5 of the belt's
 # ~0.05 J over 1600 steps; so 2e-6 J (measured: 1.5e-7 J) is the integrator's own error bound.
-TOL_J = 2e-6
+# At the automatic step (1.2 ms, omega h = 0.30) the same estimate gives 4.5e-6 per step, ~3e-3
+# of the belt's energy over 670 steps, i.e. 1.5e-4 J; 4e-5 J is asserted (measured: 1.2e-5 J),
+# 1e-5 of the kinetic energy and 250 times below what a wrong mass switch at release shows.
+STEPS_TOL_J = [(0.0005, 2e-6), (0.0, 4e-5)]
 
 
-def test_energy_conserved_over_a_0p8_s_swing_with_zero_torque():
-    cfg = lossless()
+@pytest.mark.parametrize("step,tol", STEPS_TOL_J)
+def test_energy_conserved_over_a_0p8_s_swing_with_zero_torque(step, tol):
+    cfg = lossless(step)
     plant = ArmPlant(cfg)
     plant.reset(q0=(0.3, -0.5))
     E0 = arm_energy(cfg, plant.state())
@@ -50,14 +54,15 @@ def test_energy_conserved_over_a_0p8_s_swing_with_zero_torque():
         dev = max(dev, abs(arm_energy(cfg, st) - E0))
     assert st.t == pytest.approx(0.804)
     assert abs(st.theta1 - 0.3) > 1.0  # it really swung
-    assert dev < TOL_J
+    assert dev < tol
 
 
-def test_energy_conserved_through_the_release():
+@pytest.mark.parametrize("step,tol", STEPS_TOL_J)
+def test_energy_conserved_through_the_release(step, tol):
     """Release at 0.3 s; afterwards arm energy with link 2 without the object plus the object's
     kinetic and potential energy m (v^2/2 + g y) must equal the initial energy. A wrong mass
     switch (object left in link 2, or removed with an impulse) would show as ~m v^2/2 ~ 1e-2 J."""
-    cfg = lossless()
+    cfg = lossless(step)
     plant = ArmPlant(cfg)
     plant.reset(q0=(0.3, -0.5))
     E0 = arm_energy(cfg, plant.state())
@@ -75,4 +80,4 @@ def test_energy_conserved_through_the_release():
             E = arm_energy(cfg, st)
         dev = max(dev, abs(E - E0))
     assert plant.state().released
-    assert dev < TOL_J
+    assert dev < tol

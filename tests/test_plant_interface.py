@@ -22,9 +22,9 @@ def test_same_inputs_give_bit_identical_traces_and_reset_is_a_fresh_start():
 
 
 def test_one_chunk_equals_many_small_chunks():
-    """Stepping 6 ms at once or as 12 x 0.5 ms with the same torque is the same integration
+    """Stepping 6 ms at once or as 12 x 0.5 ms (a given internal step) with the same torque is the same integration
     (time is n * h_int; only round-off in the step size may differ): 1e-13 rad."""
-    a, b = ArmPlant(), ArmPlant()
+    a, b = (ArmPlant(PlantConfig(internal_step_s=0.0005)) for _ in range(2))
     for k in range(20):
         tau = (5.0 + 0.1 * k, 2.0)
         a.step(tau)
@@ -38,7 +38,7 @@ def test_one_chunk_equals_many_small_chunks():
 def test_encoder_quantisation_and_drive_rate():
     """With 4096 counts/rev the angle reads floor(theta / q) q (q = 2 pi / 4096 = 1.53 mrad), so
     0 <= theta - theta_m < q, and the rate is the difference of the last two readings over the
-    0.5 ms internal step: a multiple of q / h_int = 3.07 rad/s within q/h of the true rate when
+    drive's 0.5 ms window: a multiple of q / w = 3.07 rad/s within q/w of the true rate when
     the rate is smooth."""
     cfg = PlantConfig(encoder_counts_per_rev=4096)
     plant = ArmPlant(cfg)
@@ -48,8 +48,9 @@ def test_encoder_quantisation_and_drive_rate():
         st, m = plant.state(), plant.sensors()
         assert 0.0 <= st.theta1 - m[0] < q and 0.0 <= st.rotor2_angle - m[1] < q
         assert abs(m[0] / q - round(m[0] / q)) < 1e-6
-        assert abs(m[2] * cfg.internal_step_s / q - round(m[2] * cfg.internal_step_s / q)) < 1e-6
-        assert abs(m[2] - st.omega1) < q / cfg.internal_step_s + 0.5
+        w = cfg.encoder_rate_window_s
+        assert abs(m[2] * w / q - round(m[2] * w / q)) < 1e-6
+        assert abs(m[2] - st.omega1) < q / w + 0.5
 
 
 def test_encoder_noise_has_the_configured_size_and_is_seeded():
@@ -68,12 +69,51 @@ def test_encoder_noise_has_the_configured_size_and_is_seeded():
 
 
 def test_drive_rate_is_the_same_for_one_chunk_and_for_internal_steps():
-    """The drive differences its last two readings 0.5 ms apart, whatever the master's chunk:
-    stepping 6 ms at once or in 0.5 ms chunks gives the same sensor values (1e-9 rad/s)."""
+    """The drive differences its last two readings encoder_rate_window_s apart, whatever the
+    master's chunk: stepping 6 ms at once or in internal steps gives the same sensor values (1e-9 rad/s)."""
     cfg = PlantConfig(encoder_counts_per_rev=2**17)
     a, b = ArmPlant(cfg), ArmPlant(cfg)
     for k in range(10):
         a.step((6.0, 2.5))
-        for _ in range(12):
-            b.step((6.0, 2.5), h=cfg.internal_step_s)
+        for _ in range(b.numerics.steps_per_sample):
+            b.step((6.0, 2.5), h=b.numerics.internal_step_s)
         assert np.allclose(a.sensors(), b.sensors(), atol=1e-9, rtol=0)
+
+
+def test_previous_drive_reading_from_the_end_state_is_within_a_fiftieth_of_a_count():
+    """The drive's reading one window (0.5 ms) before the chunk end comes from the end state by a
+    backward Taylor step theta - omega w + alpha w^2 / 2 (alpha from the last RK4 stage), so one
+    SolveSteps call per chunk suffices. Its error is the jerk term w^3 |jerk| / 6: the belt mode
+    (39 Hz, omega = 247 1/s) with twist oscillations of ~1 mrad gives a rotor jerk of
+    ~1.5e4 rad/s^3, i.e. 3e-7 rad. Reference: the same demo throw with a given 0.5 ms step
+    stepped as 5.5 ms + 0.5 ms, so the true angles at t - w are on the grid. An encoder of 2^46
+    counts (quantum 9e-14 rad) without noise makes the reading recoverable from the sensors:
+    theta_m(t - w) = theta_m(t) - w omega_m. Bound: 1e-6 rad, 2 % of the 48 urad count of the
+    disturbance model's encoders (measured 7e-8 rad for motor 1, 3.7e-7 rad for motor 2)."""
+    from plant import rigid_parameters
+    from plant.config import rigid_model_torque
+    from plant.demo import DemoThrow, Reference
+    cfg = PlantConfig(internal_step_s=0.0005, encoder_counts_per_rev=2**46)
+    fine = ArmPlant(cfg)
+    grid = ArmPlant(PlantConfig(internal_step_s=0.0005))
+    d = DemoThrow()
+    ref, p = Reference(cfg, d), rigid_parameters(cfg)
+    w = cfg.encoder_rate_window_s
+    worst = np.zeros(2)
+    for k in range(134):
+        m = grid.sensors()
+        q, qd, qdd = ref(k * cfg.sample_period_s)
+        tau = rigid_model_torque(p, q, qd, qdd)
+        tau[0] += d.kp[0] * (q[0] - m[0]) + d.kd[0] * (qd[0] - m[2])
+        tau[1] += d.kp[1] * (q[1] - m[1]) + d.kd[1] * (qd[1] - m[3])
+        release = k == round(ref.t_r / cfg.sample_period_s)
+        fine.step(tau, release=release)
+        grid.step(tau, release=release, h=cfg.sample_period_s - w)
+        st = grid.state()
+        grid.step(tau, h=w)
+        ms = fine.sensors()
+        est = (ms[0] - w * ms[2], ms[1] - w * ms[3])
+        worst = np.maximum(worst, np.abs(np.subtract(est, (st.theta1, st.rotor2_angle))))
+    a, b = grid.state(), fine.state()
+    assert abs(a.theta1 - b.theta1) < 1e-12 and abs(a.rotor2_angle - b.rotor2_angle) < 1e-12
+    assert np.all(worst < 1e-6)
