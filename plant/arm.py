@@ -32,6 +32,25 @@ from .stepping import Numerics, choose_numerics
 
 _TWO_PI = 2.0 * math.pi
 
+#: Runaway bounds, checked after every chunk. A joint turning more than MAX_ANGLE_PER_STEP rad
+#: per internal step (208 rad/s = 2000 rpm at 1.2 ms; a throw needs ~20 rad/s) is beyond what
+#: the step resolves (its Coriolis terms have rates ~ omega) and beyond any DD motor of this
+#: size; MAX_RATE (m/s for the object, rad/s at most for the joints) and MAX_COORDINATE (rad, m)
+#: bound the rest. A violation is a PlantError, not a result.
+MAX_ANGLE_PER_STEP = 0.25
+MAX_RATE = 1.0e4
+MAX_COORDINATE = 1.0e5
+
+#: step(h) advances at most this much simulated time, and at most MAX_STEPS_PER_CALL internal
+#: steps, in one call, so that one call cannot block its caller for minutes.
+MAX_CHUNK_S = 60.0
+MAX_STEPS_PER_CALL = 100_000
+
+
+class PlantError(RuntimeError):
+    """The plant's state became non-finite or ran away (the torque was beyond what the arm can
+    take); the message names the time, the torque and the state. reset() starts afresh."""
+
 
 @dataclass(frozen=True)
 class PlantState:
@@ -131,6 +150,7 @@ class ArmPlant:
         self.numerics: Numerics = choose_numerics(c)
         """The internal step and friction band this plant integrates with, and why."""
         self._hi = self.numerics.internal_step_s
+        self._max_arm_rate = min(MAX_RATE, MAX_ANGLE_PER_STEP / self._hi)
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
@@ -259,6 +279,7 @@ class ArmPlant:
         self._flying_phys = False
         self._build([th1, th2 - th1, th2 + twist - th1], [0.0, 0.0, 0.0])
         self._n = 0
+        self._failed = None
         self._tau = (0.0, 0.0)
         self._release_cmd_t = None
         self._release_grid = None
@@ -290,10 +311,13 @@ class ArmPlant:
             h = float(h)
         except (TypeError, ValueError):
             raise ValueError(f"step: h = {h!r} must be a number of seconds") from None
-        n = round(h / hi) if math.isfinite(h) else 0
+        h_max = min(MAX_CHUNK_S, MAX_STEPS_PER_CALL * hi)
+        n = round(h / hi) if math.isfinite(h) and 0.0 < h <= h_max * (1 + 1e-12) else 0
         if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
-            raise ValueError(f"step: h = {h!r} s must be a positive multiple of the internal step "
-                             f"{hi!r} s (plant.numerics)")
+            raise ValueError(f"step: h = {h!r} s is invalid; allowed: a multiple of the internal "
+                             f"step {hi:.6g} s (plant.numerics) in [{hi:.6g}, {h_max:g}] s")
+        if self._failed is not None:
+            raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
         t1, t2 = float(tau[0]), float(tau[1])
         if not (math.isfinite(t1) and math.isfinite(t2)):
             raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
@@ -313,15 +337,45 @@ class ArmPlant:
             if self._status == "pending" and self._near_plane(seg):
                 seg = 1
             self._advance(seg)
+        self._check_state(t1, t2)
         self._update_sensors()
+
+    def _check_state(self, t1: float, t2: float) -> None:
+        """PlantError if the state is non-finite or ran away (after each chunk)."""
+        q, v, i = self._q, self._v, self._iq
+        arm_rate = float(np.max(np.abs(v[i:i + 3])))
+        rate, coord = float(np.max(np.abs(v))), float(np.max(np.abs(q)))
+        if arm_rate <= self._max_arm_rate and rate <= MAX_RATE and coord <= MAX_COORDINATE:
+            return
+        what = "became non-finite" if not (math.isfinite(rate) and math.isfinite(coord)) \
+            else "ran away"
+        self._failed = (
+            f"the state {what} at t = {self.t:.6g} s under tau = ({t1!r}, {t2!r}) N m: "
+            f"theta1 = {q[i]:.6g}, theta2 = {q[i] + q[i + 1]:.6g}, phi_m2 = {q[i] + q[i + 2]:.6g}"
+            f" rad, rates {v[i]:.6g}, {v[i] + v[i + 1]:.6g}, {v[i] + v[i + 2]:.6g} rad/s, object "
+            f"({q[self._ip]:.6g}, {q[self._ip + 1]:.6g}) m; allowed: joint rates <= "
+            f"{self._max_arm_rate:.4g} rad/s ({MAX_ANGLE_PER_STEP} rad per internal step), object "
+            f"speed <= {MAX_RATE:g} m/s, |coordinate| <= {MAX_COORDINATE:g} rad or m")
+        raise PlantError(f"ArmPlant: {self._failed}")
 
     def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
         """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
-        returns flight_result(). Releases the object now if it has not been released."""
+        returns flight_result(). Releases the object now if it has not been released. The flight
+        ends at the latest flight_time_max_s after the release, so the loop is bounded."""
         if self._release_cmd_t is None:
             self._command_release()
-        while self._result.status in ("held", "pending"):
+        h = self.config.sample_period_s if chunk is None else chunk
+        c = self.config
+        bound = c.release_latency_s + c.flight_time_max_s + 2.0 * h
+        n_max = 2 + math.ceil(bound / h) if isinstance(h, (int, float)) and h > 0 else 1
+        for _ in range(n_max):
+            if self._result.status not in ("held", "pending"):
+                return self._result
             self.step((0.0, 0.0), h=chunk)
+        if self._result.status in ("held", "pending"):
+            raise PlantError(f"ArmPlant.finish_flight: no outcome after {n_max} chunks of {h} s "
+                             f"(latency + flight_time_max_s = {bound:g} s); status "
+                             f"{self._result.status!r}")
         return self._result
 
     def _advance(self, seg: int) -> None:

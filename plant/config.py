@@ -12,13 +12,15 @@ import dataclasses
 import json
 import math
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
+from .checks import ConfigError, Range, check_fields, split_known
 from .stepping import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
-                       belt_mode_hz, choose_numerics, flexible_mass_matrix)
+                       NumericsError, belt_mode_hz, choose_numerics, flexible_mass_matrix)
 
 
 @dataclass
@@ -120,52 +122,42 @@ class PlantConfig:
     divided by it (its own sampling period; independent of the integrator's step)."""
 
     # ------------------------------------------------------------------------------------------
-    def validate(self) -> "PlantConfig":
-        """Raise ValueError naming the parameter, its value and the allowed range; return self."""
-        def bad(name, rng):
-            raise ValueError(f"PlantConfig.{name} = {getattr(self, name)!r} is invalid; allowed: {rng}")
-
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.type in ("float", float) and not (isinstance(v, (int, float)) and math.isfinite(v)):
-                bad(f.name, "a finite number")
-        positive = ["link1_length_m", "link2_length_m", "link1_mass_kg", "link2_mass_kg",
-                    "rotor1_inertia_kgm2", "rotor2_inertia_kgm2", "belt_stiffness_Nm_per_rad",
-                    "object_mass_kg", "sample_period_s", "encoder_rate_window_s", "flight_time_max_s", "gravity_m_per_s2"]
-        for n in positive:
-            if not getattr(self, n) > 0:
-                bad(n, "> 0")
-        nonneg = ["link1_inertia_com_kgm2", "link2_inertia_com_kgm2", "hand_mass_kg",
-                  "belt_damping_Nms_per_rad", "shoulder_viscous_Nms_per_rad", "shoulder_coulomb_Nm",
-                  "elbow_viscous_Nms_per_rad", "elbow_coulomb_Nm", "release_latency_s",
-                  "encoder_noise_rad", "internal_step_s", "friction_regularisation_rad_per_s"]
-        for n in nonneg:
-            if not getattr(self, n) >= 0:
-                bad(n, ">= 0")
-        if not 0 <= self.link1_com_m <= self.link1_length_m:
-            bad("link1_com_m", f"[0, link1_length_m = {self.link1_length_m}]")
-        if not 0 <= self.link2_com_m <= self.link2_length_m:
-            bad("link2_com_m", f"[0, link2_length_m = {self.link2_length_m}]")
-        if self.encoder_rate_window_s > 0.002:
-            bad("encoder_rate_window_s", "(0, 0.002] s")
-        if self.release_latency_s > 1.0:
-            bad("release_latency_s", "[0, 1] s")
+    def problems(self) -> list[str]:
+        """Every problem of this configuration (empty if valid): wrong kinds, values outside
+        PLANT_RANGES, inconsistent pairs and, if all that is fine, what the numerics refuse."""
+        errors = check_fields(self, "PlantConfig", PLANT_RANGES)
+        if errors:
+            return errors
+        for com, length in (("link1_com_m", "link1_length_m"), ("link2_com_m", "link2_length_m")):
+            if getattr(self, com) > getattr(self, length):
+                errors.append(f"PlantConfig.{com} = {getattr(self, com)!r} is out of range; "
+                              f"allowed: [0, {length} = {getattr(self, length)!r}] m")
         if self.air_drag:
             for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
                 if not getattr(self, n) > 0:
-                    bad(n, "> 0 when air_drag is on")
+                    errors.append(f"PlantConfig.{n} = {getattr(self, n)!r} is out of range; "
+                                  f"allowed: > 0 when air_drag is on")
         if not self.floor_y_m < self.target_y_m:
-            bad("floor_y_m", f"< target_y_m = {self.target_y_m}")
-        if not (isinstance(self.encoder_counts_per_rev, int) and self.encoder_counts_per_rev >= 0):
-            bad("encoder_counts_per_rev", "an integer >= 0 (0 = ideal)")
-        if not isinstance(self.encoder_noise_seed, int):
-            bad("encoder_noise_seed", "an integer")
+            errors.append(f"PlantConfig.floor_y_m = {self.floor_y_m!r} is out of range; allowed: "
+                          f"< target_y_m = {self.target_y_m!r} m")
         if self.internal_step_s > 0.0:
             ratio = self.sample_period_s / self.internal_step_s
             if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-                bad("internal_step_s", f"0 (automatic) or a divisor of sample_period_s = "
-                                       f"{self.sample_period_s} s (ratio is {ratio:.6g})")
-        choose_numerics(self)
+                errors.append(f"PlantConfig.internal_step_s = {self.internal_step_s!r} is invalid;"
+                              f" allowed: 0 (automatic) or a divisor of sample_period_s = "
+                              f"{self.sample_period_s} s (ratio is {ratio:.6g})")
+        if not errors:
+            try:
+                choose_numerics(self)
+            except NumericsError as exc:
+                errors.append(str(exc))
+        return errors
+
+    def validate(self) -> "PlantConfig":
+        """Raise ConfigError (a ValueError) listing every problem; return self if there is none."""
+        errors = self.problems()
+        if errors:
+            raise ConfigError(errors)
         return self
 
     # --- files ---------------------------------------------------------------------------------
@@ -174,29 +166,25 @@ class PlantConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PlantConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown PlantConfig parameter(s): {sorted(unknown)}")
-        return cls(**d)
+        """A validated PlantConfig from a table of field values (missing ones keep the defaults);
+        ConfigError lists every unknown name and every invalid value at once."""
+        known, errors = split_known(cls, "PlantConfig", d)
+        config = cls(**known)
+        errors += config.problems()
+        if errors:
+            raise ConfigError(errors)
+        return config
 
     def save(self, path: str | Path) -> None:
-        """Write TOML (suffix .toml) or JSON (any other suffix)."""
+        """Write TOML (suffix .toml, a [plant] table) or JSON (any other suffix)."""
         path = Path(path)
         d = self.to_dict()
         if path.suffix == ".toml":
-            lines = ["# PlantConfig (plant/config.py); SI units as in the names", "[plant]"]
-            for k, v in d.items():
-                if isinstance(v, bool):
-                    s = "true" if v else "false"
-                elif isinstance(v, int):
-                    s = str(v)
-                else:
-                    s = repr(float(v))
-                lines.append(f"{k} = {s}")
-            path.write_text("\n".join(lines) + "\n")
+            text = ("# PlantConfig (plant/config.py); SI units as in the names\n"
+                    + tomli_w.dumps({"plant": d}))
         else:
-            path.write_text(json.dumps(d, indent=2) + "\n")
+            text = json.dumps(d, indent=2) + "\n"
+        path.write_text(text)
 
     @classmethod
     def load(cls, path: str | Path) -> "PlantConfig":
@@ -207,7 +195,39 @@ class PlantConfig:
             d = d.get("plant", d)
         else:
             d = json.loads(path.read_text())
-        return cls.from_dict(d).validate()
+        return cls.from_dict(d)
+
+
+def _r(lo, hi, unit="", lo_open=False):
+    return Range(lo, hi, unit, lo_open)
+
+
+#: Allowed values of every PlantConfig field. The upper bounds are far beyond any table-top arm,
+#: chosen so that memory and time stay finite: the numerics refuse what would need more than 1000
+#: internal steps per sample, flights end after at most 60 s.
+PLANT_RANGES = {
+    "link1_length_m": _r(0, 10, "m", True), "link2_length_m": _r(0, 10, "m", True),
+    "link1_mass_kg": _r(0, 1000, "kg", True), "link1_com_m": _r(0, 10, "m"),
+    "link1_inertia_com_kgm2": _r(0, 1000, "kg m^2"),
+    "link2_mass_kg": _r(0, 1000, "kg", True), "link2_com_m": _r(0, 10, "m"),
+    "link2_inertia_com_kgm2": _r(0, 1000, "kg m^2"), "hand_mass_kg": _r(0, 1000, "kg"),
+    "rotor1_inertia_kgm2": _r(0, 100, "kg m^2", True),
+    "rotor2_inertia_kgm2": _r(0, 100, "kg m^2", True),
+    "belt_stiffness_Nm_per_rad": _r(0, 1e9, "N m/rad", True),
+    "belt_damping_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
+    "shoulder_viscous_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
+    "shoulder_coulomb_Nm": _r(0, 1e4, "N m"),
+    "elbow_viscous_Nms_per_rad": _r(0, 1e4, "N m s/rad"), "elbow_coulomb_Nm": _r(0, 1e4, "N m"),
+    "friction_regularisation_rad_per_s": _r(0, 10, "rad/s (0 = automatic)"),
+    "gravity_m_per_s2": _r(0, 100, "m/s^2", True), "object_mass_kg": _r(0, 100, "kg", True),
+    "release_latency_s": _r(0, 1, "s"), "drag_coefficient": _r(0, 10),
+    "object_diameter_m": _r(0, 10, "m"), "air_density_kg_per_m3": _r(0, 100, "kg/m^3"),
+    "target_x_m": _r(-1e4, 1e4, "m"), "target_y_m": _r(-1e4, 1e4, "m"),
+    "floor_y_m": _r(-1e4, 1e4, "m"), "flight_time_max_s": _r(0, 60, "s", True),
+    "internal_step_s": _r(0, 1, "s (0 = automatic)"), "sample_period_s": _r(0, 1, "s", True),
+    "encoder_counts_per_rev": _r(0, 2**48, "(0 = ideal)"), "encoder_noise_rad": _r(0, 1, "rad"),
+    "encoder_noise_seed": _r(0, 2**63 - 1), "encoder_rate_window_s": _r(0, 0.002, "s", True),
+}
 
 
 def _hand_load_kg(c: PlantConfig, held: bool = True) -> float:

@@ -27,7 +27,16 @@ from typing import Optional
 
 import numpy as np
 
+from .checks import ConfigError, Range, check_fields, split_known
 from .config import PlantConfig
+
+#: Allowed values of every Disturbance field.
+DISTURBANCE_RANGES = {
+    "friction_spread_rel": Range(0.0, 0.9), "payload_mass_sd_rel": Range(0.0, 0.3),
+    "latency_mean_s": Range(0.0, 0.1, "s"), "latency_sd_s": Range(0.0, 0.05, "s"),
+    "encoder_counts_per_rev": Range(0, 2**48, "(0 = ideal)"),
+    "encoder_noise_rad": Range(0.0, 0.01, "rad"),
+}
 
 
 @dataclass(frozen=True)
@@ -73,15 +82,22 @@ class Disturbance:
     encoder_noise_rad: float = 1.0e-5
 
     def __post_init__(self):
-        for name, lo, hi in (("friction_spread_rel", 0.0, 0.9), ("payload_mass_sd_rel", 0.0, 0.3),
-                             ("latency_mean_s", 0.0, 0.1), ("latency_sd_s", 0.0, 0.05),
-                             ("encoder_noise_rad", 0.0, 0.01)):
-            v = getattr(self, name)
-            if not lo <= v <= hi:
-                raise ValueError(f"Disturbance.{name} = {v!r} is invalid; allowed: [{lo}, {hi}]")
-        if not (isinstance(self.encoder_counts_per_rev, int) and self.encoder_counts_per_rev >= 0):
-            raise ValueError(f"Disturbance.encoder_counts_per_rev = {self.encoder_counts_per_rev!r}"
-                             " is invalid; allowed: an integer >= 0 (0 = ideal)")
+        errors = check_fields(self, "Disturbance", DISTURBANCE_RANGES)
+        if errors:
+            raise ConfigError(errors)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Disturbance":
+        """A Disturbance from a table of field values (missing ones keep the defaults);
+        ConfigError lists every unknown name and every invalid value at once."""
+        known, errors = split_known(cls, "Disturbance", d)
+        try:
+            result = cls(**known)
+        except ConfigError as exc:
+            errors += exc.errors
+        if errors:
+            raise ConfigError(errors)
+        return result
 
     def sample(self, rng: np.random.Generator) -> DisturbanceRealisation:
         """One throw's realisation, drawn from rng in a fixed order (reproducible per seed)."""
