@@ -12,9 +12,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from plant import ArmPlant, PlantConfig, rigid_parameters  # noqa: E402
-from plant.demo import DemoThrow, Reference, pd_throw  # noqa: E402
+from plant_helpers import DemoThrow, Reference, pd_throw  # noqa: E402
 
 
 def pd_only_throw(plant, ref, p, k_r, n=134, kp=(150.0, 40.0), kd=(6.0, 1.0)):
@@ -61,7 +62,7 @@ def main():
 
     rows = [
         ("PD law, 134 x step(6 ms), incl. reset", lambda: pd_only_throw(plant, ref, p, k_r)),
-        ("Eq.1 feedforward + PD (plant.demo.pd_throw)", lambda: pd_throw(plant)),
+        ("Eq.1 feedforward + PD (plant_helpers.pd_throw)", lambda: pd_throw(plant)),
         ("reset() alone (rebuilds the Exudyn system)", lambda: plant.reset()),
         ("integration alone, one SolveSteps of 1608 steps", integration_only),
         ("PD law, encoders 2^17 counts + noise", None),

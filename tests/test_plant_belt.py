@@ -6,17 +6,13 @@ belt transmits to link 2 over its stiffness.
 """
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_plant_dynamics import rigid_accel  # noqa: E402
+from plant import ArmPlant, PlantConfig, rigid_parameters
+from plant.config import rigid_model_torque
+from plant_helpers import DemoThrow, Reference, rigid_accel
 
-from plant import ArmPlant, PlantConfig, rigid_parameters  # noqa: E402
-from plant.config import rigid_model_torque  # noqa: E402
-from plant.demo import DemoThrow, Reference  # noqa: E402
 
 
 def test_encoder2_minus_link2_is_transmitted_torque_over_k_during_acceleration():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from plant import ArmPlant, Disturbance, PlantConfig
-from plant.demo import pd_throw
+from plant_helpers import pd_throw
 
 
 def test_off_leaves_the_config_unchanged_and_the_throw_identical():

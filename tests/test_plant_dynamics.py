@@ -13,22 +13,7 @@ from scipy.integrate import solve_ivp
 
 from plant import ArmPlant, PlantConfig, rigid_parameters
 from plant.config import rigid_model_torque
-
-
-def rigid_mass(p, th1, th2):
-    c = math.cos(th2 - th1)
-    return np.array([[p["M11"], p["M12"] * c], [p["M12"] * c, p["M22"]]])
-
-
-def rigid_accel(p, q, qd, tau, elbow_reaction=True):
-    """Accelerations of Eq. 1 solved for q''. With elbow_reaction, the elbow bearing friction
-    f = D2 (th2'-th1') + F2 sgn(th2'-th1') also acts, reversed, on link 1 (tau1 side: -f on the
-    right, i.e. +f added to the model torque), which Eq. 1 leaves out (plant/README.md)."""
-    rest = rigid_model_torque(p, q, qd, (0.0, 0.0))
-    if elbow_reaction:
-        w = qd[1] - qd[0]
-        rest[0] -= p["D2"] * w + p["F2"] * np.sign(w)
-    return np.linalg.solve(rigid_mass(p, *q), np.asarray(tau) - rest)
+from plant_helpers import rigid_accel
 
 
 @pytest.mark.parametrize("elbow_friction", [True, False])

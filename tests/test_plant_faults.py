@@ -7,7 +7,7 @@ import pytest
 
 from plant import ArmPlant, ConfigError, Disturbance, PlantConfig, PlantError, rigid_parameters
 from plant.arm import MAX_CHUNK_S
-from plant.demo import pd_throw
+from plant_helpers import pd_throw
 
 
 def test_a_torque_of_1e6_Nm_is_a_plant_error_naming_time_torque_and_state():

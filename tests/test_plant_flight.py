@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from plant import ArmPlant, PlantConfig
-from plant.demo import pd_throw
+from plant_helpers import pd_throw
 
 
 def test_free_flight_hits_the_plane_on_the_analytic_parabola():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from plant import ArmPlant, PlantConfig
-from plant.demo import pd_throw
+from plant_helpers import pd_throw
 
 
 def test_same_inputs_give_bit_identical_traces_and_reset_is_a_fresh_start():
@@ -92,7 +92,7 @@ def test_previous_drive_reading_from_the_end_state_is_within_a_fiftieth_of_a_cou
     disturbance model's encoders (measured 7e-8 rad for motor 1, 3.7e-7 rad for motor 2)."""
     from plant import rigid_parameters
     from plant.config import rigid_model_torque
-    from plant.demo import DemoThrow, Reference
+    from plant_helpers import DemoThrow, Reference
     cfg = PlantConfig(internal_step_s=0.0005, encoder_counts_per_rev=2**46)
     fine = ArmPlant(cfg)
     grid = ArmPlant(PlantConfig(internal_step_s=0.0005))

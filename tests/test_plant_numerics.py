@@ -7,7 +7,7 @@ import math
 import pytest
 
 from plant import ArmPlant, Disturbance, PlantConfig
-from plant.demo import pd_throw
+from plant_helpers import pd_throw
 from plant.stepping import MAX_STEPS_PER_SAMPLE, V_REG_CAP, V_REG_FLOOR, inverse_mass_rates
 
 

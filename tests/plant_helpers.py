@@ -1,4 +1,5 @@
-"""A self-contained demo throw for the plant's tests and benchmark (not the project's controller).
+"""Helpers of the plant's tests and benchmark (not product code): a self-contained demo throw (not
+the project's controller) and the rigid model's accelerations.
 
 The reference follows design.md section 2 (quadratic-in-time acceleration to the release speed,
 constant speed around the release, mirrored deceleration) for the paper's release point
@@ -14,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import ArmPlant
-from .config import PlantConfig, rigid_parameters, rigid_model_torque
+from plant import ArmPlant, PlantConfig, rigid_model_torque, rigid_parameters
 
 
 @dataclass
@@ -111,3 +111,19 @@ def pd_throw(plant: ArmPlant, t_end: float = 0.8, demo: DemoThrow | None = None,
         if record:
             trace.append(plant.state())
     return plant.flight_result(), trace
+
+
+def rigid_mass(p, th1, th2):
+    c = math.cos(th2 - th1)
+    return np.array([[p["M11"], p["M12"] * c], [p["M12"] * c, p["M22"]]])
+
+
+def rigid_accel(p, q, qd, tau, elbow_reaction=True):
+    """Accelerations of Eq. 1 solved for q''. With elbow_reaction, the elbow bearing friction
+    f = D2 (th2'-th1') + F2 sgn(th2'-th1') also acts, reversed, on link 1 (tau1 side: -f on the
+    right, i.e. +f added to the model torque), which Eq. 1 leaves out (plant/README.md)."""
+    rest = rigid_model_torque(p, q, qd, (0.0, 0.0))
+    if elbow_reaction:
+        w = qd[1] - qd[0]
+        rest[0] -= p["D2"] * w + p["F2"] * np.sign(w)
+    return np.linalg.solve(rigid_mass(p, *q), np.asarray(tau) - rest)
