@@ -154,6 +154,7 @@ class ArmPlant:
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
+        self._mbs = None  # built by the first reset, restarted by the later ones
         self._drag_k = (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
                         * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
         self.reset()
@@ -245,10 +246,31 @@ class ArmPlant:
         solver.InitializeSolver(mbs, ss)
 
         self._SC, self._mbs, self._ss, self._solver = SC, mbs, ss, solver
-        self._tree, self._load, self._pnode = tree, load, pnode
+        self._tree, self._load, self._pnode, self._node = tree, load, pnode, node
         self._sd = mbs.systemData
         self._iq = mbs.GetNodeODE2Index(node)
         self._ip = mbs.GetNodeODE2Index(pnode)
+
+    def _restart(self, q_init) -> None:
+        """Back to the state _build leaves, without rebuilding the system (a rebuild costs ten
+        times as much): held-object link data, zero torque and load, initial coordinates, time
+        settings, then the solver initialised afresh. Gives bit-identical throws to a new plant
+        (tests/test_plant_interface.py)."""
+        mbs, tree = self._mbs, self._tree
+        masses, coms, inertias = self._tree_links(held=True)
+        mbs.SetObjectParameter(tree, "linkMasses", masses)
+        mbs.SetObjectParameter(tree, "linkCOMs", coms)
+        mbs.SetObjectParameter(tree, "linkInertiasCOM", inertias)
+        mbs.SetObjectParameter(tree, "jointForceVector", [0.0, 0.0, 0.0])
+        mbs.SetLoadParameter(self._load, "loadVector", [0.0, 0.0, 0.0])
+        mbs.SetNodeParameter(self._node, "initialCoordinates", list(q_init))
+        mbs.SetNodeParameter(self._node, "initialCoordinates_t", [0.0, 0.0, 0.0])
+        mbs.Assemble()
+        ti = self._ss.timeIntegration
+        ti.startTime = 0.0
+        ti.endTime = self._hi
+        ti.numberOfSteps = 1
+        self._solver.InitializeSolver(mbs, self._ss)
 
     def _drag_load(self, mbs, t, load):
         """Gravity plus quadratic drag on the flying object (user function, only with air_drag)."""
@@ -277,7 +299,11 @@ class ArmPlant:
         twist = (rigid_parameters(c)["Mg2"] * math.cos(th2) / c.belt_stiffness_Nm_per_rad
                  if preload_belt else 0.0)
         self._flying_phys = False
-        self._build([th1, th2 - th1, th2 + twist - th1], [0.0, 0.0, 0.0])
+        q_init = [th1, th2 - th1, th2 + twist - th1]
+        if self._mbs is None:
+            self._build(q_init, [0.0, 0.0, 0.0])
+        else:
+            self._restart(q_init)
         self._n = 0
         self._failed = None
         self._tau = (0.0, 0.0)
@@ -342,13 +368,15 @@ class ArmPlant:
 
     def _check_state(self, t1: float, t2: float) -> None:
         """PlantError if the state is non-finite or ran away (after each chunk)."""
-        q, v, i = self._q, self._v, self._iq
-        arm_rate = float(np.max(np.abs(v[i:i + 3])))
-        rate, coord = float(np.max(np.abs(v))), float(np.max(np.abs(q)))
-        if arm_rate <= self._max_arm_rate and rate <= MAX_RATE and coord <= MAX_COORDINATE:
+        i = self._iq
+        vl, ql = self._v.tolist(), self._q.tolist()
+        # written so that NaN fails each comparison (plain floats: a numpy reduction per check
+        # cost a sixth of the whole throw)
+        if (all(abs(x) <= self._max_arm_rate for x in vl[i:i + 3])
+                and all(abs(x) <= MAX_RATE for x in vl) and all(abs(x) <= MAX_COORDINATE for x in ql)):
             return
-        what = "became non-finite" if not (math.isfinite(rate) and math.isfinite(coord)) \
-            else "ran away"
+        q, v = self._q, self._v
+        what = "ran away" if all(math.isfinite(x) for x in vl + ql) else "became non-finite"
         self._failed = (
             f"the state {what} at t = {self.t:.6g} s under tau = ({t1!r}, {t2!r}) N m: "
             f"theta1 = {q[i]:.6g}, theta2 = {q[i] + q[i + 1]:.6g}, phi_m2 = {q[i] + q[i + 2]:.6g}"

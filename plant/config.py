@@ -235,7 +235,7 @@ def _hand_load_kg(c: PlantConfig, held: bool = True) -> float:
 
 
 def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
-    """The paper's nine rigid-model parameters (Eq. 1, SPEC.md section 2) of this plant.
+    """The paper's nine rigid-model parameters (Eq. 1, docs/design.md section 5) of this plant.
 
     Belt infinitely stiff (phi_m2 = theta2), rotor inertias included (J_r1 in M11, J_r2 in M22),
     the object included at the hand when `held` (the default). Units: M11, M12, M22 in kg m^2,
@@ -266,7 +266,7 @@ def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
 
 
 def rigid_model_torque(p: dict, q, qd, qdd) -> np.ndarray:
-    """Eq. 1 (SPEC.md section 2): torques (tau1, tau2) from the nine parameters, with sgn(0) = 0."""
+    """Eq. 1 (docs/design.md section 5): torques (tau1, tau2) from the nine parameters, with sgn(0) = 0."""
     th1, th2 = q
     w1, w2 = qd
     a1, a2 = qdd

@@ -117,3 +117,51 @@ def test_previous_drive_reading_from_the_end_state_is_within_a_fiftieth_of_a_cou
     a, b = grid.state(), fine.state()
     assert abs(a.theta1 - b.theta1) < 1e-12 and abs(a.rotor2_angle - b.rotor2_angle) < 1e-12
     assert np.all(worst < 1e-6)
+
+
+def test_reset_restarts_the_solver_to_a_fresh_start_after_any_use():
+    """reset() no longer rebuilds the Exudyn system; it restores the held-object link data,
+    torque, load and initial state and initialises the solver again. After a throw with drag
+    and latency, a reset to another pose, a runaway (PlantError) and the diagnostic
+    accelerations_at, the next throw is bit-identical to a new plant's."""
+    from plant import PlantError
+    cfg = PlantConfig(air_drag=True, release_latency_s=0.0023, encoder_counts_per_rev=2**17,
+                      encoder_noise_rad=1e-5)
+    fresh = pd_throw(ArmPlant(cfg), record=True)
+    plant = ArmPlant(cfg)
+    pd_throw(plant)
+    plant.reset(q0=(0.3, -0.2), preload_belt=False)
+    plant.step((1.0, 1.0))
+    with pytest.raises(PlantError):
+        plant.step((1e6, 0.0))
+    plant.accelerations_at((0.1, 0.2, 0.3), (1.0, 2.0, 3.0), (4.0, 5.0))
+    again = pd_throw(plant, record=True)
+    assert again == fresh and again[0].status == "hit"
+
+
+def test_fast_exudyn_module_is_selected_per_process_and_agrees_to_rounding():
+    """PLANT_EXUDYN_FAST=1 in the environment makes plant load exudynCPPfast (if the CPU has
+    AVX2); the demo throw's hit height then agrees with the checked module's to 1e-12 m (both
+    integrate the same equations; the fast build only skips range checks and vectorises,
+    measured differences 1e-16 .. 1e-13 m). Without it the checked module is loaded."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import json, plant, plant_helpers; "
+            "r = plant_helpers.pd_throw(plant.ArmPlant())[0]; "
+            "print(json.dumps([plant.EXUDYN_MODULE, r.y_hit]))")
+    here = Path(__file__).resolve().parent
+    out = {}
+    for fast in ("0", "1"):
+        env = dict(os.environ, PLANT_EXUDYN_FAST=fast,
+                   PYTHONPATH=os.pathsep.join([str(here.parent), str(here)]))
+        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True, cwd=here.parent)
+        out[fast] = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["0"][0] == "exudynCPP"
+    has_avx2 = "avx2" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() \
+        else False
+    assert out["1"][0] == ("exudynCPPfast" if has_avx2 else "exudynCPP")
+    assert abs(out["1"][1] - out["0"][1]) < 1e-12
