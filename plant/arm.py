@@ -17,6 +17,7 @@ RK4 with a fixed step, MainSolverExplicit initialised once per reset and advance
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Optional
 
@@ -78,6 +79,8 @@ class PlantState:
     """Time the object left the hand, None while held."""
     flight_status: str
     """See FlightResult.status."""
+    release_command_time: Optional[float] = None
+    """Time the release was commanded (s), None until commanded."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +106,9 @@ class FlightResult:
     release_time: Optional[float] = None
     release_state: Optional[tuple] = None
     """(x, y, xdot, ydot) of the object as it left the hand."""
+    release_command_time: Optional[float] = None
+    """Time the release was commanded (s): the sample time plus the step's release_delay; the
+    object leaves release_latency_s later. None until commanded."""
 
     @property
     def hit(self) -> bool:
@@ -326,29 +332,19 @@ class ArmPlant:
         """Current time (s), n * numerics.internal_step_s."""
         return self._n * self._hi
 
-    def step(self, tau, release: bool = False, h: Optional[float] = None) -> None:
-        """Advance exactly h (default sample_period_s; a multiple of numerics.internal_step_s) with the
-        torques tau = (tau1, tau2) (N m) held; release=True commands the release at the current
-        time (the object leaves release_latency_s later). Later release commands are ignored."""
-        hi = self._hi
-        if h is None:
-            h = self.config.sample_period_s
-        try:
-            h = float(h)
-        except (TypeError, ValueError):
-            raise ValueError(f"step: h = {h!r} must be a number of seconds") from None
-        h_max = min(MAX_CHUNK_S, MAX_STEPS_PER_CALL * hi)
-        n = round(h / hi) if math.isfinite(h) and 0.0 < h <= h_max * (1 + 1e-12) else 0
-        if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
-            raise ValueError(f"step: h = {h!r} s is invalid; allowed: a multiple of the internal "
-                             f"step {hi:.6g} s (plant.numerics) in [{hi:.6g}, {h_max:g}] s")
+    def step(self, tau, release: bool = False, h: Optional[float] = None,
+             release_delay: float = 0.0) -> None:
+        """Advance exactly h (default sample_period_s; a multiple of numerics.internal_step_s) with
+        the torques tau = (tau1, tau2) (N m) held. release=True commands the release at
+        t + release_delay (0 <= release_delay < h; 0: at the current time); the object leaves
+        release_latency_s after the command. Later release commands are ignored."""
+        n = self._chunk_steps(h)
         if self._failed is not None:
             raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
-        t1, t2 = float(tau[0]), float(tau[1])
-        if not (math.isfinite(t1) and math.isfinite(t2)):
-            raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
+        t1, t2 = self._torques(tau)
+        delay = self._release_delay(release_delay, n * self._hi)
         if release and self._release_cmd_t is None:
-            self._command_release()
+            self._command_release(delay)
         if (t1, t2) != self._tau:
             self._mbs.SetObjectParameter(self._tree, "jointForceVector", [t1 + t2, 0.0, t2])
             self._tau = (t1, t2)
@@ -385,6 +381,37 @@ class ArmPlant:
             f"{self._max_arm_rate:.4g} rad/s ({MAX_ANGLE_PER_STEP} rad per internal step), object "
             f"speed <= {MAX_RATE:g} m/s, |coordinate| <= {MAX_COORDINATE:g} rad or m")
         raise PlantError(f"ArmPlant: {self._failed}")
+
+    def _chunk_steps(self, h) -> int:
+        """The number of internal steps in a chunk of h seconds (ValueError naming h)."""
+        hi = self._hi
+        h_max = min(MAX_CHUNK_S, MAX_STEPS_PER_CALL * hi)
+        if h is None:
+            h = self.config.sample_period_s
+        ok = isinstance(h, numbers.Real) and not isinstance(h, bool) and math.isfinite(h)
+        n = round(h / hi) if ok and 0.0 < h <= h_max * (1 + 1e-12) else 0
+        if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
+            raise ValueError(f"step: h = {h!r} s is invalid; allowed: a multiple of the internal "
+                             f"step {hi:.6g} s (plant.numerics) in [{hi:.6g}, {h_max:g}] s")
+        return n
+
+    @staticmethod
+    def _torques(tau) -> tuple:
+        try:
+            t1, t2 = (float(x) for x in tau)
+        except (TypeError, ValueError):
+            raise ValueError(f"step: tau = {tau!r} must be two numbers (N m)") from None
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
+        return t1, t2
+
+    @staticmethod
+    def _release_delay(d, h: float) -> float:
+        ok = isinstance(d, numbers.Real) and not isinstance(d, bool) and math.isfinite(d)
+        if not (ok and 0.0 <= d < h):
+            raise ValueError(f"step: release_delay = {d!r} s is invalid; allowed: [0, h = {h:.6g})"
+                             f" s, the time after the current one at which the hand opens")
+        return float(d)
 
     def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
         """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
@@ -423,13 +450,16 @@ class ArmPlant:
             self._check_flight(q_old, v_old, seg * self._hi)
 
     # ------------------------------------------------------------------------------- release
-    def _command_release(self) -> None:
-        L = self.config.release_latency_s
-        self._release_cmd_t = self.t
-        k = math.floor(L / self._hi + 1e-9)
+    def _command_release(self, delay: float = 0.0) -> None:
+        """The release command at t + delay: the object leaves at t + delay + latency, on the
+        internal grid point k steps on plus a fraction of a step."""
+        offset = delay + self.config.release_latency_s
+        self._release_cmd_t = self.t + delay
+        k = math.floor(offset / self._hi + 1e-9)
         self._release_grid = self._n + k
-        frac = L - k * self._hi
+        frac = offset - k * self._hi
         self._release_frac = frac if frac > 1e-12 else 0.0
+        self._result = FlightResult("held", release_command_time=self._release_cmd_t)
 
     def _hand(self, q, v):
         c = self.config
@@ -489,7 +519,8 @@ class ArmPlant:
         self._away = not toward
         self._status = "pending"
         self._result = FlightResult(self._status, release_time=t_rel,
-                                    release_state=self._release_state)
+                                    release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
         # the crossing could already lie between t_rel and the grid point
         if toward and self.t > t_rel and (p_set[0] - c.target_x_m) * (p[0] - c.target_x_m) <= 0.0:
             self._finish_hit(p, v, p_set, v_set, t_rel, self.t - t_rel)
@@ -526,14 +557,16 @@ class ArmPlant:
             self._status = status
             self._result = FlightResult(status, end_x=float(p[0]), end_y=float(p[1]),
                                         end_t=t0 + s * dt, release_time=self._release_time,
-                                        release_state=self._release_state)
+                                        release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
             self._stop_object()
             return
         if self.t - self._release_time > c.flight_time_max_s:
             self._status = "away" if self._away else "timeout"
             self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
                                         end_t=self.t, release_time=self._release_time,
-                                        release_state=self._release_state)
+                                        release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
             self._stop_object()
 
     def _finish_hit(self, p0, v0, p1, v1, t0, dt) -> None:
@@ -545,7 +578,8 @@ class ArmPlant:
         self._result = FlightResult("hit", y_hit=y, target_error=c.target_y_m - y,
                                     t_hit=t0 + s * dt, end_x=c.target_x_m, end_y=y,
                                     end_t=t0 + s * dt, release_time=self._release_time,
-                                    release_state=self._release_state)
+                                    release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
         self._stop_object()
 
     def _stop_object(self) -> None:
@@ -610,7 +644,8 @@ class ArmPlant:
             hand_x=float(ph[0]), hand_y=float(ph[1]), hand_xdot=float(vh[0]), hand_ydot=float(vh[1]),
             object_x=float(po[0]), object_y=float(po[1]), object_xdot=float(vo[0]),
             object_ydot=float(vo[1]), released=self._release_time is not None,
-            release_time=self._release_time, flight_status=self._status)
+            release_time=self._release_time, flight_status=self._status,
+            release_command_time=self._release_cmd_t)
 
     def accelerations_at(self, angles, rates, tau) -> np.ndarray:
         """Diagnostic: Exudyn's accelerations (theta1'', theta2'', phi_m2'') in rad/s^2 at the
