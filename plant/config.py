@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tomli_w
 
 from .checks import ConfigError, Range, check_fields, split_known
 from .stepping import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
@@ -124,28 +123,34 @@ class PlantConfig:
     # ------------------------------------------------------------------------------------------
     def problems(self) -> list[str]:
         """Every problem of this configuration (empty if valid): wrong kinds, values outside
-        PLANT_RANGES, inconsistent pairs and, if all that is fine, what the numerics refuse."""
+        PLANT_RANGES, inconsistent pairs (checked where both values are valid on their own) and,
+        if all that is fine, what the numerics refuse."""
         errors = check_fields(self, "PlantConfig", PLANT_RANGES)
-        if errors:
-            return errors
+        bad = {e.split(" = ", 1)[0].removeprefix("PlantConfig.") for e in errors}
+
+        def pair(names, ok, message):
+            """Append message unless ok() holds; not evaluated if a value involved is bad."""
+            if not bad.intersection(names) and not ok():
+                errors.append(message)
+
         for com, length in (("link1_com_m", "link1_length_m"), ("link2_com_m", "link2_length_m")):
-            if getattr(self, com) > getattr(self, length):
-                errors.append(f"PlantConfig.{com} = {getattr(self, com)!r} is out of range; "
-                              f"allowed: [0, {length} = {getattr(self, length)!r}] m")
-        if self.air_drag:
-            for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
-                if not getattr(self, n) > 0:
-                    errors.append(f"PlantConfig.{n} = {getattr(self, n)!r} is out of range; "
-                                  f"allowed: > 0 when air_drag is on")
-        if not self.floor_y_m < self.target_y_m:
-            errors.append(f"PlantConfig.floor_y_m = {self.floor_y_m!r} is out of range; allowed: "
-                          f"< target_y_m = {self.target_y_m!r} m")
-        if self.internal_step_s > 0.0:
+            pair((com, length), lambda: getattr(self, com) <= getattr(self, length),
+                 f"PlantConfig.{com} = {getattr(self, com)!r} is out of range; "
+                 f"allowed: [0, {length} = {getattr(self, length)!r}] m")
+        for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
+            pair((n, "air_drag"), lambda: self.air_drag is not True or getattr(self, n) > 0,
+                 f"PlantConfig.{n} = {getattr(self, n)!r} is out of range; "
+                 f"allowed: > 0 when air_drag is on")
+        pair(("floor_y_m", "target_y_m"), lambda: self.floor_y_m < self.target_y_m,
+             f"PlantConfig.floor_y_m = {self.floor_y_m!r} is out of range; allowed: "
+             f"< target_y_m = {self.target_y_m!r} m")
+        if not bad.intersection(("internal_step_s", "sample_period_s")) and self.internal_step_s > 0:
             ratio = self.sample_period_s / self.internal_step_s
-            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-                errors.append(f"PlantConfig.internal_step_s = {self.internal_step_s!r} is invalid;"
-                              f" allowed: 0 (automatic) or a divisor of sample_period_s = "
-                              f"{self.sample_period_s} s (ratio is {ratio:.6g})")
+            pair((), lambda: abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
+                 and round(ratio) >= 1,
+                 f"PlantConfig.internal_step_s = {self.internal_step_s!r} is invalid; allowed: 0 "
+                 f"(automatic) or a divisor of sample_period_s = {self.sample_period_s} s "
+                 f"(ratio is {ratio:.6g})")
         if not errors:
             try:
                 choose_numerics(self)
@@ -180,6 +185,7 @@ class PlantConfig:
         path = Path(path)
         d = self.to_dict()
         if path.suffix == ".toml":
+            import tomli_w  # only here: the plant itself (and its FMU) needs numpy and exudyn only
             text = ("# PlantConfig (plant/config.py); SI units as in the names\n"
                     + tomli_w.dumps({"plant": d}))
         else:
@@ -196,6 +202,19 @@ class PlantConfig:
         else:
             d = json.loads(path.read_text())
         return cls.from_dict(d)
+
+
+def field_docs() -> dict:
+    """The docstring under each PlantConfig field (read from this file's source), by name."""
+    import ast
+    tree = ast.parse(Path(__file__).read_text())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "PlantConfig")
+    docs, body = {}, cls.body
+    for a, b in zip(body, body[1:]):
+        if (isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str)):
+            docs[a.target.id] = " ".join(b.value.value.split())
+    return docs
 
 
 def _r(lo, hi, unit="", lo_open=False):

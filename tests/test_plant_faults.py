@@ -145,3 +145,17 @@ def test_saved_toml_is_written_by_tomli_w_and_reads_back_equal(tmp_path):
     assert isinstance(d["internal_step_s"], float) and d["internal_step_s"] == 0.0
     assert PlantConfig.load(path) == c
     assert math.isclose(d["link1_inertia_com_kgm2"], c.link1_inertia_com_kgm2, rel_tol=0)
+
+
+def test_pair_checks_are_reported_with_the_field_errors_where_their_values_are_valid():
+    """A bad length, a COM beyond its (valid) link, a zero drag coefficient with drag on, a floor
+    above the mark and a step that does not divide the sample: five errors in one ConfigError;
+    the pair with the bad length (link1_com_m against link1_length_m) is not judged."""
+    with pytest.raises(ConfigError) as e:
+        PlantConfig.from_dict(dict(link1_length_m=-1.0, link2_com_m=0.5, air_drag=True,
+                                   drag_coefficient=0.0, floor_y_m=2.0, internal_step_s=0.0007))
+    errs = e.value.errors
+    assert len(errs) == 5
+    for key in ("link1_length_m", "link2_com_m", "drag_coefficient", "floor_y_m",
+                "internal_step_s"):
+        assert sum(key in x.split(" = ")[0] for x in errs) == 1, key
