@@ -291,17 +291,14 @@ def reference_arrays(theta0, t_start, T_acc, omega, t_S2, T_dec, t):
     return q, qd, qdd
 
 
+PHI_NAMES = ("M12", "M11", "Mg1", "D1", "F1", "M22", "Mg2", "D2", "F2")   # the order of phi
+
+
 def rigid_torque(q, qd, qdd, phi=NOMINAL_PHI):
-    """tau = Y(q, q', q'') a of SPEC.md section 2 (sgn(0) = 0).  q, qd, qdd: (..., 2)."""
-    M12, M11, Mg1, D1, F1, M22, Mg2, D2, F2 = (np.asarray(p, float) for p in phi)
-    th1, th2 = q[..., 0], q[..., 1]
-    w1, w2 = qd[..., 0], qd[..., 1]
-    a1, a2 = qdd[..., 0], qdd[..., 1]
-    s, c = np.sin(th2 - th1), np.cos(th2 - th1)
-    tau1 = M11 * a1 + M12 * c * a2 - M12 * s * w2**2 + D1 * w1 + F1 * np.sign(w1) + Mg1 * np.cos(th1)
-    tau2 = (M12 * c * a1 + M22 * a2 + M12 * s * w1**2 + D2 * (w2 - w1) + F2 * np.sign(w2 - w1)
-            + Mg2 * np.cos(th2))
-    return np.stack([tau1, tau2], axis=-1)
+    """tau = Y(q, q', q'') a, Eq. 1 (sgn(0) = 0).  q, qd, qdd: (..., 2).  The plant's
+    plant.rigid_model_torque, with phi in the order of NOMINAL_PHI (PHI_NAMES)."""
+    from plant import rigid_model_torque
+    return rigid_model_torque(dict(zip(PHI_NAMES, (np.asarray(x, float) for x in phi))), q, qd, qdd)
 
 
 def batch_reference(batch: Batch, t):

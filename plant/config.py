@@ -285,13 +285,29 @@ def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
 
 
 def rigid_model_torque(p: dict, q, qd, qdd) -> np.ndarray:
-    """Eq. 1 (docs/design.md section 5): torques (tau1, tau2) from the nine parameters, with sgn(0) = 0."""
-    th1, th2 = q
-    w1, w2 = qd
-    a1, a2 = qdd
-    s, c = math.sin(th2 - th1), math.cos(th2 - th1)
-    t1 = (p["M11"] * a1 + p["M12"] * c * a2 - p["M12"] * s * w2**2 + p["D1"] * w1
-          + p["F1"] * np.sign(w1) + p["Mg1"] * math.cos(th1))
-    t2 = (p["M12"] * c * a1 + p["M22"] * a2 + p["M12"] * s * w1**2 + p["D2"] * (w2 - w1)
-          + p["F2"] * np.sign(w2 - w1) + p["Mg2"] * math.cos(th2))
-    return np.array([t1, t2])
+    """Eq. 1 (docs/design.md section 5): the torques (tau1, tau2) of the rigid model, sgn(0) = 0.
+
+    q, qd, qdd: absolute angles, rates, accelerations with a trailing joint axis of length 2
+    (shape (2,) for one state, (..., 2) for many); p: the nine parameters by name as
+    rigid_parameters() gives them (scalars, or arrays broadcasting against q[..., 0]). Returns
+    shape (..., 2).
+
+        tau1 = M11 a1 + M12 c a2 - M12 s w2^2 + D1 w1 + F1 sgn(w1) + Mg1 cos th1
+        tau2 = M12 c a1 + M22 a2 + M12 s w1^2 + D2 (w2 - w1) + F2 sgn(w2 - w1) + Mg2 cos th2
+    with s, c = sin, cos(th2 - th1).
+    """
+    q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+    for name, x in (("q", q), ("qd", qd), ("qdd", qdd)):
+        if x.ndim == 0 or x.shape[-1] != 2:
+            raise ValueError(f"rigid_model_torque: {name} must have a trailing joint axis of "
+                             f"length 2, got shape {x.shape}")
+    th1, th2 = q[..., 0], q[..., 1]
+    w1, w2 = qd[..., 0], qd[..., 1]
+    a1, a2 = qdd[..., 0], qdd[..., 1]
+    s, c = np.sin(th2 - th1), np.cos(th2 - th1)
+    M11, M12, M22 = p["M11"], p["M12"], p["M22"]
+    t1 = (M11 * a1 + M12 * c * a2 - M12 * s * w2**2 + p["D1"] * w1 + p["F1"] * np.sign(w1)
+          + p["Mg1"] * np.cos(th1))
+    t2 = (M12 * c * a1 + M22 * a2 + M12 * s * w1**2 + p["D2"] * (w2 - w1)
+          + p["F2"] * np.sign(w2 - w1) + p["Mg2"] * np.cos(th2))
+    return np.stack([t1, t2], axis=-1)

@@ -127,3 +127,32 @@ def test_coulomb_friction_is_linear_inside_the_regularisation_zone(w):
     v_reg = plant.numerics.friction_regularisation_rad_per_s
     expected = -0.1 * min(abs(w) / v_reg, 1.0) * np.sign(w)
     assert np.allclose(f, [expected, 0.0, 0.0], atol=1e-12, rtol=0)
+
+
+def test_rigid_model_torque_is_vectorised_over_leading_axes():
+    """Arrays of states (shape (4, 5, 2)) give the same torques as one state at a time, bit for
+    bit, with parameters as rigid_parameters() gives them or as arrays broadcasting against the
+    states; a missing joint axis is refused."""
+    rng = np.random.default_rng(4)
+    p = rigid_parameters(PlantConfig())
+    q, qd, qdd = (rng.uniform(-3, 3, (4, 5, 2)) for _ in range(3))
+    qd[0, 0] = 0.0  # sgn(0) = 0
+    tau = rigid_model_torque(p, q, qd, qdd)
+    assert tau.shape == (4, 5, 2)
+    for i in range(4):
+        for j in range(5):
+            assert np.array_equal(tau[i, j], rigid_model_torque(p, q[i, j], qd[i, j], qdd[i, j]))
+    scaled = {k: v * np.linspace(0.5, 1.5, 5) for k, v in p.items()}
+    tau_s = rigid_model_torque(scaled, q, qd, qdd)
+    assert np.allclose(tau_s[:, 2], tau[:, 2], rtol=1e-15, atol=0)  # factor 1 at index 2
+    with pytest.raises(ValueError, match="trailing joint axis of length 2"):
+        rigid_model_torque(p, q[..., 0], qd[..., 0], qdd[..., 0])
+
+
+def test_the_planner_uses_the_plants_rigid_model():
+    """cosim.planner.rigid_torque is plant.rigid_model_torque with the FMU's parameter order."""
+    from cosim import planner
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.uniform(-3, 3, (50, 2)) for _ in range(3))
+    p = dict(zip(planner.PHI_NAMES, planner.NOMINAL_PHI))
+    assert np.array_equal(planner.rigid_torque(q, qd, qdd), rigid_model_torque(p, q, qd, qdd))
