@@ -202,7 +202,8 @@ def _reason(c, ph, h, n, v, band_name, why_smaller) -> str:
         step = (f"h = Ts/{n}, the largest divisor of Ts = {c.sample_period_s:g} s with "
                 f"f_belt h = {ph.f_belt * h:.3g} <= {MAX_MODE_FREQ_TIMES_STEP}")
     else:
-        step = f"h = Ts/{n}, since at Ts/{n - 1} {why_smaller[0]} = {why_smaller[1]!r}: {why_smaller[2]}"
+        name, value, why = why_smaller
+        step = f"h = Ts/{n}, since at Ts/{n - 1} {name} = {value!r}: {why}"
     if c.friction_regularisation_rad_per_s > 0.0:
         band = f"band {v:.4g} rad/s given"
     elif band_name is None:

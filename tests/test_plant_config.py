@@ -23,7 +23,8 @@ def test_bad_value_raises_valueerror_naming_the_parameter(name, value):
 
 
 def test_internal_step_must_divide_the_chunk():
-    with pytest.raises(ValueError, match="internal_step_s.*0 .automatic. or a divisor of sample_period_s"):
+    with pytest.raises(ValueError,
+                       match="internal_step_s.*0 .automatic. or a divisor of sample_period_s"):
         PlantConfig(internal_step_s=0.0007).validate()
 
 

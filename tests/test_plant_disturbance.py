@@ -44,7 +44,8 @@ def test_realisations_have_the_documented_spread():
 def test_disturbed_throws_scatter_by_a_plausible_amount():
     """Ten disturbed demo throws: mostly the release latency (2 +- 0.5 ms) moves the hit, by
     roughly 9 mm per ms of release timing at the mark (the hand moves at ~5.4 m/s), so a
-    scatter of a few mm to ~2 cm is expected; all must still hit and the scatter must lie in [1 mm, 5 cm]."""
+    scatter of a few mm to ~2 cm is expected; all must still hit and the scatter must lie in
+    [1 mm, 5 cm]."""
     cfgs = Disturbance().configs(PlantConfig(), 10, seed=2)
     y = []
     for c in cfgs:

@@ -22,7 +22,8 @@ def test_same_inputs_give_bit_identical_traces_and_reset_is_a_fresh_start():
 
 
 def test_one_chunk_equals_many_small_chunks():
-    """Stepping 6 ms at once or as 12 x 0.5 ms (a given internal step) with the same torque is the same integration
+    """Stepping 6 ms at once or as 12 x 0.5 ms (a given internal step) with the same torque is
+    the same integration
     (time is n * h_int; only round-off in the step size may differ): 1e-13 rad."""
     a, b = (ArmPlant(PlantConfig(internal_step_s=0.0005)) for _ in range(2))
     for k in range(20):
@@ -70,7 +71,8 @@ def test_encoder_noise_has_the_configured_size_and_is_seeded():
 
 def test_drive_rate_is_the_same_for_one_chunk_and_for_internal_steps():
     """The drive differences its last two readings encoder_rate_window_s apart, whatever the
-    master's chunk: stepping 6 ms at once or in internal steps gives the same sensor values (1e-9 rad/s)."""
+    master's chunk: stepping 6 ms at once or in internal steps gives the same sensor values
+    (1e-9 rad/s)."""
     cfg = PlantConfig(encoder_counts_per_rev=2**17)
     a, b = ArmPlant(cfg), ArmPlant(cfg)
     for k in range(10):
