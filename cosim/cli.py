@@ -32,6 +32,8 @@ def cmd_build(args) -> int:
     versions = FMI_VERSIONS if args.fmi == "both" else (int(args.fmi),)
     if args.out is not None and len(versions) > 1:
         raise ValueError("--out needs --fmi 2 or --fmi 3")
+    if args.out is not None:
+        _writable_file(args.out, "--out")
     for v in versions:
         print(build_fmu(force=args.force, out=args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
     return 0
@@ -81,7 +83,7 @@ def cmd_throw(args) -> int:
 def _writable_file(path: Path, option: str) -> None:
     """Refuse a path that cannot become a file before any work is done."""
     if path.is_dir():
-        raise ValueError(f"{option} {path} is a folder; give a file name, e.g. {path / 'throw.csv'}")
+        raise ValueError(f"{option} {path} is a folder; give a file name in it, e.g. {path / 'throw.csv'}")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ValueError(f"{option} {path}: the folder {parent} does not exist")

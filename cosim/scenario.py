@@ -54,7 +54,7 @@ def check_number(name: str, value, lo=-math.inf, hi=math.inf, *, integer=False, 
     """None if `value` is a number (an int when `integer`; never a bool or a string) in the range,
     else the error message naming it."""
     lo_s, hi_s = ("(" if lo_open else "["), (")" if hi_open else "]")
-    rng = f"{lo_s}{lo:g}, {hi:g}{hi_s}"
+    rng = f"{lo_s}{_bound(lo)}, {_bound(hi)}{hi_s}"
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
         return f"{name} = {value!r} must be {kind} in {rng} (got {type(value).__name__})"
@@ -63,6 +63,10 @@ def check_number(name: str, value, lo=-math.inf, hi=math.inf, *, integer=False, 
     if value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi):
         return f"{name} = {value!r} is out of range {rng}"
     return None
+
+
+def _bound(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 def check_bool(name: str, value) -> str | None:
