@@ -111,12 +111,17 @@ static void matvec4(const double M[16], const double x[4], double y[4]) {
     }
 }
 
-static void expm4_times(const double A[16], double t, const double x[4], double y[4]) {
-    double At[16], E[16];
+static void expm4_times_matrix(const double A[16], double t, double E[16]) {
+    double At[16];
     for (int i = 0; i < 16; i++) {
         At[i] = A[i] * t;
     }
     expm4(At, E);
+}
+
+static void expm4_times(const double A[16], double t, const double x[4], double y[4]) {
+    double E[16];
+    expm4_times_matrix(A, t, E);
     matvec4(E, x, y);
 }
 
@@ -485,6 +490,65 @@ static void choose_continuous(Curve *c, long k, long N, long n_cross, long i_min
     }
 }
 
+/* The paper's candidates at samples from the measured state (Eq. 20 stepped by exp(A Ts), the
+   latency by exp(A L)): the arithmetic of the first release of this FMU, kept bit for bit. */
+static void paper_scan(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
+                       const PredictorStart *st, long k, long k_last, PredictorResult *res) {
+    double A[16], Phi[16], PhiL[16], x[4], qd[2], qd_dot[2], qd_ddot[2];
+    double best_abs = INFINITY;
+    res->ok = error_dynamics(in, phi, st->q, A);
+    plan_eval(plan, (double)k * in->Ts, qd, qd_dot, qd_ddot);
+    for (int j = 0; j < 2; j++) {
+        x[j] = qd[j] - st->q[j];
+        x[2 + j] = qd_dot[j] - st->q_dot[j];
+    }
+    const int latent = res->ok && in->latency > 0.0;
+    if (latent) {
+        expm4_times_matrix(A, in->latency, PhiL);
+    }
+    if (res->ok) {
+        expm4_times_matrix(A, in->Ts, Phi);
+    }
+    for (long n = k; n <= k_last; n++) {
+        double q[2], q_dot[2], e_y;
+        if (n > k) {
+            if (!res->ok) {
+                break;
+            }
+            double xn[4];
+            matvec4(Phi, x, xn);
+            memcpy(x, xn, sizeof x);
+            plan_eval(plan, (double)n * in->Ts, qd, qd_dot, qd_ddot);
+        }
+        for (int j = 0; j < 2; j++) {
+            q[j] = qd[j] - x[j];
+            q_dot[j] = qd_dot[j] - x[2 + j];
+        }
+        if (latent) { /* the object leaves `latency` after sample n: the state predicted then */
+            double xl[4], ql[2], ql_dot[2], ql_ddot[2];
+            matvec4(PhiL, x, xl);
+            plan_eval(plan, (double)n * in->Ts + in->latency, ql, ql_dot, ql_ddot);
+            for (int j = 0; j < 2; j++) {
+                q[j] = ql[j] - xl[j];
+                q_dot[j] = ql_dot[j] - xl[2 + j];
+            }
+        }
+        res->n_eval++;
+        if (!target_error(in, q, q_dot, &e_y)) {
+            continue;
+        }
+        res->n_valid++;
+        if (n == k) {
+            res->e_y_now = e_y;
+        }
+        if (fabs(e_y) < best_abs) {
+            best_abs = fabs(e_y);
+            res->best = n;
+            res->e_y = e_y;
+        }
+    }
+}
+
 void predict_release_time(const PredictorInput *in, const Plan *plan, const double phi[2][N_PHI],
                           const PredictorStart *start, long k, long k_last, PredictorResult *res) {
     Curve c;
@@ -492,12 +556,17 @@ void predict_release_time(const PredictorInput *in, const Plan *plan, const doub
     int prev_valid = 0;
     long i_min = -1, n_cross = -1;
     const long N = k_last > k ? k_last - k : 0;
-    curve_init(&c, in, plan, phi, start, k);
     res->best = -1;
     res->delay = 0.0;
     res->e_y = NAN;
     res->e_y_now = NAN;
     res->n_valid = 0;
+    res->n_eval = 0;
+    if (!in->subsample && !start->flex) {
+        paper_scan(in, plan, phi, start, k, k_last, res);
+        return;
+    }
+    curve_init(&c, in, plan, phi, start, k);
     res->ok = c.ok;
     for (long n = 0; n <= N && n_cross < 0; n++) {
         const int valid = scan_candidate(&c, n, &g);
