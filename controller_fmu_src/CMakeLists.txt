@@ -4,6 +4,8 @@
 #   -> build/controller/fmi2/ThrowController.so (FMI 2.0) and build/controller/fmi3/ThrowController.so (FMI 3.0)
 #   (then `cmake --build build/controller --target fmu` zips fmus/ThrowController.fmu and
 #   fmus/ThrowController3.fmu via build_fmu.py)
+# The variable table (variables.py) is turned into variables.h/variables.c and the model
+# descriptions in the build folder (generated/), never in this folder.
 cmake_minimum_required(VERSION 3.16)
 project(ThrowController LANGUAGES C)
 
@@ -17,11 +19,19 @@ if(NOT FMI_HEADERS_DIR)
   endif()
 endif()
 
-set(MODEL_SOURCES model.c planner.c control.c predictor.c)
+set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+add_custom_command(
+  OUTPUT ${GEN_DIR}/variables.c ${GEN_DIR}/variables.h ${GEN_DIR}/modelDescription.xml ${GEN_DIR}/modelDescription3.xml
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/build_fmu.py --generate ${GEN_DIR}
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/variables.py ${CMAKE_CURRENT_SOURCE_DIR}/codegen.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/../cosim/data/paper.toml
+  COMMENT "generating variables.c/h and the model descriptions from variables.py")
+
+set(MODEL_SOURCES model.c planner.c control.c predictor.c ${GEN_DIR}/variables.c)
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})
   add_library(${target} SHARED ${MODEL_SOURCES} fmi${fmi}Functions.c)
-  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FMI_HEADERS_DIR})
+  target_include_directories(${target} PRIVATE ${GEN_DIR} ${CMAKE_CURRENT_SOURCE_DIR} ${FMI_HEADERS_DIR})
   set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ThrowController
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fmi${fmi}
                         C_STANDARD 99 C_STANDARD_REQUIRED ON

@@ -2,9 +2,14 @@
 """Build fmus/ThrowController.fmu (FMI 2.0) and fmus/ThrowController3.fmu (FMI 3.0) from the C sources here.
 
 Needs only Python's standard library, a C compiler (`cc`, or $CC) and the FMI headers that ship
-with the installed fmpy package. The two FMUs share the model files and differ in the shell
-(fmi2Functions.c / fmi3Functions.c) and the model description (modelDescription.xml /
-modelDescription3.xml). Usage:  python controller_fmu_src/build_fmu.py [--fmi {2,3,both}] [--out PATH]
+with the installed fmpy package. The variable table (variables.py) is turned into the C value
+references and accessors (variables.h, variables.c) and both model descriptions in a temporary
+build folder (never in this folder); the two FMUs share the model files and differ in the shell
+(fmi2Functions.c / fmi3Functions.c) and the model description.
+
+Usage:  python controller_fmu_src/build_fmu.py [--fmi {2,3,both}] [--out PATH]
+        python controller_fmu_src/build_fmu.py --readme          # rewrite README.md's variable tables
+        python controller_fmu_src/build_fmu.py --generate DIR    # only the generated files, into DIR
 """
 from __future__ import annotations
 
@@ -24,13 +29,76 @@ SRC_DIR = Path(__file__).resolve().parent
 REPO = SRC_DIR.parent
 DEFAULT_OUT = REPO / "fmus" / f"{MODEL_IDENTIFIER}.fmu"
 DEFAULT_OUT3 = REPO / "fmus" / f"{MODEL_IDENTIFIER}3.fmu"
+README = SRC_DIR / "README.md"
+# hand-written model files (no FMI header) and the generated ones; then one shell per version
 MODEL_SOURCES = ["model.c", "planner.c", "control.c", "predictor.c"]
-SOURCES = MODEL_SOURCES + ["fmi2Functions.c"]
-SOURCES3 = MODEL_SOURCES + ["fmi3Functions.c"]
-DESCRIPTION = {2: "modelDescription.xml", 3: "modelDescription3.xml"}
-HEADERS = ["config.h", "model.h", "planner.h", "control.h", "predictor.h"]
+GENERATED_SOURCES = ["variables.c"]
+GENERATED_HEADERS = ["variables.h"]
+SHELL = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
+HEADERS = ["model.h", "planner.h", "control.h", "predictor.h"]
+# what the generated files are made from (cosim.fmu.is_stale looks at these too)
+TABLE_FILES = [SRC_DIR / "variables.py", SRC_DIR / "codegen.py", REPO / "cosim" / "data" / "paper.toml"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-D_POSIX_C_SOURCE=200112L"]
+
+
+def _sibling(name: str):
+    """variables.py / codegen.py of this folder, loaded by path (this file is itself loaded by path)."""
+    key = f"throw_controller_{name}"
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, SRC_DIR / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[key] = module          # dataclasses look their module up while the class is made
+    spec.loader.exec_module(module)
+    return module
+
+
+def table_module():
+    """variables.py (ROWS, Var, load, SCENARIO_KEYS, ...)."""
+    return _sibling("variables")
+
+
+def table():
+    """The variable rows, with their start values from paper.toml filled in."""
+    return table_module().load()
+
+
+def sources(fmi_version: int = 2) -> list[str]:
+    """The .c files compiled into the FMU of that FMI version (generated ones included)."""
+    return MODEL_SOURCES + GENERATED_SOURCES + [SHELL[fmi_version]]
+
+
+def generate(out_dir: Path, rows=None) -> dict[str, Path]:
+    """Write variables.h, variables.c, modelDescription.xml (FMI 2) and modelDescription3.xml
+    (FMI 3) into out_dir; returns name -> path."""
+    gen, var = _sibling("codegen"), _sibling("variables")
+    rows = rows if rows is not None else var.load()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md2, token2 = gen.model_description2(rows, var.UNITS, sources(2))
+    md3, token3 = gen.model_description3(rows, var.UNITS)
+    texts = {"variables.h": gen.c_header(rows, token2, token3), "variables.c": gen.c_source(rows),
+             "modelDescription.xml": md2, "modelDescription3.xml": md3}
+    paths = {}
+    for name, text in texts.items():
+        paths[name] = out_dir / name
+        paths[name].write_text(text)
+    return paths
+
+
+def readme_text(rows=None) -> str:
+    """README.md with its variable tables as the table says."""
+    gen = _sibling("codegen")
+    rows = rows if rows is not None else table()
+    return gen.replace_readme_section(README.read_text(), gen.readme_section(rows))
+
+
+def write_readme() -> Path:
+    text = readme_text()
+    if text != README.read_text():
+        README.write_text(text)
+    return README
 
 
 def fmi_header_dir() -> Path:
@@ -59,9 +127,13 @@ def platform_tuple(fmi_version: int = 2) -> tuple[str, str]:
     return f"{arch}-{ {'Linux': 'linux', 'Darwin': 'darwin', 'Windows': 'windows'}[system] }", suffix
 
 
-def sources(fmi_version: int = 2) -> list[str]:
-    """The .c files compiled into the FMU of that FMI version."""
-    return SOURCES3 if fmi_version == 3 else SOURCES
+def source_paths(fmi_version: int, gen_dir: Path) -> list[Path]:
+    """Full paths of the .c files of that FMU version, the generated ones in gen_dir."""
+    return [(gen_dir if s in GENERATED_SOURCES else SRC_DIR) / s for s in sources(fmi_version)]
+
+
+def include_dirs(gen_dir: Path) -> list[Path]:
+    return [gen_dir, SRC_DIR, fmi_header_dir()]
 
 
 def build_description(fmi_version: int = 2) -> str:
@@ -77,10 +149,12 @@ def build_description(fmi_version: int = 2) -> str:
 """
 
 
-def compile_library(out_lib: Path, cc: str | None = None, verbose: bool = False, fmi_version: int = 2) -> None:
+def compile_library(out_lib: Path, gen_dir: Path, cc: str | None = None, verbose: bool = False,
+                    fmi_version: int = 2) -> None:
     cc_cmd = shlex.split(cc or os.environ.get("CC", "cc"))
-    cmd = cc_cmd + CFLAGS + ["-shared", "-I", str(SRC_DIR), "-I", str(fmi_header_dir()),
-                             "-o", str(out_lib)] + [str(SRC_DIR / s) for s in sources(fmi_version)] + ["-lm"]
+    incs = [a for d in include_dirs(gen_dir) for a in ("-I", str(d))]
+    cmd = cc_cmd + CFLAGS + ["-shared", *incs, "-o", str(out_lib)] + \
+        [str(p) for p in source_paths(fmi_version, gen_dir)] + ["-lm"]
     if verbose:
         print(" ".join(shlex.quote(c) for c in cmd))
     result = subprocess.run(cmd, capture_output=True, text=True)
@@ -88,12 +162,8 @@ def compile_library(out_lib: Path, cc: str | None = None, verbose: bool = False,
         raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{result.stdout}{result.stderr}")
 
 
-def source_files(fmi_version: int = 2) -> list[Path]:
-    return [SRC_DIR / f for f in sources(fmi_version) + HEADERS + [DESCRIPTION[fmi_version], "build_fmu.py"]]
-
-
 def build(out: Path | None = None, cc: str | None = None, verbose: bool = False, fmi_version: int = 2) -> Path:
-    """Compile the sources and zip the FMU of that FMI version (2 or 3): binary + sources, so it is
+    """Generate, compile and zip the FMU of that FMI version (2 or 3): binary + sources, so it is
     a source-code FMU too. Default output: fmus/ThrowController.fmu (2), fmus/ThrowController3.fmu (3)."""
     if fmi_version not in (2, 3):
         raise RuntimeError(f"fmi_version must be 2 or 3, not {fmi_version!r}")
@@ -101,14 +171,24 @@ def build(out: Path | None = None, cc: str | None = None, verbose: bool = False,
     out.parent.mkdir(parents=True, exist_ok=True)
     binaries, suffix = platform_tuple(fmi_version)
     with tempfile.TemporaryDirectory() as tmp:
+        gen_dir = Path(tmp) / "generated"
+        try:
+            generated = generate(gen_dir)
+        except ValueError as exc:
+            raise RuntimeError(f"variable table: {exc}") from None
         lib = Path(tmp) / f"{MODEL_IDENTIFIER}{suffix}"
-        compile_library(lib, cc=cc, verbose=verbose, fmi_version=fmi_version)
+        compile_library(lib, gen_dir, cc=cc, verbose=verbose, fmi_version=fmi_version)
         tmp_fmu = out.with_name(f".{out.name}.{os.getpid()}.tmp")  # unique: parallel builds do not collide
+        description = generated["modelDescription3.xml" if fmi_version == 3 else "modelDescription.xml"]
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
-            z.write(SRC_DIR / DESCRIPTION[fmi_version], "modelDescription.xml")
+            z.write(description, "modelDescription.xml")
             z.write(lib, f"binaries/{binaries}/{MODEL_IDENTIFIER}{suffix}")
-            for name in sources(fmi_version) + HEADERS:
+            for path in source_paths(fmi_version, gen_dir):
+                z.write(path, f"sources/{path.name}")
+            for name in HEADERS:
                 z.write(SRC_DIR / name, f"sources/{name}")
+            for name in GENERATED_HEADERS:
+                z.write(gen_dir / name, f"sources/{name}")
             z.writestr("sources/buildDescription.xml", build_description(fmi_version))
         os.replace(tmp_fmu, out)
     return out
@@ -121,14 +201,25 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"FMU file to write, with --fmi 2 or 3 (default: {DEFAULT_OUT} / {DEFAULT_OUT3})")
     parser.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
+    parser.add_argument("--readme", action="store_true",
+                        help="rewrite the variable tables of controller_fmu_src/README.md from the table, build nothing")
+    parser.add_argument("--generate", type=Path, metavar="DIR", default=None,
+                        help="write only the generated C files and model descriptions into DIR (CMake uses this)")
     args = parser.parse_args(argv)
     versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
     if args.out is not None and len(versions) > 1:
         parser.error("--out needs --fmi 2 or --fmi 3")
     try:
+        if args.readme:
+            print(write_readme())
+            return 0
+        if args.generate is not None:
+            for path in generate(args.generate).values():
+                print(path)
+            return 0
         for v in versions:
             print(build(args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
-    except RuntimeError as exc:
+    except (RuntimeError, ValueError) as exc:
         print(f"build_fmu: error: {exc}", file=sys.stderr)
         return 1
     return 0

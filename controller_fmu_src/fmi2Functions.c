@@ -5,6 +5,7 @@
 
 #include "fmi2Functions.h"
 #include "model.h"
+#include "variables.h"
 
 #define ALL_STATES (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
 #define MASK_GET (InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
@@ -137,14 +138,14 @@ fmi2Status fmi2Reset(fmi2Component c) {
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(fmi2GetReal, MASK_GET);
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2GetReal with NULL arrays", fmi2Error);
-    for (size_t i = 0; i < nvr; i++) if (model_get_real(M, vr[i], &value[i]) != StatusOK) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) if (var_get_real(M, vr[i], &value[i]) != StatusOK) return fmi2Error;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     CHECK(fmi2GetInteger, MASK_GET);
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2GetInteger with NULL arrays", fmi2Error);
-    for (size_t i = 0; i < nvr; i++) if (model_get_integer(M, vr[i], &value[i]) != StatusOK) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) if (var_get_integer(M, vr[i], &value[i]) != StatusOK) return fmi2Error;
     return fmi2OK;
 }
 
@@ -153,7 +154,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2GetBoolean with NULL arrays", fmi2Error);
     for (size_t i = 0; i < nvr; i++) {
         int b;
-        if (model_get_boolean(M, vr[i], &b) != StatusOK) return fmi2Error;
+        if (var_get_boolean(M, vr[i], &b) != StatusOK) return fmi2Error;
         value[i] = b ? fmi2True : fmi2False;
     }
     return fmi2OK;
@@ -173,7 +174,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     CHECK(fmi2SetReal, MASK_SET);
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2SetReal with NULL arrays", fmi2Error);
     fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; i++) if (model_set_real(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
+    for (size_t i = 0; i < nvr; i++) if (var_set_real(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
     return status;
 }
 
@@ -181,7 +182,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     CHECK(fmi2SetInteger, MASK_SET);
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2SetInteger with NULL arrays", fmi2Error);
     fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; i++) if (model_set_integer(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
+    for (size_t i = 0; i < nvr; i++) if (var_set_integer(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
     return status;
 }
 
@@ -189,7 +190,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     CHECK(fmi2SetBoolean, MASK_SET);
     if (nvr && (!vr || !value)) return unsupported(c, "fmi2SetBoolean with NULL arrays", fmi2Error);
     fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; i++) if (model_set_boolean(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
+    for (size_t i = 0; i < nvr; i++) if (var_set_boolean(M, vr[i], value[i]) != StatusOK) status = fmi2Error;
     return status;
 }
 

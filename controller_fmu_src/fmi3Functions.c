@@ -7,6 +7,7 @@
 
 #include "fmi3Functions.h"
 #include "model.h"
+#include "variables.h"
 
 /* StepComplete is FMI 3's Step Mode */
 #define ALL_STATES (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
@@ -183,7 +184,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     if (!arrays_ok(instance, "fmi3GetFloat64", vr, nvr, values, nValues)) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_TIME) values[i] = model_time(&M->d);
-        else if (model_get_real(M, vr[i], &values[i]) != StatusOK) return fmi3Error;
+        else if (var_get_real(M, vr[i], &values[i]) != StatusOK) return fmi3Error;
     }
     return fmi3OK;
 }
@@ -193,7 +194,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     if (!arrays_ok(instance, "fmi3GetInt32", vr, nvr, values, nValues)) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
         int v;
-        if (model_get_integer(M, vr[i], &v) != StatusOK) return fmi3Error;
+        if (var_get_integer(M, vr[i], &v) != StatusOK) return fmi3Error;
         values[i] = (fmi3Int32)v;
     }
     return fmi3OK;
@@ -204,7 +205,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     if (!arrays_ok(instance, "fmi3GetBoolean", vr, nvr, values, nValues)) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
         int b;
-        if (model_get_boolean(M, vr[i], &b) != StatusOK) return fmi3Error;
+        if (var_get_boolean(M, vr[i], &b) != StatusOK) return fmi3Error;
         values[i] = b ? fmi3True : fmi3False;
     }
     return fmi3OK;
@@ -218,7 +219,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         if (vr[i] == VR_TIME) {
             model_log(M, StatusError, LOG_ERROR, "Variable time (value reference 0) is the independent variable and cannot be set");
             status = fmi3Error;
-        } else if (model_set_real(M, vr[i], values[i]) != StatusOK) status = fmi3Error;
+        } else if (var_set_real(M, vr[i], values[i]) != StatusOK) status = fmi3Error;
     }
     return status;
 }
@@ -227,7 +228,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     CHECK(fmi3SetInt32, MASK_SET);
     if (!arrays_ok(instance, "fmi3SetInt32", vr, nvr, values, nValues)) return fmi3Error;
     fmi3Status status = fmi3OK;
-    for (size_t i = 0; i < nvr; i++) if (model_set_integer(M, vr[i], (int)values[i]) != StatusOK) status = fmi3Error;
+    for (size_t i = 0; i < nvr; i++) if (var_set_integer(M, vr[i], (int)values[i]) != StatusOK) status = fmi3Error;
     return status;
 }
 
@@ -235,7 +236,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     CHECK(fmi3SetBoolean, MASK_SET);
     if (!arrays_ok(instance, "fmi3SetBoolean", vr, nvr, values, nValues)) return fmi3Error;
     fmi3Status status = fmi3OK;
-    for (size_t i = 0; i < nvr; i++) if (model_set_boolean(M, vr[i], values[i] ? 1 : 0) != StatusOK) status = fmi3Error;
+    for (size_t i = 0; i < nvr; i++) if (var_set_boolean(M, vr[i], values[i] ? 1 : 0) != StatusOK) status = fmi3Error;
     return status;
 }
 

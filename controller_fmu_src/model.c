@@ -1,4 +1,5 @@
 #include "model.h"
+#include "variables.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -11,134 +12,9 @@
 
 const char *const log_category_names[LOG_N_CATEGORIES] = { "logEvents", "logStatusWarning", "logStatusError", "logAll" };
 
-static const char *const vr_names[VR_COUNT] = {
-    [vr_mode] = "mode",
-    [vr_Ts] = "Ts",
-    [vr_l1] = "l1",
-    [vr_l2] = "l2",
-    [vr_g] = "g",
-    [vr_x_e] = "x_e",
-    [vr_y_e] = "y_e",
-    [vr_t_t] = "t_t",
-    [vr_t_c] = "t_c",
-    [vr_T_dec] = "T_dec",
-    [vr_theta1_0] = "theta1_0",
-    [vr_theta2_0] = "theta2_0",
-    [vr_x_r] = "x_r",
-    [vr_y_r] = "y_r",
-    [vr_phi1_M12_0] = "phi1_M12_0",
-    [vr_phi1_M11_0] = "phi1_M11_0",
-    [vr_phi1_Mg1_0] = "phi1_Mg1_0",
-    [vr_phi1_D1_0] = "phi1_D1_0",
-    [vr_phi1_F1_0] = "phi1_F1_0",
-    [vr_phi2_M12_0] = "phi2_M12_0",
-    [vr_phi2_M22_0] = "phi2_M22_0",
-    [vr_phi2_Mg2_0] = "phi2_Mg2_0",
-    [vr_phi2_D2_0] = "phi2_D2_0",
-    [vr_phi2_F2_0] = "phi2_F2_0",
-    [vr_Lambda1] = "Lambda1",
-    [vr_Lambda2] = "Lambda2",
-    [vr_KD1] = "KD1",
-    [vr_KD2] = "KD2",
-    [vr_gamma1_M12] = "gamma1_M12",
-    [vr_gamma1_M11] = "gamma1_M11",
-    [vr_gamma1_Mg1] = "gamma1_Mg1",
-    [vr_gamma1_D1] = "gamma1_D1",
-    [vr_gamma1_F1] = "gamma1_F1",
-    [vr_gamma2_M12] = "gamma2_M12",
-    [vr_gamma2_M22] = "gamma2_M22",
-    [vr_gamma2_Mg2] = "gamma2_Mg2",
-    [vr_gamma2_D2] = "gamma2_D2",
-    [vr_gamma2_F2] = "gamma2_F2",
-    [vr_lambda_pen1] = "lambda_pen1",
-    [vr_lambda_pen2] = "lambda_pen2",
-    [vr_tau_max1] = "tau_max1",
-    [vr_tau_max2] = "tau_max2",
-    [vr_n_est_stop] = "n_est_stop",
-    [vr_n_mod_before] = "n_mod_before",
-    [vr_n_mod_after] = "n_mod_after",
-    [vr_release_latency] = "release_latency",
-    [vr_theta1_m] = "theta1_m",
-    [vr_theta2_m] = "theta2_m",
-    [vr_omega1_m] = "omega1_m",
-    [vr_omega2_m] = "omega2_m",
-    [vr_tau1] = "tau1",
-    [vr_tau2] = "tau2",
-    [vr_release] = "release",
-    [vr_qd1] = "qd1",
-    [vr_qd2] = "qd2",
-    [vr_qd1_dot] = "qd1_dot",
-    [vr_qd2_dot] = "qd2_dot",
-    [vr_qd1_ddot] = "qd1_ddot",
-    [vr_qd2_ddot] = "qd2_ddot",
-    [vr_e1] = "e1",
-    [vr_e2] = "e2",
-    [vr_e1_dot] = "e1_dot",
-    [vr_e2_dot] = "e2_dot",
-    [vr_tau_f1] = "tau_f1",
-    [vr_tau_f2] = "tau_f2",
-    [vr_phi1_M12] = "phi1_M12",
-    [vr_phi1_M11] = "phi1_M11",
-    [vr_phi1_Mg1] = "phi1_Mg1",
-    [vr_phi1_D1] = "phi1_D1",
-    [vr_phi1_F1] = "phi1_F1",
-    [vr_phi2_M12] = "phi2_M12",
-    [vr_phi2_M22] = "phi2_M22",
-    [vr_phi2_Mg2] = "phi2_Mg2",
-    [vr_phi2_D2] = "phi2_D2",
-    [vr_phi2_F2] = "phi2_F2",
-    [vr_e_y_pred] = "e_y_pred",
-    [vr_t_R] = "t_R",
-    [vr_stage] = "stage",
-    [vr_saturated] = "saturated",
-    [vr_sat_count] = "sat_count",
-    [vr_estimating] = "estimating",
-    [vr_t_release] = "t_release",
-    [vr_t_r_plan] = "t_r_plan",
-    [vr_t_f_plan] = "t_f_plan",
-    [vr_theta1_r] = "theta1_r",
-    [vr_theta2_r] = "theta2_r",
-    [vr_omega1_r] = "omega1_r",
-    [vr_omega2_r] = "omega2_r",
-    [vr_t_S1] = "t_S1",
-    [vr_t_S2] = "t_S2",
-    [vr_t_start1] = "t_start1",
-    [vr_t_start2] = "t_start2",
-    [vr_k_r_plan] = "k_r_plan",
-    [vr_n_solutions] = "n_solutions",
-    [vr_tau_plan_max1] = "tau_plan_max1",
-    [vr_tau_plan_max2] = "tau_plan_max2",
-};
-
-static const char *vr_name(unsigned int vr) {
-    return (vr < VR_COUNT && vr_names[vr]) ? vr_names[vr] : "(unknown)";
-}
-
-typedef enum { K_PARAMETER, K_INPUT, K_OUTPUT, K_CALCULATED, K_NONE } Kind;
-
-static Kind vr_kind(unsigned int vr) {
-    if ((vr >= vr_mode && vr <= vr_n_mod_after) || vr == vr_release_latency) return K_PARAMETER;
-    if (vr >= vr_theta1_m && vr <= vr_omega2_m) return K_INPUT;
-    if (vr >= vr_tau1 && vr <= vr_t_release) return K_OUTPUT;
-    if (vr >= vr_t_r_plan && vr <= vr_tau_plan_max2) return K_CALCULATED;
-    return K_NONE;
-}
-
 void model_set_defaults(ModelData *d) {
-    static const double phi0[2][N_PHI] = { { 0.0462, 0.1332, 4.47, 0.05, 0.1 }, { 0.0462, 0.0408, 1.49, 0.05, 0.1 } };
-    static const double gamma0[N_PHI] = { 1e-4, 1e-4, 1e-2, 1e-3, 1e-3 };
     memset(d, 0, sizeof *d);
-    d->mode = 2; d->n_est_stop = 5; d->n_mod_before = 4; d->n_mod_after = 4;
-    d->Ts = 0.006; d->l1 = 0.304; d->l2 = 0.304; d->g = 9.81;
-    d->x_e = -2.0; d->y_e = 0.5; d->t_t = 0.8; d->t_c = 0.05; d->T_dec = 0.0;
-    d->x_r = 0.265; d->y_r = 0.54;
-    for (int j = 0; j < 2; j++) {
-        for (int i = 0; i < N_PHI; i++) { d->phi0[j][i] = phi0[j][i]; d->gains.gamma[j][i] = gamma0[i]; }
-        d->gains.Lambda[j] = 20.0;
-        d->gains.lambda_pen[j] = 1e3;
-    }
-    d->gains.KD[0] = 2.0; d->gains.KD[1] = 1.0;
-    d->gains.tau_max[0] = 40.0; d->gains.tau_max[1] = 20.0;
+    var_set_starts(d);
     d->t_release = -1.0;
     d->state = Instantiated;
 }
@@ -169,189 +45,72 @@ void model_log_returned(ModelInstance *comp, Status status, LogCategory category
 
 double model_time(const ModelData *d) { return d->startTime + (double)d->n * d->Ts; }
 
-static double *real_ptr(ModelData *d, unsigned int vr) {
-    if (vr >= vr_phi1_M12_0 && vr <= vr_phi2_F2_0) return &d->phi0[0][0] + (vr - vr_phi1_M12_0);
-    if (vr >= vr_gamma1_M12 && vr <= vr_gamma2_F2) return &d->gains.gamma[0][0] + (vr - vr_gamma1_M12);
-    if (vr >= vr_phi1_M12 && vr <= vr_phi2_F2) return &d->phi[0][0] + (vr - vr_phi1_M12);
-    switch (vr) {
-    case vr_Ts: return &d->Ts;
-    case vr_l1: return &d->l1;
-    case vr_l2: return &d->l2;
-    case vr_g: return &d->g;
-    case vr_x_e: return &d->x_e;
-    case vr_y_e: return &d->y_e;
-    case vr_t_t: return &d->t_t;
-    case vr_t_c: return &d->t_c;
-    case vr_T_dec: return &d->T_dec;
-    case vr_release_latency: return &d->release_latency;
-    case vr_theta1_0: return &d->theta0[0];
-    case vr_theta2_0: return &d->theta0[1];
-    case vr_x_r: return &d->x_r;
-    case vr_y_r: return &d->y_r;
-    case vr_Lambda1: return &d->gains.Lambda[0];
-    case vr_Lambda2: return &d->gains.Lambda[1];
-    case vr_KD1: return &d->gains.KD[0];
-    case vr_KD2: return &d->gains.KD[1];
-    case vr_lambda_pen1: return &d->gains.lambda_pen[0];
-    case vr_lambda_pen2: return &d->gains.lambda_pen[1];
-    case vr_tau_max1: return &d->gains.tau_max[0];
-    case vr_tau_max2: return &d->gains.tau_max[1];
-    case vr_theta1_m: return &d->q_m[0];
-    case vr_theta2_m: return &d->q_m[1];
-    case vr_omega1_m: return &d->omega_m[0];
-    case vr_omega2_m: return &d->omega_m[1];
-    case vr_tau1: return &d->ctl.tau[0];
-    case vr_tau2: return &d->ctl.tau[1];
-    case vr_qd1: return &d->qd[0];
-    case vr_qd2: return &d->qd[1];
-    case vr_qd1_dot: return &d->qd_dot[0];
-    case vr_qd2_dot: return &d->qd_dot[1];
-    case vr_qd1_ddot: return &d->qd_ddot[0];
-    case vr_qd2_ddot: return &d->qd_ddot[1];
-    case vr_e1: return &d->ctl.e[0];
-    case vr_e2: return &d->ctl.e[1];
-    case vr_e1_dot: return &d->ctl.e_dot[0];
-    case vr_e2_dot: return &d->ctl.e_dot[1];
-    case vr_tau_f1: return &d->ctl.tau_f[0];
-    case vr_tau_f2: return &d->ctl.tau_f[1];
-    case vr_e_y_pred: return &d->e_y_pred;
-    case vr_t_R: return &d->t_R;
-    case vr_t_release: return &d->t_release;
-    case vr_t_r_plan: return &d->plan.t_r;
-    case vr_t_f_plan: return &d->plan.t_f;
-    case vr_theta1_r: return &d->plan.theta_r[0];
-    case vr_theta2_r: return &d->plan.theta_r[1];
-    case vr_omega1_r: return &d->plan.w[0];
-    case vr_omega2_r: return &d->plan.w[1];
-    case vr_t_S1: return &d->plan.t_S1;
-    case vr_t_S2: return &d->plan.t_S2;
-    case vr_t_start1: return &d->plan.t_start[0];
-    case vr_t_start2: return &d->plan.t_start[1];
-    case vr_tau_plan_max1: return &d->tau_plan_max[0];
-    case vr_tau_plan_max2: return &d->tau_plan_max[1];
-    default: return NULL;
-    }
-}
-
-static int *int_ptr(ModelData *d, unsigned int vr) {
-    switch (vr) {
-    case vr_mode: return &d->mode;
-    case vr_n_est_stop: return &d->n_est_stop;
-    case vr_n_mod_before: return &d->n_mod_before;
-    case vr_n_mod_after: return &d->n_mod_after;
-    case vr_stage: return &d->stage;
-    case vr_sat_count: return &d->sat_count;
-    case vr_k_r_plan: return &d->k_r;
-    case vr_n_solutions: return &d->plan.n_solutions;
-    default: return NULL;
-    }
-}
-
-static int *bool_ptr(ModelData *d, unsigned int vr) {
-    switch (vr) {
-    case vr_release: return &d->released;
-    case vr_saturated: return &d->saturated;
-    case vr_estimating: return &d->estimating;
-    default: return NULL;
-    }
-}
-
-static Status bad_vr(ModelInstance *comp, const char *type, unsigned int vr) {
+/* ---- variable access policy (the accessors are generated into variables.c) ---------------- */
+Status var_unknown(ModelInstance *comp, const char *type, unsigned int vr) {
     model_log(comp, StatusError, LOG_ERROR, "Unknown %s value reference %u", type, vr);
     return StatusError;
 }
 
-Status model_get_real(ModelInstance *comp, unsigned int vr, double *value) {
-    double *p = real_ptr(&comp->d, vr);
-    if (!p) return bad_vr(comp, "Real", vr);
-    if (vr_kind(vr) == K_CALCULATED && !comp->d.plan_ok) {
-        /* not yet planned (or planning failed): report NaN-free zeros rather than stale data */
-        *value = 0.0;
-        return StatusOK;
-    }
-    *value = *p;
-    return StatusOK;
+/* "> 0", ">= 0 and <= 2", ... of a variable's range (empty if it has none) */
+static void range_text(const VarInfo *v, char *buf, size_t len) {
+    char lo[40] = "", hi[40] = "";
+    if (v->min_kind != BOUND_NONE)
+        snprintf(lo, sizeof lo, "%s %g", v->min_kind == BOUND_EXCLUSIVE ? ">" : ">=", v->min);
+    if (v->max_kind != BOUND_NONE)
+        snprintf(hi, sizeof hi, "%s %g", v->max_kind == BOUND_EXCLUSIVE ? "<" : "<=", v->max);
+    snprintf(buf, len, "%s%s%s%s%s", lo, *lo && *hi ? " and " : "", hi, *v->unit ? " " : "", v->unit);
 }
 
-Status model_get_integer(ModelInstance *comp, unsigned int vr, int *value) {
-    int *p = int_ptr(&comp->d, vr);
-    if (!p) return bad_vr(comp, "Integer", vr);
-    *value = (vr_kind(vr) == K_CALCULATED && !comp->d.plan_ok) ? 0 : *p;
-    return StatusOK;
+static int in_range(const VarInfo *v, double value) {
+    if (v->min_kind == BOUND_INCLUSIVE && !(value >= v->min))
+        return 0;
+    if (v->min_kind == BOUND_EXCLUSIVE && !(value > v->min))
+        return 0;
+    if (v->max_kind == BOUND_INCLUSIVE && !(value <= v->max))
+        return 0;
+    if (v->max_kind == BOUND_EXCLUSIVE && !(value < v->max))
+        return 0;
+    return 1;
 }
 
-Status model_get_boolean(ModelInstance *comp, unsigned int vr, int *value) {
-    int *p = bool_ptr(&comp->d, vr);
-    if (!p) return bad_vr(comp, "Boolean", vr);
-    *value = *p;
-    return StatusOK;
-}
-
-/* Causality/variability check shared by the setters. */
-static Status check_settable(ModelInstance *comp, unsigned int vr) {
-    const Kind k = vr_kind(vr);
-    if (k == K_OUTPUT || k == K_CALCULATED) {
+Status var_check_set(ModelInstance *comp, unsigned int vr, double value) {
+    const VarInfo *v = var_lookup(vr);
+    char range[120];
+    if (v->causality == CAUS_OUTPUT || v->causality == CAUS_CALCULATED) {
         model_log(comp, StatusError, LOG_ERROR, "Variable %s (value reference %u) is an %s and cannot be set",
-                  vr_name(vr), vr, k == K_OUTPUT ? "output" : "calculated parameter");
+                  v->name, vr, v->causality == CAUS_OUTPUT ? "output" : "calculated parameter");
         return StatusError;
     }
-    if (k == K_PARAMETER && !(comp->d.state & (Instantiated | InitializationMode))) {
-        model_log(comp, StatusError, LOG_ERROR, "Parameter %s is fixed and can only be set before exitInitializationMode", vr_name(vr));
+    if (v->causality == CAUS_PARAMETER && !(comp->d.state & (Instantiated | InitializationMode))) {
+        model_log(comp, StatusError, LOG_ERROR, "Parameter %s is fixed and can only be set before exitInitializationMode", v->name);
         return StatusError;
     }
-    return StatusOK;
-}
-
-static Status out_of_range(ModelInstance *comp, unsigned int vr, double value, const char *range) {
-    model_log(comp, StatusError, LOG_ERROR, "Parameter %s = %g is out of range: it must be %s; value not changed", vr_name(vr), value, range);
-    return StatusError;
-}
-
-Status model_set_real(ModelInstance *comp, unsigned int vr, double value) {
-    double *p = real_ptr(&comp->d, vr);
-    if (!p || vr_kind(vr) == K_NONE) return bad_vr(comp, "Real", vr);
-    if (check_settable(comp, vr) != StatusOK) return StatusError;
     if (!isfinite(value)) {
         model_log(comp, StatusError, LOG_ERROR, "Variable %s: %s value refused (must be finite); value not changed",
-                  vr_name(vr), isnan(value) ? "NaN" : "infinite");
+                  v->name, isnan(value) ? "NaN" : "infinite");
         return StatusError;
     }
-    switch (vr) {
-    case vr_Ts: case vr_l1: case vr_l2: case vr_t_t: case vr_t_c: case vr_Lambda1: case vr_Lambda2:
-    case vr_KD1: case vr_KD2: case vr_tau_max1: case vr_tau_max2:
-        if (!(value > 0.0)) return out_of_range(comp, vr, value, "> 0");
-        break;
-    case vr_g: case vr_T_dec: case vr_lambda_pen1: case vr_lambda_pen2: case vr_release_latency:
-        if (!(value >= 0.0)) return out_of_range(comp, vr, value, ">= 0");
-        break;
-    default:
-        if (vr >= vr_gamma1_M12 && vr <= vr_gamma2_F2 && !(value > 0.0)) return out_of_range(comp, vr, value, "> 0");
-        break;
+    if (!in_range(v, value)) {
+        range_text(v, range, sizeof range);
+        model_log(comp, StatusError, LOG_ERROR, "Parameter %s = %g is out of range: it must be %s; value not changed", v->name, value, range);
+        return StatusError;
     }
-    *p = value;
     return StatusOK;
 }
 
-Status model_set_integer(ModelInstance *comp, unsigned int vr, int value) {
-    int *p = int_ptr(&comp->d, vr);
-    if (!p) return bad_vr(comp, "Integer", vr);
-    if (check_settable(comp, vr) != StatusOK) return StatusError;
-    if (vr == vr_mode && (value < 0 || value > 2)) {
-        model_log(comp, StatusError, LOG_ERROR, "Parameter mode = %d is invalid: 0 (nominal), 1 (adaptive) or 2 (adaptive + release-time modification); value not changed", value);
-        return StatusError;
+/* The value of a parameter as a double, whatever its type. */
+static double param_value(ModelInstance *comp, unsigned int vr) {
+    double x = 0.0;
+    int i = 0;
+    if (var_info[vr].type == TYPE_REAL) {
+        var_get_real(comp, vr, &x);
+        return x;
     }
-    if ((vr == vr_n_est_stop || vr == vr_n_mod_before || vr == vr_n_mod_after) && value < 0) {
-        model_log(comp, StatusError, LOG_ERROR, "Parameter %s = %d is out of range: it must be >= 0 samples; value not changed", vr_name(vr), value);
-        return StatusError;
-    }
-    *p = value;
-    return StatusOK;
-}
-
-Status model_set_boolean(ModelInstance *comp, unsigned int vr, int value) {
-    (void)value;
-    if (!bool_ptr(&comp->d, vr)) return bad_vr(comp, "Boolean", vr);
-    return check_settable(comp, vr); /* all Booleans are outputs */
+    if (var_info[vr].type == TYPE_INTEGER)
+        var_get_integer(comp, vr, &i);
+    else
+        var_get_boolean(comp, vr, &i);
+    return (double)i;
 }
 
 static Status fail(ModelInstance *comp, const char *fmt_name, double value, const char *why) {
@@ -371,15 +130,15 @@ Status model_exit_initialization(ModelInstance *comp) {
     d->plan_ok = 0;
 
     /* ranges again: parameters may come from a deserialized state */
-    static const unsigned int positive[] = { vr_Ts, vr_l1, vr_l2, vr_t_t, vr_t_c, vr_Lambda1, vr_Lambda2, vr_KD1, vr_KD2, vr_tau_max1, vr_tau_max2 };
-    for (size_t i = 0; i < sizeof positive / sizeof positive[0]; i++) {
-        const double v = *real_ptr(d, positive[i]);
-        if (!(v > 0.0)) return fail(comp, vr_name(positive[i]), v, "must be > 0");
+    for (unsigned int vr = 1; vr < VR_COUNT; vr++) {
+        char range[120];
+        const VarInfo *v = var_lookup(vr);
+        if (!v || v->causality != CAUS_PARAMETER || in_range(v, param_value(comp, vr)))
+            continue;
+        range_text(v, range, sizeof range);
+        snprintf(msg, sizeof msg, "must be %s", range);
+        return fail(comp, v->name, param_value(comp, vr), msg);
     }
-    for (unsigned int vr = vr_gamma1_M12; vr <= vr_gamma2_F2; vr++)
-        if (!(*real_ptr(d, vr) > 0.0)) return fail(comp, vr_name(vr), *real_ptr(d, vr), "must be > 0");
-    if (d->mode < 0 || d->mode > 2) return fail(comp, "mode", d->mode, "must be 0, 1 or 2");
-    if (!(d->release_latency >= 0.0)) return fail(comp, "release_latency", d->release_latency, "must be >= 0");
 
     const double kappa = penalty_factor(&d->gains);
     if (!(kappa > 0.0 && kappa < 2.0)) {
@@ -420,11 +179,6 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     }
 
-    if (d->n_mod_before + (long)d->n_mod_after > 1000) {
-        model_log(comp, StatusError, LOG_ERROR, "Parameters n_mod_before + n_mod_after = %d + %d: the release window must not exceed 1000 samples "
-                  "(the predictor scans every candidate at every window sample)", d->n_mod_before, d->n_mod_after);
-        return StatusError;
-    }
     if (d->plan.t_end / d->Ts > 1e7)
         return fail(comp, d->T_dec > 0.0 ? "T_dec" : "Ts", d->T_dec > 0.0 ? d->T_dec : d->Ts,
                     "the planned motion would last more than 1e7 samples; shorten T_dec or increase Ts");

@@ -5,7 +5,6 @@
 
 #include <stddef.h>
 
-#include "config.h"
 #include "control.h"
 #include "planner.h"
 #include "predictor.h"
@@ -78,13 +77,6 @@ void model_log_returned(ModelInstance *comp, Status status, LogCategory category
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
-
-Status model_get_real(ModelInstance *comp, unsigned int vr, double *value);
-Status model_get_integer(ModelInstance *comp, unsigned int vr, int *value);
-Status model_get_boolean(ModelInstance *comp, unsigned int vr, int *value);
-Status model_set_real(ModelInstance *comp, unsigned int vr, double value);
-Status model_set_integer(ModelInstance *comp, unsigned int vr, int value);
-Status model_set_boolean(ModelInstance *comp, unsigned int vr, int value);
 
 /* Validate parameters, plan the trajectory, compute the preview outputs of sample 0. */
 Status model_exit_initialization(ModelInstance *comp);

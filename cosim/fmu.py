@@ -1,8 +1,10 @@
 """Build the controller FMU from controller_fmu_src/, on demand: fmus/ThrowController.fmu (FMI 2.0)
 or fmus/ThrowController3.fmu (FMI 3.0, `fmi_version=3`).
 
-`build_fmu()` rebuilds when the FMU is missing or older than any of its sources; the work is done
-by controller_fmu_src/build_fmu.py (standard library + a C compiler), which this module loads.
+`build_fmu()` rebuilds when the FMU is missing or older than any of its sources (the C files, the
+variable table controller_fmu_src/variables.py and cosim/data/paper.toml, which gives the
+defaults); the work is done by controller_fmu_src/build_fmu.py (standard library + a C compiler),
+which this module loads.
 """
 from __future__ import annotations
 
@@ -12,6 +14,13 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 SRC_DIR = REPO / "controller_fmu_src"
+
+
+def builder():
+    """controller_fmu_src/build_fmu.py as a module: `generate(dir)`, `sources(v)`, `source_paths(v,
+    dir)`, `include_dirs(dir)`, `table()`, `build(...)` (for tests and tools that compile the C
+    sources themselves)."""
+    return _builder()
 
 
 def _builder():
@@ -38,11 +47,13 @@ def fmu_path(fmi_version: int = 2) -> Path:
 
 
 def _sources() -> list[Path]:
-    return sorted(p for p in SRC_DIR.iterdir() if p.suffix in (".c", ".h", ".xml", ".py"))
+    own = [p for p in SRC_DIR.iterdir() if p.suffix in (".c", ".h", ".py", ".txt")]
+    return sorted(own + [REPO / "cosim" / "data" / "paper.toml"])
 
 
 def is_stale(path: Path | None = None, fmi_version: int = 2) -> bool:
-    """True when the FMU is missing or older than any source file."""
+    """True when the FMU is missing or older than any source file, the variable table or the
+    paper scenario's TOML (the FMU's start values)."""
     path = Path(path or fmu_path(fmi_version))
     if not path.is_file():
         return True

@@ -88,17 +88,19 @@ int main(int argc, char **argv) {
 
 
 def bench_c(t_c: float) -> tuple[float, float, int, int]:
-    sys.path.insert(0, str(REPO / "controller_fmu_src"))
-    import build_fmu  # noqa: E402  (controller_fmu_src/build_fmu.py)
-    src = REPO / "controller_fmu_src"
+    from cosim.fmu import builder
+    b = builder()
     with tempfile.TemporaryDirectory() as tmp:
+        gen = Path(tmp) / "generated"
+        b.generate(gen)
         drv = Path(tmp) / "bench_driver.c"
         drv.write_text(DRIVER)
         exe = Path(tmp) / "bench_driver"
-        model_sources = [str(src / s) for s in build_fmu.SOURCES if s != "fmi2Functions.c"]
+        model_sources = [str(p) for p in b.source_paths(2, gen) if p.name != "fmi2Functions.c"]
+        incs = [a for d in b.include_dirs(gen) for a in ("-I", str(d))]
         cc = shlex.split(os.environ.get("CC", "cc"))
-        flags = [f for f in build_fmu.CFLAGS if f not in ("-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L")]
-        subprocess.run(cc + flags + ["-I", str(src), "-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
+        flags = [f for f in b.CFLAGS if f not in ("-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L")]
+        subprocess.run(cc + flags + incs + ["-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
         out = subprocess.run([str(exe), "3000", repr(t_c)], capture_output=True, text=True, check=True).stdout.split()
     return float(out[0]), float(out[1]), int(out[2]), int(out[3])
 

@@ -17,6 +17,8 @@ from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
+from test_fmu_harness import fmu_source, fmu_xml, hand_written_c
+
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 TYPE3 = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
@@ -27,9 +29,8 @@ def fmu3_file():
     return build_fmu(fmi_version=3)
 
 
-def _variables(xml_path: Path, fmi3: bool) -> dict:
+def _variables(root: ET.Element, fmi3: bool) -> dict:
     """name -> attributes (merged with the type element's attributes for FMI 2) and the type."""
-    root = ET.parse(xml_path).getroot()
     out = {}
     for el in root.find("ModelVariables"):
         if fmi3:
@@ -46,17 +47,17 @@ def test_fmpy_validate_reports_no_problem(fmu3_file):
     assert out.returncode == 0 and "No problems found" in out.stdout
 
 
-def test_fmi3_description_says_what_the_fmi2_description_says():
+def test_fmi3_description_says_what_the_fmi2_description_says(fmu_file, fmu3_file):
     """Every attribute of every variable is equal in both model descriptions (type names mapped
     Real->Float64, Integer->Int32); FMI 3 adds only the independent variable `time` at VR 0."""
-    v2 = _variables(SRC / "modelDescription.xml", fmi3=False)
-    v3 = _variables(SRC / "modelDescription3.xml", fmi3=True)
+    r2, r3 = fmu_xml(fmu_file), fmu_xml(fmu3_file)
+    v2 = _variables(r2, fmi3=False)
+    v3 = _variables(r3, fmi3=True)
     t = v3.pop("time")
     assert (t["valueReference"], t["causality"], t["type"], t["unit"]) == ("0", "independent", "Float64", "s")
     assert list(v2) == list(v3)
     for name in v2:
         assert v2[name] == v3[name], name
-    r2, r3 = ET.parse(SRC / "modelDescription.xml").getroot(), ET.parse(SRC / "modelDescription3.xml").getroot()
     for tag in ("UnitDefinitions", "LogCategories"):
         assert ET.tostring(r2.find(tag)) .split() == ET.tostring(r3.find(tag)).split(), tag
     assert r2.find("DefaultExperiment").attrib == r3.find("DefaultExperiment").attrib
@@ -77,8 +78,10 @@ def test_model_structure_lists_outputs_and_initial_unknowns(fmu3_file):
     assert v["release"].type == "Boolean" and v["mode"].type == "Int32" and v["tau1"].type == "Float64"
 
 
-def test_config_h_token_and_value_references_equal_the_fmi3_xml(fmu3_file):
-    text = (SRC / "config.h").read_text()
+def test_generated_header_token_and_value_references_equal_the_fmi3_xml(fmu3_file):
+    """The variables.h shipped in sources/ (generated with the description) names the same value
+    references and carries the description's instantiation token."""
+    text = fmu_source(fmu3_file, "variables.h")
     enum = {k: int(n) for k, n in re.findall(r"^\s*vr_(\w+)\s*=\s*(\d+)\s*,", text, re.M)}
     md = read_model_description(str(fmu3_file))
     xml = {v.name: v.valueReference for v in md.modelVariables if v.name != "time"}
@@ -92,29 +95,32 @@ def test_capabilities_and_log_categories(fmu3_file):
     assert md.fmiVersion == "3.0"
     assert md.coSimulation.modelIdentifier == "ThrowController"
     assert md.modelExchange is None and md.scheduledExecution is None
-    cs = ET.parse(SRC / "modelDescription3.xml").getroot().find("CoSimulation").attrib  # FMI 3 spelling: FMUState
+    cs = fmu_xml(fmu3_file).find("CoSimulation").attrib  # FMI 3 spelling: FMUState
     assert cs["canGetAndSetFMUState"] == cs["canSerializeFMUState"] == "true"
     assert cs["canHandleVariableCommunicationStepSize"] == "true" and cs["hasEventMode"] == "false"
     cats = {c.name for c in md.logCategories}
-    used = set(re.findall(r'"(log\w+)"', (SRC / "model.c").read_text() + (SRC / "fmi3Functions.c").read_text()))
+    used = set(re.findall(r'"(log\w+)"', hand_written_c()))
     assert used <= cats
 
 
-def test_archive_has_fmi3_binary_and_sources(fmu3_file):
-    """binaries/x86_64-linux/ThrowController.so, sources/ with the model files and the FMI 3 shell
-    (not the FMI 2 one), and a buildDescription.xml listing exactly those .c files."""
+def test_archive_has_fmi3_binary_and_sources(fmu3_file, tmp_path):
+    """binaries/x86_64-linux/ThrowController.so, sources/ with the model files, the generated ones
+    and the FMI 3 shell (not the FMI 2 one), a buildDescription.xml listing exactly those .c
+    files, and the model description the generator writes."""
+    from cosim.fmu import builder
+    generated = builder().generate(tmp_path / "gen")
     with zipfile.ZipFile(fmu3_file) as z:
         names = set(z.namelist())
         assert "binaries/x86_64-linux/ThrowController.so" in names
         assert not any(n.startswith("binaries/linux64") for n in names)
-        c_files = {"model.c", "planner.c", "control.c", "predictor.c", "fmi3Functions.c"}
-        headers = {p.name for p in SRC.glob("*.h")}
+        c_files = {p.name for p in SRC.glob("*.c") if p.name != "fmi2Functions.c"} | {"variables.c"}
+        headers = {p.name for p in SRC.glob("*.h")} | {"variables.h"}
         assert {f"sources/{n}" for n in c_files | headers} <= names
         assert "sources/fmi2Functions.c" not in names
         bd = ET.fromstring(z.read("sources/buildDescription.xml"))
         assert bd.get("fmiVersion") == "3.0"
         assert {e.get("name") for e in bd.iter("SourceFile")} == c_files
-        assert z.read("modelDescription.xml") == (SRC / "modelDescription3.xml").read_bytes()
+        assert z.read("modelDescription.xml") == generated["modelDescription3.xml"].read_bytes()
 
 
 def test_exports_exactly_the_fmi3_api(fmu3_file, tmp_path):

@@ -1,6 +1,7 @@
 """The variable tables of controller_fmu_src/README.md are the model descriptions' variable lists:
 same names in the same order, value references, types, causalities (one table per causality),
-units, start values, descriptions and ranges, for the FMI 2 and the FMI 3 description."""
+units, start values, descriptions and ranges, for the FMI 2 and the FMI 3 description (read from
+the built FMUs); and the README is what `build_fmu.py --readme` writes from the table."""
 from __future__ import annotations
 
 import re
@@ -38,7 +39,9 @@ def readme_rows() -> list[dict]:
 
 
 def xml_rows(fmi3: bool) -> list[dict]:
-    root = ET.parse(SRC / ("modelDescription3.xml" if fmi3 else "modelDescription.xml")).getroot()
+    from cosim.fmu import build_fmu
+    from test_fmu_harness import fmu_xml
+    root = fmu_xml(build_fmu(fmi_version=3 if fmi3 else 2))
     out = []
     for el in root.find("ModelVariables"):
         if fmi3:
@@ -50,15 +53,22 @@ def xml_rows(fmi3: bool) -> list[dict]:
     return out
 
 
+NUMBER = r"-?[\d.]+(?:e-?\d+)?"
+
+
 def _range(text: str):
-    """README range cell -> (min, max) as the XML states them ('> 0' and '>= 0' are both min 0)."""
+    """README range cell -> (min, max) as the XML states them ('> 0' and '>= 0' are both min 0;
+    '(0, 5]' and '[0, 5]' both min 0, max 5)."""
     text = text.replace(" ", "")
     if not text:
         return None, None
-    m = re.fullmatch(r">=?(-?[\d.]+)", text)
+    m = re.fullmatch(rf">=?({NUMBER})", text)
     if m:
         return float(m.group(1)), None
-    m = re.fullmatch(r"(-?\d+)\.\.(-?\d+)", text)
+    m = re.fullmatch(rf"<=({NUMBER})", text)
+    if m:
+        return None, float(m.group(1))
+    m = re.fullmatch(rf"[\[(]({NUMBER}),({NUMBER})\]", text)
     assert m, f"unreadable range {text!r}"
     return float(m.group(1)), float(m.group(2))
 
@@ -84,7 +94,16 @@ def test_readme_tables_equal_the_model_description(fmi3):
 
 
 def test_readme_strict_ranges_are_the_setters_strict_ones():
-    """'> 0' in the README exactly for the parameters whose min 0 is itself refused."""
+    """'> 0' or '(0, ...]' in the README exactly for the parameters whose min 0 is itself refused."""
     from test_robustness_values import STRICT
-    strict = {r["name"] for r in readme_rows() if r.get("range", "").replace(" ", "").startswith(">0")}
+    strict = {r["name"] for r in readme_rows()
+              if r.get("range", "").replace(" ", "").startswith((">0", "(0,"))}
     assert strict == STRICT
+
+
+def test_readme_variable_tables_are_generated_from_the_table():
+    """The part of README.md between the markers is exactly what `build_fmu.py --readme` writes;
+    a stale README (a table row changed, the README not regenerated) fails here."""
+    from cosim.fmu import builder
+    assert builder().readme_text() == (SRC / "README.md").read_text(), \
+        "controller_fmu_src/README.md is stale: run `python controller_fmu_src/build_fmu.py --readme`"

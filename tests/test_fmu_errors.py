@@ -28,7 +28,9 @@ def exit_init_status(fmu_file, params):
 @pytest.mark.parametrize("name,value", [("Ts", 0.0), ("Ts", -0.006), ("l1", 0.0), ("l2", -0.3), ("t_t", 0.0),
                                         ("t_c", -0.01), ("T_dec", -1.0), ("Lambda1", 0.0), ("Lambda2", -20.0),
                                         ("KD1", 0.0), ("KD2", -1.0), ("gamma1_M11", 0.0), ("gamma2_F2", -1e-3),
-                                        ("lambda_pen1", -1.0), ("tau_max1", 0.0), ("tau_max2", -20.0), ("g", -9.81)])
+                                        ("lambda_pen1", -1.0), ("tau_max1", 0.0), ("tau_max2", -20.0), ("g", -9.81),
+                                        # upper bounds of what grows the work: motion, latency
+                                        ("T_dec", 60.5), ("t_t", 5.5), ("release_latency", 0.5)])
 def test_setreal_refuses_out_of_range_parameter(fmu_file, name, value):
     with Controller(fmu_file, initialize=False) as c:
         before = c.vars[name].start
@@ -58,7 +60,7 @@ def test_setreal_refuses_nan_and_inf_naming_the_variable(fmu_file, name, value):
 
 
 @pytest.mark.parametrize("name,value", [("mode", 3), ("mode", -1), ("n_est_stop", -1), ("n_mod_before", -2),
-                                        ("n_mod_after", -1)])
+                                        ("n_mod_after", -1), ("n_mod_before", 501), ("n_mod_after", 2000)])
 def test_setinteger_refuses_invalid_mode_and_sample_counts(fmu_file, name, value):
     with Controller(fmu_file, initialize=False) as c:
         assert c.status(c.slave.setInteger, [c.vars[name].valueReference], [value]) == ERROR
@@ -82,8 +84,7 @@ def test_setinteger_refuses_invalid_mode_and_sample_counts(fmu_file, name, value
     ({"phi2_M22_0": -0.04}, "phi2_M22_0", "> 0"),
     ({"Ts": 0.9}, "Ts", "release sample"),
     ({"Ts": 1e-9}, "Ts", "1e7 samples"),
-    ({"T_dec": 1e5}, "T_dec", "1e7 samples"),
-    ({"n_mod_after": 2000}, "n_mod_after", "1000 samples"),
+    ({"Ts": 5e-6, "T_dec": 60.0}, "T_dec", "1e7 samples"),                 # T_dec at its maximum
 ])
 def test_exit_initialization_refuses_infeasible_settings(fmu_file, params, name, words):
     """fmi2Error from exitInitializationMode with a message naming the parameter, its value and why;
@@ -239,7 +240,7 @@ def test_reset_restores_start_values(fmu_file):
         c.slave.exitInitializationMode()
         assert c.get("release") is False or c.get("release") == 0
         assert c.get("t_release") == -1.0 and c.get("sat_count") == 0
-        assert c.get("phi1_M11") == 0.1332
+        assert c.get("phi1_M11") == float(c.vars["phi1_M11_0"].start)
 
 
 def trace(c, n, u=(0.02, -0.01, 0.5, 0.7)):

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -16,6 +19,26 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 ESTIMATES = ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
              "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")
+
+
+SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
+
+
+def fmu_xml(fmu_file) -> ET.Element:
+    """The root of the model description inside a built FMU (generated, not in the source tree)."""
+    with zipfile.ZipFile(fmu_file) as z:
+        return ET.fromstring(z.read("modelDescription.xml"))
+
+
+def fmu_source(fmu_file, name: str) -> str:
+    """A file of the FMU's sources/ folder (e.g. the generated variables.h)."""
+    with zipfile.ZipFile(fmu_file) as z:
+        return z.read(f"sources/{name}").decode()
+
+
+def hand_written_c() -> str:
+    """All C files of controller_fmu_src, concatenated (for checks on what the code uses)."""
+    return "".join(p.read_text() for p in sorted(SRC.glob("*.c")))
 
 
 class Controller:

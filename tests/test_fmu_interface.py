@@ -1,5 +1,5 @@
-"""Contract of the FMU's interface: valid FMI 2.0 archive, value references of config.h equal to
-the XML, the variable list of the brief with units, exported symbols, source-code FMU."""
+"""Contract of the FMU's interface: valid FMI 2.0 archive, value references of the generated
+variables.h equal to the XML, the variable list of the brief with units, exported symbols, source-code FMU."""
 from __future__ import annotations
 
 import re
@@ -13,6 +13,8 @@ import xml.etree.ElementTree as ET
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+
+from test_fmu_harness import fmu_source, hand_written_c
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 
@@ -34,9 +36,11 @@ CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r
                        "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2"],
               "Integer": ["k_r_plan", "n_solutions"]}
 DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": -2.0, "y_e": 0.5, "t_t": 0.8,
-            "t_c": 0.05, "T_dec": 0.0, "theta1_0": 0.0, "theta2_0": 0.0, "x_r": 0.265, "y_r": 0.54,
-            "phi1_M12_0": 0.0462, "phi1_M11_0": 0.1332, "phi1_Mg1_0": 4.47, "phi1_D1_0": 0.05, "phi1_F1_0": 0.1,
-            "phi2_M12_0": 0.0462, "phi2_M22_0": 0.0408, "phi2_Mg2_0": 1.49, "phi2_D2_0": 0.05, "phi2_F2_0": 0.1,
+            "t_c": 0.025, "T_dec": 0.0, "theta1_0": 0.0, "theta2_0": 0.0, "x_r": 0.265, "y_r": 0.54,
+            # the paper scenario's nominal model, 0.8 x plant.rigid_parameters(PlantConfig())
+            "phi1_M12_0": 0.043250688, "phi1_M11_0": 0.107316394666667, "phi1_Mg1_0": 3.60254592,
+            "phi1_D1_0": 0.04, "phi1_F1_0": 0.08, "phi2_M12_0": 0.043250688, "phi2_M22_0": 0.040776874666667,
+            "phi2_Mg2_0": 1.39568832, "phi2_D2_0": 0.04, "phi2_F2_0": 0.08,
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
             "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0}
 
@@ -48,16 +52,18 @@ def test_fmpy_validate_reports_no_problem(fmu_file):
     assert out.returncode == 0 and "No problems found" in out.stdout
 
 
-def test_config_h_value_references_equal_the_xml(fmu_file):
-    """config.h's ValueReference enum and modelDescription.xml name the same variables with the
-    same value references (unique across types, so an FMI 3 shell can reuse them)."""
-    enum = dict(re.findall(r"^\s*vr_(\w+)\s*=\s*(\d+)\s*,", (SRC / "config.h").read_text(), re.M))
+def test_generated_header_value_references_equal_the_xml(fmu_file):
+    """The generated variables.h's ValueReference enum and modelDescription.xml name the same
+    variables with the same value references (unique across types, so an FMI 3 shell can reuse
+    them), and the header carries the description's guid."""
+    header = fmu_source(fmu_file, "variables.h")
+    enum = dict(re.findall(r"^\s*vr_(\w+)\s*=\s*(\d+)\s*,", header, re.M))
     enum = {k: int(v) for k, v in enum.items()}
     md = read_model_description(str(fmu_file))
     xml = {v.name: v.valueReference for v in md.modelVariables}
     assert enum == xml
     assert len(set(xml.values())) == len(xml)
-    guid = re.search(r'INSTANTIATION_TOKEN\s+"(\{[^"]+\})"', (SRC / "config.h").read_text()).group(1)
+    guid = re.search(r'INSTANTIATION_TOKEN\s+"(\{[^"]+\})"', header).group(1)
     assert guid == md.guid
 
 
@@ -101,18 +107,20 @@ def test_log_categories_and_capabilities_declared(fmu_file):
     cs = md.coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
     # categories used by the C sources are exactly the declared ones
-    used = set(re.findall(r'"(log\w+)"', (SRC / "model.c").read_text() + (SRC / "fmi2Functions.c").read_text()))
+    used = set(re.findall(r'"(log\w+)"', hand_written_c()))
     assert used <= cats
 
 
 def test_archive_is_a_source_code_fmu_too(fmu_file):
-    """binaries/linux64/ThrowController.so plus sources/ with every .c/.h of ours and a
-    buildDescription.xml listing the .c files; SourceFiles in the model description agree."""
+    """binaries/linux64/ThrowController.so plus sources/ with every .c/.h of ours, the generated
+    variables.c/h and a buildDescription.xml listing the .c files; SourceFiles in the model
+    description agree."""
     with zipfile.ZipFile(fmu_file) as z:
         names = set(z.namelist())
         assert "binaries/linux64/ThrowController.so" in names
         # every .c/.h of ours except the FMI 3 shell, which goes into ThrowController3.fmu
         ours = {p.name for p in SRC.iterdir() if p.suffix in (".c", ".h") and p.name != "fmi3Functions.c"}
+        ours |= {"variables.c", "variables.h"}
         assert {f"sources/{n}" for n in ours} <= names
         bd = ET.fromstring(z.read("sources/buildDescription.xml"))
         listed = {e.get("name") for e in bd.iter("SourceFile")}

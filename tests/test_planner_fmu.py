@@ -16,6 +16,11 @@ from cosim import planner as P
 
 N_SETTINGS = 300
 TOL = 1e-9
+# cosim.planner's default nominal model (P.NOMINAL_PHI) as the FMU's initial estimates, so both
+# check the torque of the same model
+NOMINAL_FMU = dict(zip(("phi1_M12_0", "phi1_M11_0", "phi1_Mg1_0", "phi1_D1_0", "phi1_F1_0",
+                        "phi2_M22_0", "phi2_Mg2_0", "phi2_D2_0", "phi2_F2_0"), P.NOMINAL_PHI),
+                   phi2_M12_0=P.NOMINAL_PHI[0])
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +106,9 @@ def test_fmu_plan_equals_python_plan_for_300_random_feasible_settings(fmu):
 
 def test_fmu_planned_torque_equals_python_on_the_same_grid(fmu):
     """Paper point, t_t = 0.8 s, t_c = 0.05 s: the FMU's tau_plan_max (samples and midpoints,
-    nominal model = the FMU's default initial estimates) equals Plan.tau_max to 1e-9 N m."""
+    nominal model = cosim.planner.NOMINAL_PHI as initial estimates) equals Plan.tau_max to 1e-9 N m."""
     p = P.plan_throw(0.265, 0.54, t_t=0.8, t_c=0.05)
-    f = fmu_plan(fmu, dict(x_r=0.265, y_r=0.54, t_t=0.8, t_c=0.05, tau_max1=1e6, tau_max2=1e6))
+    f = fmu_plan(fmu, dict(x_r=0.265, y_r=0.54, t_t=0.8, t_c=0.05, tau_max1=1e6, tau_max2=1e6, **NOMINAL_FMU))
     assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], abs=1e-9)
     assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], abs=1e-9)
 
@@ -118,7 +123,7 @@ def test_fmu_torque_check_resolves_a_stage_shorter_than_a_sample(fmu):
     assert min(p.T_acc) < 0.006 / 2
     batch = P.solve(np.array([x_r]), np.array([y_r]), t_t=0.8, t_c=0.05)
     fine = P.batch_max_torque(batch, n_nodes=400)[0]
-    f = fmu_plan(fmu, dict(x_r=x_r, y_r=y_r, t_t=0.8, t_c=0.05, tau_max1=1e9, tau_max2=1e9))
+    f = fmu_plan(fmu, dict(x_r=x_r, y_r=y_r, t_t=0.8, t_c=0.05, tau_max1=1e9, tau_max2=1e9, **NOMINAL_FMU))
     assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], rel=1e-9)
     assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], rel=1e-9)
     np.testing.assert_allclose([f["tau_plan_max1"], f["tau_plan_max2"]], fine, rtol=1e-3)

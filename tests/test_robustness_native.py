@@ -28,22 +28,26 @@ from cosim.scenario import load_scenario
 from plant import ArmPlant
 
 ROOT = Path(__file__).resolve().parent.parent
-SRC = ROOT / "controller_fmu_src"
 HARNESS = Path(__file__).resolve().parent / "harness"
-MODEL = ["model.c", "planner.c", "control.c", "predictor.c"]
 CC = shutil.which("gcc") or shutil.which("cc")
 
 
-def _fmi_headers() -> Path:
-    import fmpy
-    return Path(fmpy.__file__).parent / "c-code"
+def _model_sources(out_dir: Path, fmi_version: int) -> tuple[list[str], list[str]]:
+    """The FMU's C files (the generated variables.c into out_dir) and include flags."""
+    from cosim.fmu import builder
+    b = builder()
+    gen = out_dir / "generated"
+    b.generate(gen)
+    incs = [a for d in b.include_dirs(gen) for a in ("-I", str(d))]
+    return [str(p) for p in b.source_paths(fmi_version, gen)], incs
 
 
 def _compile(driver: str, out: Path, flags: list[str], extra: list[str] = (), shell: str = "fmi2Functions.c") -> Path:
     if CC is None:
         pytest.skip("no C compiler (gcc or cc) on PATH")
-    cmd = [CC, "-std=c99", "-D_POSIX_C_SOURCE=200112L", *flags, "-I", str(SRC), "-I", str(_fmi_headers()),
-           str(HARNESS / driver), *[str(SRC / m) for m in MODEL + [shell]], "-lm", *extra, "-o", str(out)]
+    srcs, incs = _model_sources(out.parent, 3 if shell == "fmi3Functions.c" else 2)
+    cmd = [CC, "-std=c99", "-D_POSIX_C_SOURCE=200112L", *flags, *incs,
+           str(HARNESS / driver), *srcs, "-lm", *extra, "-o", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
         probe = subprocess.run([CC, *[f for f in flags if f.startswith("-fsanitize")], "-x", "c", "-", "-o",

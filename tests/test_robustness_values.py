@@ -119,9 +119,12 @@ def test_absurd_finite_inputs_never_give_nan_torque_or_estimates(version):
     assert 1 <= warned <= 20
 
 
-def _ranges(xml: Path, fmi3: bool) -> dict:
+def _ranges(fmi_version: int) -> dict:
+    """name -> (min, max, start) as the built FMU's model description states them."""
+    from test_fmu_harness import fmu_xml
+    fmi3 = fmi_version == 3
     out = {}
-    for el in ET.parse(xml).getroot().find("ModelVariables"):
+    for el in fmu_xml(build_fmu(fmi_version=fmi_version)).find("ModelVariables"):
         a = dict(el.attrib) if fmi3 else dict(el.attrib, **el[0].attrib)
         if "min" in a or "max" in a:
             out[a["name"]] = (a.get("min"), a.get("max"), a.get("start"))
@@ -129,37 +132,38 @@ def _ranges(xml: Path, fmi3: bool) -> dict:
 
 
 def test_both_descriptions_declare_the_same_ranges():
-    r2 = _ranges(SRC / "modelDescription.xml", fmi3=False)
-    r3 = _ranges(SRC / "modelDescription3.xml", fmi3=True)
+    r2 = _ranges(2)
+    r3 = _ranges(3)
     assert r2 == r3
-    assert r2["mode"] == ("0", "2", "2") and r2["Ts"][0] == "0" and r2["n_mod_after"][0] == "0"
+    assert r2["mode"] == ("0", "2", "2") and float(r2["Ts"][0]) == 0 and r2["n_mod_after"][0] == "0"
     assert set(r2) == STRICT | {"g", "T_dec", "lambda_pen1", "lambda_pen2", "mode", "n_est_stop",
                                 "n_mod_before", "n_mod_after", "release_latency"}
 
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_setters_enforce_exactly_the_declared_min_and_max(version):
-    """Below min (by one ulp) and above max are refused with an 'out of range'/'invalid' message;
-    min itself is refused only for the strictly positive ones; start, min (where allowed), max
-    and a value well inside are accepted."""
-    xml = SRC / ("modelDescription3.xml" if version == 3 else "modelDescription.xml")
-    ranges = _ranges(xml, fmi3=version == 3)
+    """Below min (by one ulp) and above max (by one ulp, or 1 for an Integer) are refused with an
+    'out of range' message; min itself is refused only for the strictly positive ones; start, min
+    (where allowed), max and a value well inside are accepted."""
+    ranges = _ranges(version)
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
         _in_init(ctl)
         for name, (lo, hi, start) in ranges.items():
             integer = ctl.variables[name].type in ("Integer", "Int32")
-            lo = int(lo) if integer else float(lo)
+            num = int if integer else float
+            lo, hi, start = num(lo), (None if hi is None else num(hi)), num(start)
             below = lo - 1 if integer else math.nextafter(lo, -math.inf)
-            for bad in [below] + ([hi and int(hi) + 1] if hi else []) + ([lo] if name in STRICT else []):
+            bad = [below] + ([lo] if name in STRICT else [])
+            if hi is not None:
+                bad.append(hi + 1 if integer else math.nextafter(hi, math.inf))
+            for value in bad:
                 n0 = len(ctl.messages)
-                assert _set(ctl, name, bad) == 3, (name, bad)
+                assert _set(ctl, name, value) == 3, (name, value)
                 assert any(name in m and ("range" in m or "invalid" in m) for m in ctl.messages[n0:]), name
-            good = [int(start) if integer else float(start), 1e-300 if name in STRICT else lo]
-            if hi:
-                good.append(int(hi))
+            good = [start, 1e-300 if name in STRICT else lo] + ([] if hi is None else [hi])
             for value in good:
                 assert _set(ctl, name, value) == 0, (name, value)
-            assert _set(ctl, name, int(start) if integer else float(start)) == 0
+            assert _set(ctl, name, start) == 0
 
 
 @pytest.mark.parametrize("version", [2, 3])

@@ -9,7 +9,7 @@
 #include <stdlib.h>
 
 #include "fmi2Functions.h"
-#include "config.h"
+#include "variables.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category, fmi2String message, ...) {
     (void)env; (void)name; (void)status; (void)category; (void)message;

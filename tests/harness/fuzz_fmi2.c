@@ -20,7 +20,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "config.h"
+#include "variables.h"
 
 #define N_SLOTS 4
 #define N_STATES 4

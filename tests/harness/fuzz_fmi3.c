@@ -11,7 +11,7 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
-#include "config.h"
+#include "variables.h"
 
 #define N_SLOTS 4
 #define N_STATES 4

@@ -12,7 +12,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "config.h"
+#include "variables.h"
 
 #define N_MAX 64
 #define N_SAMPLES 150

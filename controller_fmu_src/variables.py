@@ -1,0 +1,265 @@
+"""The controller FMU's variables: the one table from which the build generates the C value
+references and accessors (variables.h, variables.c), both model descriptions and the README's
+variable tables (codegen.py does the writing; build_fmu.py runs it).
+
+Standard library only, so that building the FMU needs nothing but Python and a C compiler.
+
+A row is a `Var`: name, type (Real, Integer, Boolean), causality (parameter, input, output,
+calculatedParameter), variability, unit, start, min, max, `min_exclusive` (the setter refuses
+min itself: "> 0", which XML cannot state), the field of ModelData it reads and writes (a C
+lvalue such as `gains.KD[1]`) and the description. The value reference of a row is its position
+in ROWS (1, 2, ...; 0 is FMI 3's `time`), so rows are only ever appended: the value references
+of existing variables never change. The model descriptions and the README list the variables
+grouped by causality, in table order within each group.
+
+Start values marked PAPER come from the paper scenario, cosim/data/paper.toml (the sibling
+folder of this one, in the repository and in an installed package): its [scenario] table through
+SCENARIO_KEYS, its [controller] table by parameter name. So the FMU's defaults are the paper
+scenario's, written in one place.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+PAPER_TOML = Path(__file__).resolve().parent.parent / "cosim" / "data" / "paper.toml"
+PAPER = "from paper.toml"   # start value placeholder: filled in by load()
+# [scenario] key of paper.toml -> FMU parameter
+SCENARIO_KEYS = {"sample_period_s": "Ts", "link1_length_m": "l1", "link2_length_m": "l2",
+                 "gravity_m_per_s2": "g", "mark_x_m": "x_e", "mark_y_m": "y_e",
+                 "theta1_0_rad": "theta1_0", "theta2_0_rad": "theta2_0"}
+TYPES = ("Real", "Integer", "Boolean")
+# every unit a row may use, with its SI base units (the <UnitDefinitions> of the descriptions)
+UNITS = {"s": {"s": 1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
+         "rad/s2": {"rad": 1, "s": -2}, "1/s": {"s": -1}, "m/s2": {"m": 1, "s": -2},
+         "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+         "kg.m2": {"kg": 1, "m": 2}, "s4/rad2": {"s": 4, "rad": -2}, "1/(N.m)": {"kg": -1, "m": -2, "s": 2},
+         "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}}
+CAUSALITIES = ("parameter", "input", "output", "calculatedParameter")
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    type: str                  # Real | Integer | Boolean
+    causality: str             # parameter | input | output | calculatedParameter
+    variability: str           # fixed | continuous | discrete
+    unit: str                  # "" when dimensionless or not a Real
+    start: float | int | str | None
+    min: float | int | None
+    max: float | int | None
+    min_exclusive: bool        # True: the value must be > min (the setter refuses min itself)
+    field: str                 # C lvalue in ModelData
+    description: str
+
+
+def par(name, type_, unit, start, field, description, *, min=None, max=None, gt=False) -> Var:
+    """A parameter (fixed: set before exitInitializationMode)."""
+    return Var(name, type_, "parameter", "fixed", unit, start, min, max, gt, field, description)
+
+
+def inp(name, unit, field, description) -> Var:
+    return Var(name, "Real", "input", "continuous", unit, 0.0, None, None, False, field, description)
+
+
+def out(name, type_, unit, field, description) -> Var:
+    return Var(name, type_, "output", "discrete", unit, None, None, None, False, field, description)
+
+
+def calc(name, type_, unit, field, description) -> Var:
+    """A calculated parameter: the plan, computed at exitInitializationMode."""
+    return Var(name, type_, "calculatedParameter", "fixed", unit, None, None, None, False, field,
+               description)
+
+
+R, I, B = TYPES
+EST = (("M12", "M12 in phi1 (coupling inertia)", "kg.m2"), ("M11", "M11 (joint 1 inertia)", "kg.m2"),
+       ("Mg1", "Mg1 (joint 1 gravity torque amplitude)", "N.m"),
+       ("D1", "D1 (joint 1 viscous friction)", "N.m.s/rad"), ("F1", "F1 (joint 1 Coulomb friction)", "N.m"),
+       ("M12", "M12 in phi2 (coupling inertia)", "kg.m2"), ("M22", "M22 (joint 2 inertia)", "kg.m2"),
+       ("Mg2", "Mg2 (joint 2 gravity torque amplitude)", "N.m"),
+       ("D2", "D2 (joint 2 viscous friction, on theta2'-theta1')", "N.m.s/rad"),
+       ("F2", "F2 (joint 2 Coulomb friction, on theta2'-theta1')", "N.m"))
+# The paper scenario's nominal model: 0.8 x plant.rigid_parameters(PlantConfig()) (a model 20 %
+# light in every parameter), rounded to 15 digits; tests/test_fmu_variables.py checks the product.
+PHI0 = (0.043250688, 0.107316394666667, 3.60254592, 0.04, 0.08,
+        0.043250688, 0.040776874666667, 1.39568832, 0.04, 0.08)
+GAMMA_UNIT = {"M12": "s4/rad2", "M11": "s4/rad2", "M22": "s4/rad2", "Mg1": "1/(N.m)", "Mg2": "1/(N.m)",
+              "D1": "s2/rad2", "D2": "s2/rad2", "F1": "1/(N.m)", "F2": "1/(N.m)"}
+GAMMA0 = (1e-4, 1e-4, 1e-2, 1e-3, 1e-3)
+
+
+def _phi_name(i: int) -> str:
+    return f"phi{i // 5 + 1}_{EST[i][0]}"
+
+
+def _estimate_rows(kind: str) -> list[Var]:
+    rows = []
+    for i, (_, what, unit) in enumerate(EST):
+        j, m = divmod(i, 5)
+        if kind == "initial":
+            rows.append(par(f"{_phi_name(i)}_0", R, unit, PHI0[i], f"phi0[{j}][{m}]",
+                            f"Initial estimate of {what}; nominal value in mode 0"))
+        elif kind == "gain":
+            est = EST[i][0]
+            rows.append(par(f"gamma{j + 1}_{est}", R, GAMMA_UNIT[est], GAMMA0[m], f"gains.gamma[{j}][{m}]",
+                            f"Adaptation gain Gamma of estimate {_phi_name(i)} (Eq. 14, per sample)",
+                            min=0.0, gt=True))
+        else:
+            rows.append(out(_phi_name(i), R, unit, f"phi[{j}][{m}]", f"Current estimate of {what}"))
+    return rows
+
+
+ROWS: list[Var] = [
+    # value references 1 .. 45: parameters
+    par("mode", I, "", 2, "mode", "Controller: 0 nominal compensator (Eq. 3+5), 1 adaptive (Eq. 11-14), "
+        "2 adaptive + release-time modification (Sec. 4)", min=0, max=2),
+    par("Ts", R, "s", PAPER, "Ts", "Sample period of the controller", min=0.0, gt=True),
+    par("l1", R, "m", PAPER, "l1", "Length of link 1", min=0.0, gt=True),
+    par("l2", R, "m", PAPER, "l2", "Length of link 2", min=0.0, gt=True),
+    par("g", R, "m/s2", PAPER, "g", "Gravitational acceleration (along -y)", min=0.0),
+    par("x_e", R, "m", PAPER, "x_e", "Mark position x"),
+    par("y_e", R, "m", PAPER, "y_e", "Mark position y"),
+    par("t_t", R, "s", PAPER, "t_t", "Total task time t_t = t_r + t_f (Eq. 18)", min=0.0, max=5.0, gt=True),
+    par("t_c", R, "s", PAPER, "t_c", "Half length of the release stage, t_c = t_r - t_S1 (Eq. 18)",
+        min=0.0, max=5.0, gt=True),
+    par("T_dec", R, "s", 0.0, "T_dec", "Deceleration stage duration for both joints; "
+        "0 = mirror of each acceleration stage", min=0.0, max=60.0),
+    par("theta1_0", R, "rad", PAPER, "theta0[0]", "Initial angle of joint 1 (absolute)"),
+    par("theta2_0", R, "rad", PAPER, "theta0[1]", "Initial angle of joint 2 (absolute)"),
+    par("x_r", R, "m", PAPER, "x_r", "Planned release position x"),
+    par("y_r", R, "m", PAPER, "y_r", "Planned release position y"),
+    *_estimate_rows("initial"),
+    par("Lambda1", R, "1/s", 20.0, "gains.Lambda[0]", "Lambda_1 of Eq. 5/12", min=0.0, gt=True),
+    par("Lambda2", R, "1/s", 20.0, "gains.Lambda[1]", "Lambda_2 of Eq. 5/12", min=0.0, gt=True),
+    par("KD1", R, "N.m.s/rad", 2.0, "gains.KD[0]", "PD gain K_D1 of Eq. 5/12", min=0.0, gt=True),
+    par("KD2", R, "N.m.s/rad", 1.0, "gains.KD[1]", "PD gain K_D2 of Eq. 5/12", min=0.0, gt=True),
+    *_estimate_rows("gain"),
+    par("lambda_pen1", R, "rad2/s4", 1000.0, "gains.lambda_pen[0]", "Penalty weight lambda_1 of Eq. 14 "
+        "(stable for 0 < (gamma1_M12 lambda_pen1 + gamma2_M12 lambda_pen2)/2 < 2)", min=0.0),
+    par("lambda_pen2", R, "rad2/s4", 1000.0, "gains.lambda_pen[1]", "Penalty weight lambda_2 of Eq. 14",
+        min=0.0),
+    par("tau_max1", R, "N.m", 40.0, "gains.tau_max[0]", "Torque limit of joint 1 (output saturation)",
+        min=0.0, gt=True),
+    par("tau_max2", R, "N.m", 20.0, "gains.tau_max[1]", "Torque limit of joint 2 (output saturation)",
+        min=0.0, gt=True),
+    par("n_est_stop", I, "", 5, "n_est_stop",
+        "Estimation runs for samples k < k_r_plan - n_est_stop, frozen after", min=0),
+    par("n_mod_before", I, "", 4, "n_mod_before",
+        "Release-time modification window starts at k_r_plan - n_mod_before (mode 2)", min=0, max=500),
+    par("n_mod_after", I, "", 4, "n_mod_after",
+        "Release-time modification window ends at k_r_plan + n_mod_after (mode 2)", min=0, max=500),
+    # 46 .. 49: inputs
+    inp("theta1_m", "rad", "q_m[0]", "Measured motor angle 1 (= theta1)"),
+    inp("theta2_m", "rad", "q_m[1]", "Measured motor angle 2 (= theta2 through the belt)"),
+    inp("omega1_m", "rad/s", "omega_m[0]", "Measured motor rate 1"),
+    inp("omega2_m", "rad/s", "omega_m[1]", "Measured motor rate 2"),
+    # 50 .. 81: outputs
+    out("tau1", R, "N.m", "ctl.tau[0]", "Joint 1 torque after saturation, held over [t_k, t_k+1)"),
+    out("tau2", R, "N.m", "ctl.tau[1]", "Joint 2 torque after saturation, held over [t_k, t_k+1)"),
+    out("release", B, "", "released",
+        "Release command: false until the release sample, true from then on (rises exactly once)"),
+    out("qd1", R, "rad", "qd[0]", "Reference angle of joint 1 at t_k"),
+    out("qd2", R, "rad", "qd[1]", "Reference angle of joint 2 at t_k"),
+    out("qd1_dot", R, "rad/s", "qd_dot[0]", "Reference rate of joint 1 at t_k"),
+    out("qd2_dot", R, "rad/s", "qd_dot[1]", "Reference rate of joint 2 at t_k"),
+    out("qd1_ddot", R, "rad/s2", "qd_ddot[0]", "Reference acceleration of joint 1 at t_k"),
+    out("qd2_ddot", R, "rad/s2", "qd_ddot[1]", "Reference acceleration of joint 2 at t_k"),
+    out("e1", R, "rad", "ctl.e[0]", "Angle error e1 = qd1 - theta1_m"),
+    out("e2", R, "rad", "ctl.e[1]", "Angle error e2 = qd2 - theta2_m"),
+    out("e1_dot", R, "rad/s", "ctl.e_dot[0]", "Rate error qd1_dot - omega1_m"),
+    out("e2_dot", R, "rad/s", "ctl.e_dot[1]", "Rate error qd2_dot - omega2_m"),
+    out("tau_f1", R, "N.m", "ctl.tau_f[0]", "PD part tau_f1 = KD1 (e1_dot + Lambda1 e1) (Eq. 12)"),
+    out("tau_f2", R, "N.m", "ctl.tau_f[1]", "PD part tau_f2 = KD2 (e2_dot + Lambda2 e2) (Eq. 12)"),
+    *_estimate_rows("current"),
+    out("e_y_pred", R, "m", "e_y_pred", "Predicted target error of the chosen release candidate "
+        "(Eq. 21); frozen at release; 0 before the first prediction"),
+    out("t_R", R, "s", "t_R", "Current release time (startTime + n Ts of the chosen candidate; "
+        "the planned sample before the window)"),
+    out("stage", I, "", "stage", "Reference stage: 0 rest before any joint starts, 1 acceleration "
+        "(until t_S1), 2 release stage (t_S1 .. t_S2), 3 deceleration (until the last joint stops), "
+        "4 hold"),
+    out("saturated", B, "", "saturated", "A torque was saturated at this sample"),
+    out("sat_count", I, "", "sat_count", "Number of samples with saturation since start of the throw"),
+    out("estimating", B, "", "estimating", "Estimates were updated at this sample (Eq. 14)"),
+    out("t_release", R, "s", "t_release", "Time of the release edge; -1 before"),
+    # 82 .. 95: calculated parameters (the plan)
+    calc("t_r_plan", R, "s", "plan.t_r", "Planned release time t_r = t_t - t_f (relative to startTime)"),
+    calc("t_f_plan", R, "s", "plan.t_f", "Planned flight time t_f (Eq. 18)"),
+    calc("theta1_r", R, "rad", "plan.theta_r[0]",
+         "Release angle of joint 1 (inverse kinematics, theta1 >= theta2)"),
+    calc("theta2_r", R, "rad", "plan.theta_r[1]", "Release angle of joint 2"),
+    calc("omega1_r", R, "rad/s", "plan.w[0]", "Release rate of joint 1 (Eq. 17 + inverse Jacobian)"),
+    calc("omega2_r", R, "rad/s", "plan.w[1]", "Release rate of joint 2"),
+    calc("t_S1", R, "s", "plan.t_S1", "End of the acceleration stage (both joints)"),
+    calc("t_S2", R, "s", "plan.t_S2", "End of the release stage t_r + t_c"),
+    calc("t_start1", R, "s", "plan.t_start[0]", "Start of motion of joint 1"),
+    calc("t_start2", R, "s", "plan.t_start[1]", "Start of motion of joint 2"),
+    calc("k_r_plan", I, "", "k_r", "Planned release sample round(t_r_plan / Ts)"),
+    calc("n_solutions", I, "", "plan.n_solutions",
+         "Number of valid solutions t_f of Eq. 18 (the one with smallest max joint speed is used)"),
+    calc("tau_plan_max1", R, "N.m", "tau_plan_max[0]",
+         "Max |tau1| of the planned trajectory with the initial estimates (Eq. 3)"),
+    calc("tau_plan_max2", R, "N.m", "tau_plan_max[1]",
+         "Max |tau2| of the planned trajectory with the initial estimates (Eq. 3)"),
+    # appended after the first release (value references are never reused or moved)
+    par("release_latency", R, "s", 0.0, "release_latency", "Release latency the predictor allows for: "
+        "the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)",
+        min=0.0, max=0.05),
+]
+
+
+def value_reference(row: Var) -> int:
+    return ROWS.index(row) + 1
+
+
+def load(paper_toml: Path = PAPER_TOML) -> list[Var]:
+    """The rows with the PAPER start values filled in from paper.toml; checks the table."""
+    with open(paper_toml, "rb") as f:
+        paper = tomllib.load(f)
+    given = {SCENARIO_KEYS[k]: v for k, v in paper.get("scenario", {}).items() if k in SCENARIO_KEYS}
+    by_name = {r.name: r for r in ROWS}
+    for name, value in paper.get("controller", {}).items():
+        row = by_name.get(name)
+        if row is None or row.causality != "parameter":
+            raise ValueError(f"{paper_toml}: [controller] {name} is not a parameter of the controller FMU")
+        if row.start != PAPER:
+            raise ValueError(f"{paper_toml}: [controller] {name} = {value!r}: its default is written in "
+                             f"controller_fmu_src/variables.py ({row.start!r}); mark it PAPER there to "
+                             "take it from paper.toml")
+        given[name] = value
+    rows = []
+    for row in ROWS:
+        if row.start == PAPER:
+            if row.name not in given:
+                raise ValueError(f"{paper_toml} gives no value for the FMU parameter {row.name} "
+                                 "(its start value is taken from there)")
+            row = replace(row, start=given[row.name])
+        check_row(row)
+        rows.append(row)
+    names = [r.name for r in rows]
+    if len(set(names)) != len(names):
+        raise ValueError("variables.py: duplicate variable names")
+    return rows
+
+
+def check_row(row: Var) -> None:
+    """A row that cannot be generated is an error here, not a broken model description later."""
+    if row.type not in TYPES or row.causality not in CAUSALITIES:
+        raise ValueError(f"variables.py: {row.name}: type {row.type!r} or causality {row.causality!r} unknown")
+    if row.type == "Integer" and row.start is not None and not isinstance(row.start, int):
+        raise ValueError(f"variables.py: {row.name}: Integer start {row.start!r} is not an integer")
+    if row.type == "Real" and row.start is not None and not isinstance(row.start, (int, float)):
+        raise ValueError(f"variables.py: {row.name}: start {row.start!r} is not a number")
+    if row.start is not None and not isinstance(row.start, bool):
+        lo, hi = row.min, row.max
+        if (lo is not None and (row.start < lo or (row.min_exclusive and row.start == lo))) or \
+                (hi is not None and row.start > hi):
+            raise ValueError(f"variables.py: {row.name}: start {row.start} outside its range")
+    if row.type == "Boolean" and row.causality in ("parameter", "input"):
+        raise ValueError(f"variables.py: {row.name}: a settable Boolean needs support in codegen.py first")
+    if row.unit and row.unit not in UNITS:
+        raise ValueError(f"variables.py: {row.name}: unit {row.unit!r} is not in UNITS")
+    if row.causality in ("output", "calculatedParameter") and (row.min is not None or row.max is not None):
+        raise ValueError(f"variables.py: {row.name}: only parameters and inputs have a range")
