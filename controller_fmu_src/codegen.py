@@ -202,7 +202,7 @@ def c_source(rows) -> str:
     parts = [f"""/* {GENERATED} */
 #include "variables.h"
 
-#include "model.h"
+#include "instance.h"
 
 const VarInfo var_info[VR_COUNT] = {{
 {chr(10).join(_info_rows(rows))}

@@ -1,153 +1,194 @@
-/* FMI 3.0 co-simulation shell over model.c: the same model as fmi2Functions.c, unprefixed fmi3* symbols.
-   Step mode only (no event mode, no clocks, no Model Exchange / Scheduled Execution); the FMU state and
-   its serialized form are a copy of ModelData, as in the FMI 2 shell. */
+/* FMI 3.0 co-simulation shell over model.c and instance.c: the same model as fmi2Functions.c,
+   unprefixed fmi3* symbols. Step mode only (no event mode, no clocks, no Model Exchange or
+   Scheduled Execution); every fmi3 function exists, the ones without meaning here refuse. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
-#include "model.h"
+#include "instance.h"
 #include "variables.h"
 
 /* StepComplete is FMI 3's Step Mode */
-#define ALL_STATES (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
+#define ALL_STATES (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated \
+                    | ErrorState)
 #define MASK_GET (InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
 #define MASK_SET (Instantiated | InitializationMode | StepComplete)
 #define MASK_STATE ALL_STATES
 
-/* FMI 3 needs an independent variable: "time" has value reference 0, which config.h leaves free */
+/* FMI 3 needs an independent variable: "time" has value reference 0, which the table leaves
+   free */
 #define VR_TIME 0u
 
 typedef struct {
-    ModelInstance m;
+    ModelInstance m; /* first member: an fmi3Instance is a ModelInstance */
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logMessage;
 } Fmi3Instance;
 
+#define M ((ModelInstance *)instance)
+#define CHECK(f, mask)                          \
+    do {                                        \
+        if (!instance_allowed(M, #f, mask))     \
+            return fmi3Error;                   \
+    } while (0)
+#define ARRAYS(f, vr, nvr, values, nValues)                            \
+    do {                                                               \
+        if (!arrays_ok(instance, f, vr, nvr, values, nValues))         \
+            return fmi3Error;                                          \
+    } while (0)
+/* No structural parameters, clocks or events: these are never in an allowed state. */
+#define NEVER(f)          \
+    do {                  \
+        CHECK(f, 0);      \
+        return fmi3Error; \
+    } while (0)
+
 static void shell_log(void *shell, Status status, const char *category, const char *message) {
     Fmi3Instance *inst = (Fmi3Instance *)shell;
-    if (inst->logMessage) inst->logMessage(inst->env, (fmi3Status)status, category, message);
+    if (inst->logMessage)
+        inst->logMessage(inst->env, (fmi3Status)status, category, message);
 }
-
-static int allowed(fmi3Instance c, const char *f, int mask) {
-    ModelInstance *comp = (ModelInstance *)c;
-    if (!comp) return 0;
-    if (!(comp->d.state & mask)) {
-        model_log(comp, StatusError, LOG_ERROR, "%s: Illegal call sequence (not allowed in the current state)", f);
-        return 0;
-    }
-    return 1;
-}
-
-#define CHECK(f, mask) do { if (!allowed(instance, #f, mask)) return fmi3Error; } while (0)
-#define M ((ModelInstance *)instance)
 
 static fmi3Status unsupported(fmi3Instance instance, const char *f) {
-    model_log(M, StatusError, LOG_ERROR, "%s is not supported by this FMU", f);
+    instance_log(M, StatusError, LOG_ERROR, "%s is not supported by this FMU", f);
     return fmi3Error;
 }
 
 /* nValues must cover the scalars requested (all variables are scalars) */
-static int arrays_ok(fmi3Instance instance, const char *f, const void *vr, size_t nvr, const void *values, size_t nValues) {
-    if (nvr == 0) return 1;
-    if (!vr || !values) { model_log(M, StatusError, LOG_ERROR, "%s: NULL arrays", f); return 0; }
+static int arrays_ok(fmi3Instance instance, const char *f, const void *vr, size_t nvr,
+                     const void *values, size_t nValues) {
+    if (nvr == 0)
+        return 1;
+    if (!vr || !values) {
+        instance_log(M, StatusError, LOG_ERROR, "%s: NULL arrays", f);
+        return 0;
+    }
     if (nValues < nvr) {
-        model_log(M, StatusError, LOG_ERROR, "%s: nValues = %lu is less than nValueReferences = %lu (all variables are scalars)",
-                  f, (unsigned long)nValues, (unsigned long)nvr);
+        instance_log(M, StatusError, LOG_ERROR,
+                     "%s: nValues = %lu is less than nValueReferences = %lu (all variables are "
+                     "scalars)", f, (unsigned long)nValues, (unsigned long)nvr);
         return 0;
     }
     return 1;
 }
 
-const char *fmi3GetVersion(void) { return fmi3Version; }
+const char *fmi3GetVersion(void) {
+    return fmi3Version;
+}
 
-fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]) {
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
     CHECK(fmi3SetDebugLogging, ALL_STATES);
-    if (nCategories == 0) {
-        for (int i = 0; i < LOG_N_CATEGORIES; i++) M->logCategories[i] = loggingOn ? 1 : 0;
-        return fmi3OK;
-    }
-    if (!categories) return unsupported(instance, "fmi3SetDebugLogging with categories == NULL");
-    fmi3Status status = fmi3OK;
-    for (size_t k = 0; k < nCategories; k++) {
-        int found = 0;
-        for (int i = 0; i < LOG_N_CATEGORIES; i++)
-            if (categories[k] && strcmp(categories[k], log_category_names[i]) == 0) { M->logCategories[i] = loggingOn ? 1 : 0; found = 1; }
-        if (!found) {
-            model_log_returned(M, StatusWarning, LOG_WARNING, "fmi3SetDebugLogging: unknown log category '%s'", categories[k] ? categories[k] : "(null)");
-            status = fmi3Warning;
-        }
-    }
-    return status;
+    return (fmi3Status)instance_set_debug_logging(M, loggingOn, nCategories, categories,
+                                                  "fmi3SetDebugLogging");
 }
 
-static void early_error(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironment env, const char *message) {
-    if (logMessage) logMessage(env, fmi3Error, "logStatusError", message);
+static void early_error(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironment env,
+                        const char *message) {
+    if (logMessage)
+        logMessage(env, fmi3Error, "logStatusError", message);
 }
 
-fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-                                         fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
-                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
-                                         size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
-                                         fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)intermediateUpdate;
-    if (!instanceName || !*instanceName) { early_error(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation: missing instance name"); return NULL; }
-    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN_FMI3) != 0) {
-        early_error(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation: wrong instantiationToken (modelDescription.xml and binary do not match)");
-        return NULL;
-    }
-    if (eventModeUsed) {
-        early_error(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation: eventModeUsed = true, but the FMU has no event mode (hasEventMode=false)");
-        return NULL;
-    }
-    if (nRequiredIntermediateVariables > 0) {
-        early_error(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation: the FMU provides no intermediate variables");
-        return NULL;
-    }
-    Fmi3Instance *inst = (Fmi3Instance *)calloc(1, sizeof *inst);
-    if (!inst) return NULL;
-    inst->m.instanceName = (char *)malloc(strlen(instanceName) + 1);
-    if (!inst->m.instanceName) { free(inst); return NULL; }
-    strcpy(inst->m.instanceName, instanceName);
-    inst->env = instanceEnvironment;
-    inst->logMessage = logMessage;
-    inst->m.shell = inst;
-    inst->m.logMessage = shell_log;
-    for (int i = 0; i < LOG_N_CATEGORIES; i++) inst->m.logCategories[i] = loggingOn ? 1 : 0;
-    model_set_defaults(&inst->m.d);
-    return (fmi3Instance)inst; /* ModelInstance is the first member */
-}
-
-fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-                                          fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
-                                          fmi3LogMessageCallback logMessage) {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    early_error(logMessage, instanceEnvironment, "fmi3InstantiateModelExchange: the FMU supports co-simulation only");
+/* The reason an instantiation is refused, or NULL. */
+static const char *refusal(fmi3String instanceName, fmi3String token, fmi3Boolean eventModeUsed,
+                           size_t nRequiredIntermediateVariables) {
+    if (!instanceName || !*instanceName)
+        return "fmi3InstantiateCoSimulation: missing instance name";
+    if (!token || strcmp(token, INSTANTIATION_TOKEN_FMI3) != 0)
+        return "fmi3InstantiateCoSimulation: wrong instantiationToken (modelDescription.xml and "
+               "binary do not match)";
+    if (eventModeUsed)
+        return "fmi3InstantiateCoSimulation: eventModeUsed = true, but the FMU has no event mode "
+               "(hasEventMode=false)";
+    if (nRequiredIntermediateVariables > 0)
+        return "fmi3InstantiateCoSimulation: the FMU provides no intermediate variables";
     return NULL;
 }
 
-fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-                                               fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
-                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
-                                               fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption) {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    early_error(logMessage, instanceEnvironment, "fmi3InstantiateScheduledExecution: the FMU supports co-simulation only");
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible,
+                                         fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    (void)resourcePath;
+    (void)visible;
+    (void)earlyReturnAllowed;
+    (void)requiredIntermediateVariables;
+    (void)intermediateUpdate;
+    const char *why = refusal(instanceName, instantiationToken, eventModeUsed,
+                              nRequiredIntermediateVariables);
+    if (why) {
+        early_error(logMessage, instanceEnvironment, why);
+        return NULL;
+    }
+    ModelInstance *m;
+    m = instance_new(sizeof(Fmi3Instance), instanceName, loggingOn, shell_log, NULL);
+    if (!m)
+        return NULL;
+    Fmi3Instance *inst = (Fmi3Instance *)m;
+    inst->env = instanceEnvironment;
+    inst->logMessage = logMessage;
+    m->shell = inst;
+    return (fmi3Instance)inst;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName;
+    (void)instantiationToken;
+    (void)resourcePath;
+    (void)visible;
+    (void)loggingOn;
+    early_error(logMessage, instanceEnvironment,
+                "fmi3InstantiateModelExchange: the FMU supports co-simulation only");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName,
+                                               fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible,
+                                               fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName;
+    (void)instantiationToken;
+    (void)resourcePath;
+    (void)visible;
+    (void)loggingOn;
+    (void)clockUpdate;
+    (void)lockPreemption;
+    (void)unlockPreemption;
+    early_error(logMessage, instanceEnvironment,
+                "fmi3InstantiateScheduledExecution: the FMU supports co-simulation only");
     return NULL;
 }
 
 void fmi3FreeInstance(fmi3Instance instance) {
-    if (!instance) return;
-    free(M->instanceName);
-    free(instance);
+    instance_free(M);
 }
 
-fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
-                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
+                                       fmi3Float64 tolerance, fmi3Float64 startTime,
+                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)stopTimeDefined;
+    (void)stopTime;
     CHECK(fmi3EnterInitializationMode, Instantiated);
     if (!isfinite(startTime)) {
-        model_log(M, StatusError, LOG_ERROR, "fmi3EnterInitializationMode: startTime must be finite");
+        instance_log(M, StatusError, LOG_ERROR,
+                     "fmi3EnterInitializationMode: startTime must be finite");
         return fmi3Error;
     }
     M->d.startTime = startTime;
@@ -158,13 +199,13 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     CHECK(fmi3ExitInitializationMode, InitializationMode);
     const Status s = model_exit_initialization(M);
-    if (s <= StatusWarning) M->d.state = StepComplete; /* on error stay in initialization mode: fix parameters and retry */
+    if (s <= StatusWarning)
+        M->d.state = StepComplete; /* on error stay in initialization mode: fix and retry */
     return (fmi3Status)s;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    CHECK(fmi3EnterEventMode, 0);
-    return fmi3Error;
+    NEVER(fmi3EnterEventMode);
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
@@ -179,261 +220,433 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
     return fmi3OK;
 }
 
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[], size_t nValues) {
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          fmi3Float64 values[], size_t nValues) {
     CHECK(fmi3GetFloat64, MASK_GET);
-    if (!arrays_ok(instance, "fmi3GetFloat64", vr, nvr, values, nValues)) return fmi3Error;
+    ARRAYS("fmi3GetFloat64", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == VR_TIME) values[i] = model_time(&M->d);
-        else if (var_get_real(M, vr[i], &values[i]) != StatusOK) return fmi3Error;
+        if (vr[i] == VR_TIME)
+            values[i] = model_time(&M->d);
+        else if (var_get_real(M, vr[i], &values[i]) != StatusOK)
+            return fmi3Error;
     }
     return fmi3OK;
 }
 
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[], size_t nValues) {
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Int32 values[], size_t nValues) {
     CHECK(fmi3GetInt32, MASK_GET);
-    if (!arrays_ok(instance, "fmi3GetInt32", vr, nvr, values, nValues)) return fmi3Error;
+    ARRAYS("fmi3GetInt32", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
         int v;
-        if (var_get_integer(M, vr[i], &v) != StatusOK) return fmi3Error;
+        if (var_get_integer(M, vr[i], &v) != StatusOK)
+            return fmi3Error;
         values[i] = (fmi3Int32)v;
     }
     return fmi3OK;
 }
 
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[], size_t nValues) {
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          fmi3Boolean values[], size_t nValues) {
     CHECK(fmi3GetBoolean, MASK_GET);
-    if (!arrays_ok(instance, "fmi3GetBoolean", vr, nvr, values, nValues)) return fmi3Error;
+    ARRAYS("fmi3GetBoolean", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
         int b;
-        if (var_get_boolean(M, vr[i], &b) != StatusOK) return fmi3Error;
+        if (var_get_boolean(M, vr[i], &b) != StatusOK)
+            return fmi3Error;
         values[i] = b ? fmi3True : fmi3False;
     }
     return fmi3OK;
 }
 
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[], size_t nValues) {
-    CHECK(fmi3SetFloat64, MASK_SET);
-    if (!arrays_ok(instance, "fmi3SetFloat64", vr, nvr, values, nValues)) return fmi3Error;
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Float64 values[], size_t nValues) {
     fmi3Status status = fmi3OK;
+    CHECK(fmi3SetFloat64, MASK_SET);
+    ARRAYS("fmi3SetFloat64", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_TIME) {
-            model_log(M, StatusError, LOG_ERROR, "Variable time (value reference 0) is the independent variable and cannot be set");
+            instance_log(M, StatusError, LOG_ERROR, "Variable time (value reference 0) is the "
+                         "independent variable and cannot be set");
             status = fmi3Error;
-        } else if (var_set_real(M, vr[i], values[i]) != StatusOK) status = fmi3Error;
+        } else if (var_set_real(M, vr[i], values[i]) != StatusOK) {
+            status = fmi3Error;
+        }
     }
     return status;
 }
 
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[], size_t nValues) {
-    CHECK(fmi3SetInt32, MASK_SET);
-    if (!arrays_ok(instance, "fmi3SetInt32", vr, nvr, values, nValues)) return fmi3Error;
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        const fmi3Int32 values[], size_t nValues) {
     fmi3Status status = fmi3OK;
-    for (size_t i = 0; i < nvr; i++) if (var_set_integer(M, vr[i], (int)values[i]) != StatusOK) status = fmi3Error;
+    CHECK(fmi3SetInt32, MASK_SET);
+    ARRAYS("fmi3SetInt32", vr, nvr, values, nValues);
+    for (size_t i = 0; i < nvr; i++) {
+        if (var_set_integer(M, vr[i], (int)values[i]) != StatusOK)
+            status = fmi3Error;
+    }
     return status;
 }
 
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[], size_t nValues) {
-    CHECK(fmi3SetBoolean, MASK_SET);
-    if (!arrays_ok(instance, "fmi3SetBoolean", vr, nvr, values, nValues)) return fmi3Error;
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Boolean values[], size_t nValues) {
     fmi3Status status = fmi3OK;
-    for (size_t i = 0; i < nvr; i++) if (var_set_boolean(M, vr[i], values[i] ? 1 : 0) != StatusOK) status = fmi3Error;
+    CHECK(fmi3SetBoolean, MASK_SET);
+    ARRAYS("fmi3SetBoolean", vr, nvr, values, nValues);
+    for (size_t i = 0; i < nvr; i++) {
+        if (var_set_boolean(M, vr[i], values[i] ? 1 : 0) != StatusOK)
+            status = fmi3Error;
+    }
     return status;
 }
 
 /* Types the FMU has no variables of: any value reference is unknown. */
-static fmi3Status no_such_type(fmi3Instance instance, const char *f, const char *type, const fmi3ValueReference vr[], size_t nvr) {
-    if (nvr == 0) return fmi3OK;
-    model_log(M, StatusError, LOG_ERROR, "%s: unknown %s value reference %u (the FMU has no %s variables)", f, type, vr ? vr[0] : 0u, type);
+static fmi3Status no_such_type(fmi3Instance instance, const char *f, const char *type,
+                               const fmi3ValueReference vr[], size_t nvr) {
+    if (nvr == 0)
+        return fmi3OK;
+    instance_log(M, StatusError, LOG_ERROR,
+                 "%s: unknown %s value reference %u (the FMU has no %s variables)", f, type,
+                 vr ? vr[0] : 0u, type);
     return fmi3Error;
 }
 
-#define NO_TYPE_GET(T, CT) \
-    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, CT values[], size_t nValues) { \
-        (void)values; (void)nValues; CHECK(fmi3Get##T, MASK_GET); return no_such_type(instance, "fmi3Get" #T, #T, vr, nvr); }
-#define NO_TYPE_SET(T, CT) \
-    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const CT values[], size_t nValues) { \
-        (void)values; (void)nValues; CHECK(fmi3Set##T, MASK_SET); return no_such_type(instance, "fmi3Set" #T, #T, vr, nvr); }
+#define NO_TYPE_GET(T, CT)                                                                   \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,  \
+                          CT values[], size_t nValues) {                                     \
+        (void)values;                                                                        \
+        (void)nValues;                                                                       \
+        CHECK(fmi3Get##T, MASK_GET);                                                         \
+        return no_such_type(instance, "fmi3Get" #T, #T, vr, nvr);                            \
+    }
+#define NO_TYPE_SET(T, CT)                                                                   \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,  \
+                          const CT values[], size_t nValues) {                               \
+        (void)values;                                                                        \
+        (void)nValues;                                                                       \
+        CHECK(fmi3Set##T, MASK_SET);                                                         \
+        return no_such_type(instance, "fmi3Set" #T, #T, vr, nvr);                            \
+    }
 
-NO_TYPE_GET(Float32, fmi3Float32) NO_TYPE_SET(Float32, fmi3Float32)
-NO_TYPE_GET(Int8, fmi3Int8)       NO_TYPE_SET(Int8, fmi3Int8)
-NO_TYPE_GET(UInt8, fmi3UInt8)     NO_TYPE_SET(UInt8, fmi3UInt8)
-NO_TYPE_GET(Int16, fmi3Int16)     NO_TYPE_SET(Int16, fmi3Int16)
-NO_TYPE_GET(UInt16, fmi3UInt16)   NO_TYPE_SET(UInt16, fmi3UInt16)
-NO_TYPE_GET(UInt32, fmi3UInt32)   NO_TYPE_SET(UInt32, fmi3UInt32)
-NO_TYPE_GET(Int64, fmi3Int64)     NO_TYPE_SET(Int64, fmi3Int64)
-NO_TYPE_GET(UInt64, fmi3UInt64)   NO_TYPE_SET(UInt64, fmi3UInt64)
-NO_TYPE_GET(String, fmi3String)   NO_TYPE_SET(String, fmi3String)
+NO_TYPE_GET(Float32, fmi3Float32)
+NO_TYPE_SET(Float32, fmi3Float32)
+NO_TYPE_GET(Int8, fmi3Int8)
+NO_TYPE_SET(Int8, fmi3Int8)
+NO_TYPE_GET(UInt8, fmi3UInt8)
+NO_TYPE_SET(UInt8, fmi3UInt8)
+NO_TYPE_GET(Int16, fmi3Int16)
+NO_TYPE_SET(Int16, fmi3Int16)
+NO_TYPE_GET(UInt16, fmi3UInt16)
+NO_TYPE_SET(UInt16, fmi3UInt16)
+NO_TYPE_GET(UInt32, fmi3UInt32)
+NO_TYPE_SET(UInt32, fmi3UInt32)
+NO_TYPE_GET(Int64, fmi3Int64)
+NO_TYPE_SET(Int64, fmi3Int64)
+NO_TYPE_GET(UInt64, fmi3UInt64)
+NO_TYPE_SET(UInt64, fmi3UInt64)
+NO_TYPE_GET(String, fmi3String)
+NO_TYPE_SET(String, fmi3String)
 
-fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-    (void)valueSizes; (void)values; (void)nValues;
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    (void)valueSizes;
+    (void)values;
+    (void)nValues;
     CHECK(fmi3GetBinary, MASK_GET);
     return no_such_type(instance, "fmi3GetBinary", "Binary", vr, nvr);
 }
 
-fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-    (void)valueSizes; (void)values; (void)nValues;
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                         const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
+    (void)valueSizes;
+    (void)values;
+    (void)nValues;
     CHECK(fmi3SetBinary, MASK_SET);
     return no_such_type(instance, "fmi3SetBinary", "Binary", vr, nvr);
 }
 
-fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Clock values[]) {
     (void)values;
     CHECK(fmi3GetClock, MASK_GET);
     return no_such_type(instance, "fmi3GetClock", "Clock", vr, nvr);
 }
 
-fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        const fmi3Clock values[]) {
     (void)values;
     CHECK(fmi3SetClock, MASK_SET);
     return no_such_type(instance, "fmi3SetClock", "Clock", vr, nvr);
 }
 
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies) {
-    (void)valueReference; (void)nDependencies;
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
+                                               fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference;
+    (void)nDependencies;
     CHECK(fmi3GetNumberOfVariableDependencies, ALL_STATES);
     return unsupported(instance, "fmi3GetNumberOfVariableDependencies (see ModelStructure)");
 }
 
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[], size_t nDependencies) {
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
-    (void)dependencyKinds; (void)nDependencies;
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[],
+                                       fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[],
+                                       fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent;
+    (void)elementIndicesOfDependent;
+    (void)independents;
+    (void)elementIndicesOfIndependents;
+    (void)dependencyKinds;
+    (void)nDependencies;
     CHECK(fmi3GetVariableDependencies, ALL_STATES);
     return unsupported(instance, "fmi3GetVariableDependencies (see ModelStructure)");
 }
 
-/* FMU state: model.c's tagged copy of the model data (model_state_*). */
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     CHECK(fmi3GetFMUState, MASK_STATE);
-    if (!FMUState) return unsupported(instance, "fmi3GetFMUState with FMUState == NULL");
-    return (fmi3Status)model_state_get(M, FMUState, "fmi3GetFMUState");
+    if (!FMUState)
+        return unsupported(instance, "fmi3GetFMUState with FMUState == NULL");
+    return (fmi3Status)instance_state_get(M, FMUState, "fmi3GetFMUState");
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     CHECK(fmi3SetFMUState, MASK_STATE);
-    return (fmi3Status)model_state_set(M, FMUState, "fmi3SetFMUState");
+    return (fmi3Status)instance_state_set(M, FMUState, "fmi3SetFMUState");
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     CHECK(fmi3FreeFMUState, MASK_STATE);
-    model_state_free(FMUState);
+    instance_state_free(FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     (void)FMUState;
     CHECK(fmi3SerializedFMUStateSize, MASK_STATE);
-    if (!size) return unsupported(instance, "fmi3SerializedFMUStateSize with size == NULL");
-    *size = model_state_size();
+    if (!size)
+        return unsupported(instance, "fmi3SerializedFMUStateSize with size == NULL");
+    *size = instance_state_size();
     return fmi3OK;
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
+                                 fmi3Byte serializedState[], size_t size) {
     CHECK(fmi3SerializeFMUState, MASK_STATE);
-    return (fmi3Status)model_state_serialize(M, FMUState, serializedState, size, "fmi3SerializeFMUState");
+    return (fmi3Status)instance_state_serialize(M, FMUState, serializedState, size,
+                                                "fmi3SerializeFMUState");
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState) {
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
+                                   size_t size, fmi3FMUState *FMUState) {
     CHECK(fmi3DeserializeFMUState, MASK_STATE);
-    return (fmi3Status)model_state_deserialize(M, serializedState, size, FMUState, "fmi3DeserializeFMUState");
+    return (fmi3Status)instance_state_deserialize(M, serializedState, size, FMUState,
+                                                  "fmi3DeserializeFMUState");
 }
 
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                        fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
-    CHECK(fmi3GetDirectionalDerivative, MASK_GET);
-    return unsupported(instance, "fmi3GetDirectionalDerivative (providesDirectionalDerivatives=false)");
+/* Derivatives: providesDirectionalDerivatives = providesAdjointDerivatives = false. */
+#define NO_DERIVATIVE(f, why)                                                                   \
+    fmi3Status f(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, \
+                 const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],  \
+                 size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {               \
+        (void)unknowns;                                                                       \
+        (void)nUnknowns;                                                                      \
+        (void)knowns;                                                                         \
+        (void)nKnowns;                                                                        \
+        (void)seed;                                                                           \
+        (void)nSeed;                                                                          \
+        (void)sensitivity;                                                                    \
+        (void)nSensitivity;                                                                   \
+        CHECK(f, MASK_GET);                                                                   \
+        return unsupported(instance, #f " (" why "=false)");                                  \
+    }
+
+NO_DERIVATIVE(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives")
+NO_DERIVATIVE(fmi3GetAdjointDerivative, "providesAdjointDerivatives")
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    NEVER(fmi3EnterConfigurationMode);
 }
 
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                    fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
-    CHECK(fmi3GetAdjointDerivative, MASK_GET);
-    return unsupported(instance, "fmi3GetAdjointDerivative (providesAdjointDerivatives=false)");
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    NEVER(fmi3ExitConfigurationMode);
 }
 
-/* No structural parameters, clocks or events: these are never in an allowed state. */
-#define NEVER(f) do { CHECK(f, 0); return fmi3Error; } while (0)
-
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { NEVER(fmi3EnterConfigurationMode); }
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { NEVER(fmi3ExitConfigurationMode); }
-
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
-    (void)vr; (void)nvr; (void)intervals; (void)qualifiers; NEVER(fmi3GetIntervalDecimal);
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
+                                  size_t nvr, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    (void)vr;
+    (void)nvr;
+    (void)intervals;
+    (void)qualifiers;
+    NEVER(fmi3GetIntervalDecimal);
 }
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
+                                   size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
                                    fmi3IntervalQualifier qualifiers[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers; NEVER(fmi3GetIntervalFraction);
+    (void)vr;
+    (void)nvr;
+    (void)counters;
+    (void)resolutions;
+    (void)qualifiers;
+    NEVER(fmi3GetIntervalFraction);
 }
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
-    (void)vr; (void)nvr; (void)shifts; NEVER(fmi3GetShiftDecimal);
+
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               fmi3Float64 shifts[]) {
+    (void)vr;
+    (void)nvr;
+    (void)shifts;
+    NEVER(fmi3GetShiftDecimal);
 }
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; NEVER(fmi3GetShiftFraction);
+
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)vr;
+    (void)nvr;
+    (void)counters;
+    (void)resolutions;
+    NEVER(fmi3GetShiftFraction);
 }
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 intervals[]) {
-    (void)vr; (void)nvr; (void)intervals; NEVER(fmi3SetIntervalDecimal);
+
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
+                                  size_t nvr, const fmi3Float64 intervals[]) {
+    (void)vr;
+    (void)nvr;
+    (void)intervals;
+    NEVER(fmi3SetIntervalDecimal);
 }
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; NEVER(fmi3SetIntervalFraction);
+
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
+                                   size_t nvr, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
+    (void)vr;
+    (void)nvr;
+    (void)counters;
+    (void)resolutions;
+    NEVER(fmi3SetIntervalFraction);
 }
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[]) {
-    (void)vr; (void)nvr; (void)shifts; NEVER(fmi3SetShiftDecimal);
+
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                               const fmi3Float64 shifts[]) {
+    (void)vr;
+    (void)nvr;
+    (void)shifts;
+    NEVER(fmi3SetShiftDecimal);
 }
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; NEVER(fmi3SetShiftFraction);
+
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr;
+    (void)nvr;
+    (void)counters;
+    (void)resolutions;
+    NEVER(fmi3SetShiftFraction);
 }
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { NEVER(fmi3EvaluateDiscreteStates); }
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
-                                    fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
-                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    NEVER(fmi3EvaluateDiscreteStates);
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate;
+    (void)terminateSimulation;
+    (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged;
+    (void)nextEventTimeDefined;
+    (void)nextEventTime;
     NEVER(fmi3UpdateDiscreteStates);
 }
 
 /* Model Exchange functions: instances are co-simulation only, so never allowed. */
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { NEVER(fmi3EnterContinuousTimeMode); }
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode,
-                                       fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation; NEVER(fmi3CompletedIntegratorStep);
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    NEVER(fmi3EnterContinuousTimeMode);
 }
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { (void)time; NEVER(fmi3SetTime); }
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t nx) { (void)x; (void)nx; NEVER(fmi3SetContinuousStates); }
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 dx[], size_t nx) { (void)dx; (void)nx; NEVER(fmi3GetContinuousStateDerivatives); }
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 z[], size_t nz) { (void)z; (void)nz; NEVER(fmi3GetEventIndicators); }
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t nx) { (void)x; (void)nx; NEVER(fmi3GetContinuousStates); }
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 n[], size_t nx) { (void)n; (void)nx; NEVER(fmi3GetNominalsOfContinuousStates); }
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nz) { (void)nz; NEVER(fmi3GetNumberOfEventIndicators); }
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nx) { (void)nx; NEVER(fmi3GetNumberOfContinuousStates); }
 
-/* Co-simulation */
-fmi3Status fmi3EnterStepMode(fmi3Instance instance) { NEVER(fmi3EnterStepMode); } /* only from event mode, which this FMU has not */
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
+                                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode,
+                                       fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    (void)enterEventMode;
+    (void)terminateSimulation;
+    NEVER(fmi3CompletedIntegratorStep);
+}
 
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[],
-                                    fmi3Float64 values[], size_t nValues) {
-    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    (void)time;
+    NEVER(fmi3SetTime);
+}
+
+#define NEVER_ARRAY(f, T)                                      \
+    fmi3Status f(fmi3Instance instance, T x[], size_t nx) {    \
+        (void)x;                                               \
+        (void)nx;                                              \
+        NEVER(f);                                              \
+    }
+
+NEVER_ARRAY(fmi3SetContinuousStates, const fmi3Float64)
+NEVER_ARRAY(fmi3GetContinuousStateDerivatives, fmi3Float64)
+NEVER_ARRAY(fmi3GetEventIndicators, fmi3Float64)
+NEVER_ARRAY(fmi3GetContinuousStates, fmi3Float64)
+NEVER_ARRAY(fmi3GetNominalsOfContinuousStates, fmi3Float64)
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nz) {
+    (void)nz;
+    NEVER(fmi3GetNumberOfEventIndicators);
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nx) {
+    (void)nx;
+    NEVER(fmi3GetNumberOfContinuousStates);
+}
+
+/* only from event mode, which this FMU has not */
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    NEVER(fmi3EnterStepMode);
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[],
+                                    size_t nvr, const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
+    (void)vr;
+    (void)nvr;
+    (void)orders;
+    (void)values;
+    (void)nValues;
     CHECK(fmi3GetOutputDerivatives, MASK_GET);
     return unsupported(instance, "fmi3GetOutputDerivatives (maxOutputDerivativeOrder=0)");
 }
 
-fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
-                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK(fmi3DoStep, StepComplete);
-    const fmi3Status s = (fmi3Status)model_do_step(M, currentCommunicationPoint, communicationStepSize);
-    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = model_time(&M->d);
-    return s;
+    const Status s = model_do_step(M, currentCommunicationPoint, communicationStepSize);
+    if (eventHandlingNeeded)
+        *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation)
+        *terminateSimulation = fmi3False;
+    if (earlyReturn)
+        *earlyReturn = fmi3False;
+    if (lastSuccessfulTime)
+        *lastSuccessfulTime = model_time(&M->d);
+    return (fmi3Status)s;
 }
 
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
-    (void)clockReference; (void)activationTime;
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference;
+    (void)activationTime;
     NEVER(fmi3ActivateModelPartition);
 }

@@ -1,4 +1,5 @@
-/* Trajectory planner (paper Sec. 3, Eq. 15-18; docs/design.md section 2). Plain C on plain structs. */
+/* Trajectory planner (paper Sec. 3, Eq. 15-18; docs/design.md section 2). Plain C on plain
+   structs. */
 #ifndef THROW_PLANNER_H
 #define THROW_PLANNER_H
 
@@ -13,7 +14,14 @@ typedef struct {
     double theta0[2];
 } PlanInput;
 
-typedef enum { PLAN_OK = 0, PLAN_OUT_OF_REACH, PLAN_SINGULAR, PLAN_NO_REAL_SOLUTION, PLAN_CONTRADICTS_TIMING, PLAN_BAD_INPUT } PlanResult;
+typedef enum {
+    PLAN_OK = 0,
+    PLAN_OUT_OF_REACH,
+    PLAN_SINGULAR,
+    PLAN_NO_REAL_SOLUTION,
+    PLAN_CONTRADICTS_TIMING,
+    PLAN_BAD_INPUT
+} PlanResult;
 
 typedef struct {
     double t_r, t_f;              /* release time (from start of the plan), flight time */
@@ -28,20 +36,23 @@ typedef struct {
     int joint;                    /* 0/1: joint with the larger ratio r_j (starts at t = 0) */
 } Plan;
 
-/* Solve Eq. 18 and build the plan. On failure returns the reason and writes a sentence into msg. */
+/* Solve Eq. 18 and build the plan. On failure returns the reason and writes a sentence into
+   msg. */
 PlanResult plan_compute(const PlanInput *in, Plan *plan, char *msg, size_t msg_len);
 
 /* Reference angle, rate, acceleration of both joints at time t (from the start of the plan). */
 void plan_eval(const Plan *plan, double t, double qd[2], double qd_dot[2], double qd_ddot[2]);
 
-/* Stage of joint j at time t: 0 rest, 1 acceleration, 2 release (constant speed), 3 deceleration, 4 hold. */
+/* Stage of joint j at time t: 0 rest, 1 acceleration, 2 release (constant speed),
+   3 deceleration, 4 hold. */
 int plan_stage(const Plan *plan, int j, double t);
 
-/* Inverse kinematics with theta1 >= theta2 (elbow angle theta2 - theta1 = -acos(D)); returns 0 if out of reach. */
+/* Inverse kinematics with theta1 >= theta2 (elbow angle theta2 - theta1 = -acos(D)); returns 0
+   if out of reach. */
 int ik_elbow(double l1, double l2, double x, double y, double theta[2]);
 
-/* Real roots of a3 x^3 + a2 x^2 + a1 x + a0 = 0 (any leading coefficients may vanish), polished by Newton.
-   Returns the count (at most 3), roots ascending, merged when closer than 1e-12. */
+/* Real roots of a3 x^3 + a2 x^2 + a1 x + a0 = 0 (any leading coefficients may vanish), polished
+   by Newton. Returns the count (at most 3), roots ascending, merged when closer than 1e-12. */
 int cubic_real_roots(double a3, double a2, double a1, double a0, double roots[3]);
 
 #endif

@@ -29,7 +29,7 @@ DRIVER = r"""
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-#include "model.h"
+#include "instance.h"
 
 static double now_ns(void) {
     struct timespec ts;
