@@ -27,8 +27,8 @@ add_custom_command(
           ${CMAKE_CURRENT_SOURCE_DIR}/../cosim/data/paper.toml
   COMMENT "generating variables.c/h and the model descriptions from variables.py")
 
-set(MODEL_SOURCES model.c validate.c instance.c release.c plan_check.c planner.c control.c
-    predictor.c ${GEN_DIR}/variables.c)
+set(MODEL_SOURCES model.c validate.c instance.c release.c plan_check.c plan_grid.c planner.c
+    control.c predictor.c ${GEN_DIR}/variables.c)
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})
   add_library(${target} SHARED ${MODEL_SOURCES} fmi${fmi}Functions.c)

@@ -6,6 +6,7 @@
 
 #include "instance.h"
 #include "plan_check.h"
+#include "plan_grid.h"
 #include "release.h"
 #include "variables.h"
 
@@ -61,12 +62,39 @@ static void plan_input(const ModelData *d, PlanInput *in) {
     in->theta0[1] = d->theta0[1];
 }
 
+/* With release_on_grid: the t_c or t_t that puts t_r on a sample, into in. */
+static Status move_to_grid(ModelInstance *comp, PlanInput *in) {
+    const ModelData *d = &comp->d;
+    char msg[600];
+    GridPlan g;
+    const GridMode mode = (GridMode)d->release_on_grid;
+    const int found = plan_on_grid(in, mode, d->Ts, d->t_r_target, &g, msg, sizeof msg);
+    if (found < 0)
+        return fail(comp, "x_r", d->x_r, msg);
+    if (found == 0) {
+        if (d->t_r_target > 0.0)
+            return fail(comp, "t_r_target", d->t_r_target, msg);
+        return fail(comp, mode == GRID_MOVE_T_C ? "t_c" : "t_t",
+                    mode == GRID_MOVE_T_C ? d->t_c : d->t_t, msg);
+    }
+    instance_log(comp, StatusOK, LOG_EVENTS,
+                 "release on the sample grid (release_on_grid = %d): t_t = %.15g s, t_c = %.15g s "
+                 "plan the release at sample %ld", d->release_on_grid, g.t_t, g.t_c, g.k);
+    in->t_t = g.t_t;
+    in->t_c = g.t_c;
+    return StatusOK;
+}
+
 /* Plan the trajectory (Eq. 15-18) and its release sample. */
 static Status plan(ModelInstance *comp) {
     ModelData *d = &comp->d;
     char msg[600];
     PlanInput in;
     plan_input(d, &in);
+    if (d->release_on_grid != GRID_OFF && move_to_grid(comp, &in) != StatusOK)
+        return StatusError;
+    d->t_t_plan = in.t_t;
+    d->t_c_plan = in.t_c;
     const PlanResult pr = plan_compute(&in, &d->plan, msg, sizeof msg);
     if (pr == PLAN_OUT_OF_REACH || pr == PLAN_SINGULAR)
         return fail(comp, "x_r", d->x_r, msg);
@@ -81,9 +109,9 @@ static Status plan(ModelInstance *comp) {
     if (fabs(d->plan.t_r - d->k_r * d->Ts) > 1e-9)
         instance_log(comp, StatusWarning, LOG_WARNING,
                      "planned release time t_r = %.12g s is not on the sample grid; releasing at "
-                     "sample k_r = %d (t = %.12g s), offset %.3g s. Choose t_c so that t_r is a "
-                     "multiple of Ts", d->plan.t_r, d->k_r, d->k_r * d->Ts,
-                     d->k_r * d->Ts - d->plan.t_r);
+                     "sample k_r = %d (t = %.12g s), offset %.3g s. Set release_on_grid = 1 or 2 "
+                     "(or choose t_c) so that t_r is a multiple of Ts", d->plan.t_r, d->k_r,
+                     d->k_r * d->Ts, d->k_r * d->Ts - d->plan.t_r);
     return StatusOK;
 }
 

@@ -18,6 +18,8 @@ typedef struct {
     int mode, n_est_stop, n_mod_before, n_mod_after;
     double Ts, l1, l2, g, x_e, y_e, t_t, t_c, T_dec, theta0[2], x_r, y_r;
     double release_latency;       /* s, the object leaves this long after the release sample */
+    int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
+    double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
     ControlGains gains;
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
@@ -25,6 +27,7 @@ typedef struct {
     /* plan (calculated parameters) */
     Plan plan;
     int plan_ok, k_r;
+    double t_t_plan, t_c_plan;    /* the t_t and t_c the plan used */
     double tau_plan_max[2];
     /* run state */
     ModelState state;

@@ -223,6 +223,8 @@ static void search_roots(const PlanInput *in, const Eq18 *e, RootSearch *s) {
 
 static PlanResult no_solution(const PlanInput *in, const RootSearch *s, char *msg, size_t len) {
     char buf[400];
+    if (!msg || !len)
+        return s->n_eq18 == 0 ? PLAN_NO_REAL_SOLUTION : PLAN_CONTRADICTS_TIMING;
     if (s->n_eq18 == 0) {
         snprintf(buf, sizeof buf, "no real solution t_f > 0 of Eq. 18 (no root of the cubic "
                  "with the joint of the larger ratio) for p_r = (%g, %g) m, p_e = (%g, %g) m, "
@@ -281,6 +283,8 @@ PlanResult plan_compute(const PlanInput *in, Plan *plan, char *msg, size_t msg_l
         return no_solution(in, &s, msg, msg_len);
     build_plan(in, &e, s.best_tf, plan);
     plan->joint = s.best_joint;
+    if (!msg || !msg_len)
+        return PLAN_OK; /* no message wanted (a scan of many plans): skip the formatting */
     snprintf(buf, sizeof buf, "planned t_f = %.12g s, t_r = %.12g s (%d valid solution%s of "
              "Eq. 18, chose the smallest max joint speed %.6g rad/s)", s.best_tf, plan->t_r,
              s.n_valid, s.n_valid == 1 ? "" : "s", s.best_speed);

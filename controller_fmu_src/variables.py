@@ -207,6 +207,15 @@ ROWS: list[Var] = [
     par("release_latency", R, "s", 0.0, "release_latency", "Release latency the predictor allows for: "
         "the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)",
         min=0.0, max=0.05),
+    par("release_on_grid", I, "", PAPER, "release_on_grid", "Release on the sample grid: 0 plan with t_t "
+        "and t_c as given (a warning when t_r is not a multiple of Ts), 1 move t_c, 2 move t_t so that "
+        "t_r lands on the sample of t_r_target", min=0, max=2),
+    par("t_r_target", R, "s", PAPER, "t_r_target", "Release time to land on with release_on_grid 1 or 2, "
+        "rounded to the nearest sample; 0: the sample nearest the plan with the given t_t and t_c (or "
+        "the next one on the other side if none reaches it)", min=0.0, max=5.0),
+    calc("t_t_plan", R, "s", "t_t_plan", "Total task time the plan used (t_t, moved with release_on_grid = 2)"),
+    calc("t_c_plan", R, "s", "t_c_plan",
+         "Half length of the release stage the plan used (t_c, moved with release_on_grid = 1)"),
 ]
 
 

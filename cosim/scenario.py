@@ -36,7 +36,6 @@ class ExperimentSettings:
     n_throws: int = 10            # throws per controller
     seed: int = 1                 # seed of the plant's disturbance model
     t_max: float = 2.0            # s, a throw stops at the latest here
-    snap_release_to_grid: bool = True   # choose t_c so that the planned t_r is a multiple of Ts
     out: str = "runs/paper"       # output folder (relative to the working directory)
 
     def __post_init__(self):
@@ -84,24 +83,14 @@ class Scenario:
 
     def controller_parameters(self, mode: int | None = None) -> dict:
         """FMU parameters for a throw: the [controller] table, with the initial estimates from the
-        nominal model where the table does not give them, and t_c moved so that the planned
-        release time is a whole number of samples when [experiment] snap_release_to_grid."""
+        nominal model where the table does not give them. (The FMU itself puts the planned release
+        on the sample grid: [controller] release_on_grid, t_r_target.)"""
         from plant import rigid_parameters
         nominal = self.nominal_model.parameters(rigid_parameters(self.model_plant()))
         params = {name: nominal[rigid] for name, rigid in ESTIMATE_OF.items()}
         params.update(self.controller)
         if mode is not None:
             params["mode"] = mode
-        if self.experiment.snap_release_to_grid:
-            from cosim.planner import t_c_for_sample_grid
-            kw = {k: float(params[k]) for k in ("x_e", "y_e", "t_t", "t_c", "l1", "l2", "g", "T_dec", "Ts")
-                  if k in params}
-            theta0 = (float(params.get("theta1_0", 0.0)), float(params.get("theta2_0", 0.0)))
-            try:
-                params["t_c"] = t_c_for_sample_grid(float(params.get("x_r", 0.265)), float(params.get("y_r", 0.54)),
-                                                    theta0=theta0, **kw)
-            except ValueError as exc:
-                raise ValueError(f"[experiment] snap_release_to_grid: {exc}") from None
         return params
 
     def to_toml(self) -> str:

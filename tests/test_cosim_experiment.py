@@ -190,7 +190,7 @@ def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys
     trace = tmp_path / "t.csv"
     assert main(["throw", "--controller", "nominal", "--out", str(tmp_path), "--trace", str(trace)]) == 0
     out = capsys.readouterr().out
-    assert "planned release 0.306 s, actual 0.306 s" in out and "measured" in out
+    assert "planned release 0.324 s, actual 0.324 s" in out and "measured" in out
     assert trace.stat().st_size > 0
 
 

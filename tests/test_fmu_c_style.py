@@ -34,14 +34,19 @@ def long_lines(text: str) -> list[int]:
 
 
 def _code(line: str) -> str:
-    return re.sub(r'"(?:[^"\\]|\\.)*"', '""', re.sub(r"/\*.*?\*/", "", line))
+    return re.sub(r'"(?:[^"\\]|\\.)*"', '""', line)
+
+
+def _no_comments(text: str) -> str:
+    """The text with every comment blanked (line breaks kept, so line numbers stay)."""
+    return re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.S)
 
 
 def function_lengths(text: str) -> dict[str, int]:
     """Name -> lines of each function definition, from its first declaration line to the closing
     brace (braces counted outside strings, comments and macro definitions)."""
     out, depth, decl, name, start, in_macro = {}, 0, [], None, 0, False
-    for i, line in enumerate(text.splitlines()):
+    for i, line in enumerate(_no_comments(text).splitlines()):
         code = _code(line)
         if in_macro or code.lstrip().startswith("#"):
             in_macro = code.rstrip().endswith("\\")
@@ -64,7 +69,7 @@ def function_lengths(text: str) -> dict[str, int]:
 
 def multi_statement_lines(text: str) -> list[int]:
     bad = []
-    for i, line in enumerate(text.splitlines()):
+    for i, line in enumerate(_no_comments(text).splitlines()):
         code = _code(line)
         if code.lstrip().startswith(("for", "#")) or code.rstrip().endswith("\\"):
             continue

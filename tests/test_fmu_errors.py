@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from test_fmu_harness import Controller
+from test_fmu_harness import HARNESS_DEFAULTS, Controller
 
 ERROR, DISCARD = 3, 2
 
@@ -18,7 +18,7 @@ def exit_init_status(fmu_file, params):
     c = Controller(fmu_file, initialize=False)
     c.slave.setupExperiment(startTime=0.0)
     c.slave.enterInitializationMode()
-    c.set(params)
+    c.set({**HARNESS_DEFAULTS, **params})
     status = c.status(c.slave.exitInitializationMode)
     return c, status
 

@@ -41,11 +41,18 @@ def hand_written_c() -> str:
     return "".join(p.read_text() for p in sorted(SRC.glob("*.c")))
 
 
+# The harness plans with t_t and t_c as given unless a test says otherwise, so that the tests of
+# the planner and the controller see the plan of their own parameters (the FMU's default,
+# release_on_grid = 2, moves t_t to put the release on a sample).
+HARNESS_DEFAULTS = {"release_on_grid": 0}
+
+
 class Controller:
     """The controller FMU stepped sample by sample at t_k = startTime + k Ts."""
 
     def __init__(self, fmu_file, params: dict | None = None, *, start_time: float = 0.0,
-                 initialize: bool = True, logging_on: bool = True, inputs=(0.0, 0.0, 0.0, 0.0)):
+                 initialize: bool = True, logging_on: bool = True, inputs=(0.0, 0.0, 0.0, 0.0),
+                 plan_as_given: bool = True):
         self.md = read_model_description(str(fmu_file))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self._dir = extract(str(fmu_file), unzipdir=tempfile.mkdtemp(prefix="ctltest_"))
@@ -62,6 +69,7 @@ class Controller:
         self.start_time = start_time
         self.k = 0
         self.Ts = float(self.vars["Ts"].start)
+        self.defaults = HARNESS_DEFAULTS if plan_as_given else {}
         if initialize:
             self.initialize(params or {}, inputs=inputs)
 
@@ -74,7 +82,7 @@ class Controller:
     def initialize(self, params: dict, inputs=(0.0, 0.0, 0.0, 0.0)):
         self.slave.setupExperiment(startTime=self.start_time)
         self.slave.enterInitializationMode()
-        self.set(params)
+        self.set({**self.defaults, **params})
         self.set(dict(zip(INPUTS, inputs)))
         self.slave.exitInitializationMode()
         self.Ts = self.get("Ts")

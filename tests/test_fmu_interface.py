@@ -24,8 +24,8 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    "Lambda1", "Lambda2", "KD1", "KD2",
                    "gamma1_M12", "gamma1_M11", "gamma1_Mg1", "gamma1_D1", "gamma1_F1",
                    "gamma2_M12", "gamma2_M22", "gamma2_Mg2", "gamma2_D2", "gamma2_F2",
-                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency"]
-PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after"]
+                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency", "t_r_target"]
+PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
                     "e1", "e2", "e1_dot", "e2_dot", "tau_f1", "tau_f2",
@@ -33,7 +33,7 @@ OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddo
                     "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release"],
            "Integer": ["stage", "sat_count"], "Boolean": ["release", "saturated", "estimating"]}
 CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
-                       "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2"],
+                       "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"],
               "Integer": ["k_r_plan", "n_solutions"]}
 DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": -2.0, "y_e": 0.5, "t_t": 0.8,
             "t_c": 0.025, "T_dec": 0.0, "theta1_0": 0.0, "theta2_0": 0.0, "x_r": 0.265, "y_r": 0.54,
@@ -42,7 +42,9 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "phi1_D1_0": 0.04, "phi1_F1_0": 0.08, "phi2_M12_0": 0.043250688, "phi2_M22_0": 0.040776874666667,
             "phi2_Mg2_0": 1.39568832, "phi2_D2_0": 0.04, "phi2_F2_0": 0.08,
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
-            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0}
+            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0,
+            # the paper scenario's release on the grid: t_t moved so that t_r = 54 Ts = 0.324 s
+            "release_on_grid": 2, "t_r_target": 0.324}
 
 
 def test_fmpy_validate_reports_no_problem(fmu_file):

@@ -53,11 +53,14 @@ def fmu_plan(fmu, params: dict) -> dict:
     slave.reset()
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
-    names = list(params)
-    slave.setReal([vr[n] for n in names], [float(params[n]) for n in names])
+    params = {"release_on_grid": 0, **params}   # plan with t_t, t_c as given unless told otherwise
+    reals = [n for n in params if types[n] == "Real"]
+    ints = [n for n in params if types[n] == "Integer"]
+    slave.setReal([vr[n] for n in reals], [float(params[n]) for n in reals])
+    slave.setInteger([vr[n] for n in ints], [int(params[n]) for n in ints])
     slave.exitInitializationMode()
     out_r = ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
-             "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2"]
+             "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"]
     res = dict(zip(out_r, slave.getReal([vr[n] for n in out_r])))
     n_sol = "n_solutions"
     res[n_sol] = (slave.getInteger([vr[n_sol]])[0] if types[n_sol] == "Integer"
@@ -127,3 +130,32 @@ def test_fmu_torque_check_resolves_a_stage_shorter_than_a_sample(fmu):
     assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], rel=1e-9)
     assert f["tau_plan_max2"] == pytest.approx(p.tau_max[1], rel=1e-9)
     np.testing.assert_allclose([f["tau_plan_max1"], f["tau_plan_max2"]], fine, rtol=1e-3)
+
+
+def test_fmu_release_on_grid_moves_t_c_as_the_python_planner_for_300_random_feasible_settings(fmu):
+    """release_on_grid = 1, t_r_target = 0: the FMU's t_c_plan equals
+    cosim.planner.t_c_for_sample_grid's t_c to 1e-12 s (both scan t_t i / 800 and refine the
+    sign change nearest the given t_c), its t_r_plan is a whole number of samples to 1e-12 s and
+    t_t is untouched; where Python finds no t_c, the FMU refuses naming t_c."""
+    worst, refused = 0.0, 0
+    for s in random_settings(N_SETTINGS, seed=12):
+        kw = dict(x_e=s["x_e"], y_e=s["y_e"], t_t=s["t_t"], t_c=s["t_c"], theta0=s["theta0"], T_dec=s["T_dec"])
+        try:
+            t_c_py = P.t_c_for_sample_grid(s["x_r"], s["y_r"], Ts=0.006, **kw)
+        except ValueError:
+            t_c_py = None
+        params = dict(x_r=s["x_r"], y_r=s["y_r"], x_e=s["x_e"], y_e=s["y_e"], t_t=s["t_t"], t_c=s["t_c"],
+                      theta1_0=s["theta0"][0], theta2_0=s["theta0"][1], T_dec=s["T_dec"],
+                      tau_max1=1e6, tau_max2=1e6, release_on_grid=1, t_r_target=0.0)
+        if t_c_py is None:
+            refused += 1
+            with pytest.raises(Exception):
+                fmu_plan(fmu, params)
+            continue
+        f = fmu_plan(fmu, params)
+        assert abs(f["t_c_plan"] - t_c_py) < 1e-12, (f["t_c_plan"], t_c_py, s)
+        k = round(f["t_r_plan"] / 0.006)
+        assert abs(f["t_r_plan"] - k * 0.006) < 1e-12 and f["t_t_plan"] == s["t_t"]
+        worst = max(worst, abs(f["t_c_plan"] - t_c_py))
+    assert refused < N_SETTINGS // 2
+    print(f"worst |t_c FMU - Python| over {N_SETTINGS} settings: {worst:.2e}; {refused} without a t_c")
