@@ -112,6 +112,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
         return fmi2Error;
     }
     M->d.startTime = startTime;
+    M->d.time = startTime;
     return fmi2OK;
 }
 

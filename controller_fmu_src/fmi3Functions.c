@@ -192,6 +192,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
         return fmi3Error;
     }
     M->d.startTime = startTime;
+    M->d.time = startTime;
     M->d.state = InitializationMode;
     return fmi3OK;
 }

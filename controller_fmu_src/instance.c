@@ -119,7 +119,7 @@ typedef struct {
     ModelData d;
 } Snapshot;
 
-#define SNAPSHOT_MAGIC 0x54435331u /* "TCS1" */
+#define SNAPSHOT_MAGIC 0x54435332u /* "TCS2": with the communication time and 64-bit counters */
 
 static int snapshot_ok(const Snapshot *s) {
     return s && s->magic == SNAPSHOT_MAGIC && s->size == sizeof(ModelData);
@@ -145,12 +145,26 @@ Status instance_state_get(ModelInstance *comp, void **state, const char *fn) {
     return StatusOK;
 }
 
+/* A state whose fields contradict each other is refused, naming the field (an edited window
+   length would make doStep scan without end, an edited instance state lock the instance). */
+static int consistent(ModelInstance *comp, const ModelData *d, const char *fn) {
+    char msg[400];
+    if (!model_state_problem(d, msg, sizeof msg))
+        return 1;
+    instance_log(comp, StatusError, LOG_ERROR,
+                 "%s: the FMU state is inconsistent, %s; state refused, the instance is unchanged",
+                 fn, msg);
+    return 0;
+}
+
 Status instance_state_set(ModelInstance *comp, const void *state, const char *fn) {
     const Snapshot *s = (const Snapshot *)state;
     if (!snapshot_ok(s)) {
         instance_log(comp, StatusError, LOG_ERROR, "%s: not an FMU state of this FMU", fn);
         return StatusError;
     }
+    if (!consistent(comp, &s->d, fn))
+        return StatusError;
     comp->d = s->d;
     return StatusOK;
 }
@@ -189,6 +203,8 @@ Status instance_state_deserialize(ModelInstance *comp, const unsigned char *buf,
                      "%s: data is not a serialized state of this FMU build", fn);
         return StatusError;
     }
+    if (!consistent(comp, &tmp.d, fn))
+        return StatusError;
     Snapshot *s = (Snapshot *)*state;
     if (!s) {
         s = (Snapshot *)malloc(sizeof *s);

@@ -1,5 +1,6 @@
 #include "model.h"
 
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -10,6 +11,10 @@
 #include "release.h"
 #include "variables.h"
 
+/* One doStep covers at most this many sample periods (those after the throw are fast-forwarded,
+   the others are bounded by the plan's 1e7 samples); the FMU's time stays below MAX_SAMPLES. */
+#define MAX_STEP_SAMPLES 1e12
+
 void model_set_defaults(ModelData *d) {
     memset(d, 0, sizeof *d);
     var_set_starts(d);
@@ -18,18 +23,11 @@ void model_set_defaults(ModelData *d) {
 }
 
 double model_time(const ModelData *d) {
-    return d->startTime + (double)d->n * d->Ts;
+    return d->time;
 }
 
 static Status fail(ModelInstance *comp, const char *name, double value, const char *why) {
     instance_log(comp, StatusError, LOG_ERROR, "Parameter %s = %.12g: %s", name, value, why);
-    return StatusError;
-}
-
-static Status fail_int(ModelInstance *comp, const char *name, int value, const char *why,
-                       int k_r) {
-    instance_log(comp, StatusError, LOG_ERROR, "Parameter %s = %d: must be <= k_r_plan = %d (%s)",
-                 name, value, k_r, why);
     return StatusError;
 }
 
@@ -47,7 +45,7 @@ static void predictor_input(const ModelData *d, PredictorInput *pi) {
     }
 }
 
-static void plan_input(const ModelData *d, PlanInput *in) {
+void model_plan_input(const ModelData *d, PlanInput *in) {
     in->l1 = d->l1;
     in->l2 = d->l2;
     in->g = d->g;
@@ -90,7 +88,7 @@ static Status plan(ModelInstance *comp) {
     ModelData *d = &comp->d;
     char msg[600];
     PlanInput in;
-    plan_input(d, &in);
+    model_plan_input(d, &in);
     if (d->release_on_grid != GRID_OFF && move_to_grid(comp, &in) != StatusOK)
         return StatusError;
     d->t_t_plan = in.t_t;
@@ -117,35 +115,18 @@ static Status plan(ModelInstance *comp) {
 
 /* What the plan must allow: sample counts before k_r, a bounded motion, the torque limits. */
 static Status check_plan(ModelInstance *comp) {
-    ModelData *d = &comp->d;
-    char msg[300];
-    PlanTorque torque;
-    if (d->n_est_stop > d->k_r)
-        return fail_int(comp, "n_est_stop", d->n_est_stop,
-                        "estimation stops n_est_stop samples before the planned release", d->k_r);
-    if (d->n_mod_before > d->k_r)
-        return fail_int(comp, "n_mod_before", d->n_mod_before,
-                        "the window cannot start before sample 0", d->k_r);
-    if (d->plan.t_end / d->Ts > 1e7)
-        return fail(comp, d->T_dec > 0.0 ? "T_dec" : "Ts", d->T_dec > 0.0 ? d->T_dec : d->Ts,
-                    "the planned motion would last more than 1e7 samples; shorten T_dec or "
-                    "increase Ts");
-    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi0, d->gains.tau_max, d->Ts, &torque);
-    d->tau_plan_max[0] = torque.tau_max[0];
-    d->tau_plan_max[1] = torque.tau_max[1];
-    if (torque.joint < 0)
+    char msg[600];
+    if (!model_plan_problem(&comp->d, comp->d.tau_plan_max, msg, sizeof msg))
         return StatusOK;
-    snprintf(msg, sizeof msg,
-             "the planned trajectory needs |tau%d| = %.6g N m at t = %.6g s with the initial "
-             "estimates (Eq. 3), more than the limit", torque.joint + 1, torque.tau, torque.t);
-    return fail(comp, torque.joint == 0 ? "tau_max1" : "tau_max2",
-                d->gains.tau_max[torque.joint], msg);
+    instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
+    return StatusError;
 }
 
 /* The run state of a new throw. */
 static void start_throw(ModelData *d) {
     memcpy(d->phi, d->phi0, sizeof d->phi);
     d->n = 0;
+    d->time = d->startTime;
     d->released = 0;
     d->k_release = -1;
     d->t_release = -1.0;
@@ -173,18 +154,18 @@ Status model_exit_initialization(ModelInstance *comp) {
     return StatusOK;
 }
 
-static void do_release(ModelInstance *comp, long k, const char *why) {
+static void do_release(ModelInstance *comp, long long k, const char *why) {
     ModelData *d = &comp->d;
     d->released = 1;
     d->k_release = k;
     d->t_release = d->startTime + (double)k * d->Ts;
     d->t_R = d->t_release;
     instance_log(comp, StatusOK, LOG_EVENTS,
-                 "release at sample %ld (t = %.6g s, planned sample %d), predicted target error "
+                 "release at sample %lld (t = %.6g s, planned sample %d), predicted target error "
                  "%.6g m: %s", k, d->t_release, d->k_r, d->e_y_pred, why);
 }
 
-static void apply_release(ModelInstance *comp, long k, const ReleaseDecision *r) {
+static void apply_release(ModelInstance *comp, long long k, const ReleaseDecision *r) {
     ModelData *d = &comp->d;
     if (r->t_R_sample >= 0)
         d->t_R = d->startTime + (double)r->t_R_sample * d->Ts;
@@ -207,11 +188,11 @@ static int stage_at(const Plan *p, double t) {
 }
 
 /* Reference, control law and estimate update of sample k. */
-static void control(ModelData *d, long k, int preview) {
+static void control(ModelData *d, long long k, int preview) {
     const double t = (double)k * d->Ts;
     plan_eval(&d->plan, t, d->qd, d->qd_dot, d->qd_ddot);
     d->stage = stage_at(&d->plan, t);
-    d->estimating = !preview && d->mode >= 1 && k < (long)d->k_r - d->n_est_stop;
+    d->estimating = !preview && d->mode >= 1 && k < (long long)d->k_r - d->n_est_stop;
     if (d->mode == 0) {
         memcpy(d->phi, d->phi0, sizeof d->phi);
         control_nominal(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m,
@@ -226,12 +207,12 @@ static void control(ModelData *d, long k, int preview) {
 }
 
 /* The once-per-throw warnings and the saturation count of sample k. */
-static void count_and_warn(ModelInstance *comp, long k) {
+static void count_and_warn(ModelInstance *comp, long long k) {
     ModelData *d = &comp->d;
     if ((d->ctl.nonfinite || d->ctl.update_rejected) && !d->nonfinite_warned) {
         d->nonfinite_warned = 1;
         instance_log(comp, StatusWarning, LOG_WARNING,
-                     "sample %ld: the measured inputs (%g, %g, %g, %g) overflow the controller: "
+                     "sample %lld: the measured inputs (%g, %g, %g, %g) overflow the controller: "
                      "%s",
                      k, d->q_m[0], d->q_m[1], d->omega_m[0], d->omega_m[1],
                      d->ctl.nonfinite ? "torque demand is NaN, output 0 N m"
@@ -239,17 +220,19 @@ static void count_and_warn(ModelInstance *comp, long k) {
     }
     if (!d->saturated)
         return;
-    d->sat_count++;
+    if (d->sat_count < INT_MAX)
+        d->sat_count++;
     if (d->sat_warned)
         return;
     d->sat_warned = 1;
     instance_log(comp, StatusWarning, LOG_WARNING,
-                 "torque saturated at sample %ld (t = %.6g s): tau = (%.6g, %.6g) N m requested, "
+                 "torque saturated at sample %lld (t = %.6g s): tau = (%.6g, %.6g) N m requested, "
                  "limits (%g, %g) N m", k, d->startTime + (double)k * d->Ts, d->ctl.tau_unsat[0],
                  d->ctl.tau_unsat[1], d->gains.tau_max[0], d->gains.tau_max[1]);
 }
 
-/* Mode 2 in the window: predict, then decide. */
+/* Mode 2 in the window (k <= k_last: the release comes at the latest there, and no sample
+   before the release is fast-forwarded): predict, then decide. */
 static void modify_release(ModelInstance *comp, long k) {
     ModelData *d = &comp->d;
     const long k0 = (long)d->k_r - d->n_mod_before;
@@ -276,7 +259,7 @@ static void modify_release(ModelInstance *comp, long k) {
     apply_release(comp, k, &r);
 }
 
-void model_sample(ModelInstance *comp, long k, int preview) {
+void model_sample(ModelInstance *comp, long long k, int preview) {
     ModelData *d = &comp->d;
     control(d, k, preview);
     if (preview)
@@ -285,37 +268,86 @@ void model_sample(ModelInstance *comp, long k, int preview) {
     if (d->released)
         return;
     if (d->mode == 2) {
-        modify_release(comp, k);
+        modify_release(comp, (long)k);
         return;
     }
     PredictorInput pi;
     double e_y = 0.0;
     predictor_input(d, &pi);
     const int valid = k >= d->k_r && target_error(&pi, d->q_m, d->omega_m, &e_y);
-    const ReleaseDecision r = release_decide_planned(k, d->k_r, valid, e_y);
+    const ReleaseDecision r = release_decide_planned((long)k, d->k_r, valid, e_y);
     apply_release(comp, k, &r);
+}
+
+/* After sample k, is every further sample with the same inputs the same as k? The throw is
+   over: released, the estimates frozen for good, the plan in its final hold. */
+static int steady(const ModelData *d, long long k) {
+    if (!d->released)
+        return 0;
+    if (d->mode >= 1 && k < (long long)d->k_r - d->n_est_stop)
+        return 0;
+    return (double)k * d->Ts >= d->plan.t_end;
+}
+
+/* The end of a step: the count of sample instants before t_end, and the time to hold. An end
+   within the tolerance of an instant counts as reaching it (the time is then that instant). */
+static long long samples_before(const ModelData *d, double t_end, double *time) {
+    const double m = (t_end - d->startTime) / d->Ts;
+    const double r = floor(m + 0.5);
+    const double grid = d->startTime + r * d->Ts;
+    const double tol = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * d->Ts);
+    if (fabs(t_end - grid) <= tol) {
+        *time = grid;
+        return (long long)r;
+    }
+    *time = t_end;
+    return (long long)ceil(m);
+}
+
+static Status check_step(ModelInstance *comp, double t, double h, double *m) {
+    const ModelData *d = &comp->d;
+    const double now = d->time;
+    if (!(fabs(t - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
+        instance_log(comp, StatusError, LOG_ERROR,
+                     "doStep: currentCommunicationPoint = %.17g s is not the FMU's current time "
+                     "%.17g s", t, now);
+        return StatusError;
+    }
+    *m = h / d->Ts;
+    if (!(h > 0.0) || !(*m <= MAX_STEP_SAMPLES)) {
+        instance_log(comp, StatusError, LOG_ERROR,
+                     "doStep: communicationStepSize = %.17g s must be > 0 and at most %g samples "
+                     "of Ts = %.17g s (one doStep may not cover more); nothing was computed", h,
+                     MAX_STEP_SAMPLES, d->Ts);
+        return StatusError;
+    }
+    return StatusOK;
 }
 
 Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, double h) {
     ModelData *d = &comp->d;
-    const double now = model_time(d);
-    if (!(fabs(currentCommunicationPoint - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
+    double m;
+    double time;
+    if (check_step(comp, currentCommunicationPoint, h, &m) != StatusOK)
+        return StatusError;
+    long long n_end = samples_before(d, d->time + h, &time);
+    if (n_end > MODEL_MAX_SAMPLES) {
         instance_log(comp, StatusError, LOG_ERROR,
-                     "doStep: currentCommunicationPoint = %.17g s is not the FMU's current time "
-                     "%.17g s", currentCommunicationPoint, now);
+                     "doStep: communicationStepSize = %.17g s would take the FMU past %g samples "
+                     "of Ts (the time grid startTime + k Ts would lose its precision); nothing "
+                     "was computed", h, (double)MODEL_MAX_SAMPLES);
         return StatusError;
     }
-    const double m = h / d->Ts;
-    const double mr = floor(m + 0.5);
-    if (!(h > 0.0) || mr < 1.0 || fabs(m - mr) > 1e-9 * fmax(1.0, m) || mr > 1e9) {
-        instance_log(comp, StatusError, LOG_ERROR,
-                     "doStep: communicationStepSize = %.17g s must be a positive integer multiple "
-                     "of Ts = %.17g s", h, d->Ts);
-        return StatusError;
-    }
-    for (long i = 0; i < (long)mr; i++) {
+    while (d->n < n_end) {
         model_sample(comp, d->n, 0);
         d->n++;
+        if (d->n < n_end && steady(d, d->n - 1)) {
+            const long long rest = n_end - d->n;
+            if (d->saturated)
+                d->sat_count = (int)fmin((double)INT_MAX, (double)d->sat_count + (double)rest);
+            d->n = n_end;
+        }
     }
+    d->time = time;
     return StatusOK;
 }

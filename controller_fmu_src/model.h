@@ -32,10 +32,11 @@ typedef struct {
     /* run state */
     ModelState state;
     double startTime;
-    long n;                       /* samples done; FMU time = startTime + n * Ts */
+    double time;                  /* communication time: the end of the last doStep */
+    long long n;                  /* samples done: the next one is at startTime + n * Ts */
     double phi[2][N_PHI];
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
-    long k_release;
+    long long k_release;
     double t_release, t_R, e_y_pred;
     int sat_count;
     /* outputs of the last sample */
@@ -46,18 +47,33 @@ typedef struct {
 
 typedef struct ModelInstance ModelInstance;
 
+/* The FMU's sample counter stays below this (startTime + n Ts keeps its precision). */
+#define MODEL_MAX_SAMPLES (1LL << 52)
+
 /* Start values of the table, run state of a fresh instance. */
 void model_set_defaults(ModelData *d);
 /* Parameter ranges (as the setters) and the checks that need no plan; logs and returns
    StatusError naming the parameter, its value and the allowed range. */
 Status model_validate(ModelInstance *comp);
+/* The checks of a plan (sample counts before k_r, at most 1e7 samples of motion, the torque
+   limits): 0 if it passes, else 1 and "Parameter name = value: why" in msg; tau_plan_max gets
+   the plan's max |tau_j|. */
+int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len);
+/* The planner's input from the parameters (t_t and t_c as given). */
+void model_plan_input(const ModelData *d, PlanInput *in);
 /* Validate, plan the trajectory, check it, compute the preview outputs of sample 0. */
 Status model_exit_initialization(ModelInstance *comp);
-/* Check the communication point and step size, then perform h / Ts samples. */
+/* Check the communication point and step size, then perform every sample k with
+   startTime + k Ts in [t, t + h) (an end within a small tolerance of a sample instant counts as
+   reaching it), the inputs held; once the throw is over the samples are fast-forwarded. */
 Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, double h);
 /* One control sample k (plan time k * Ts); preview: no estimate update, no release, no
    counting. */
-void model_sample(ModelInstance *comp, long k, int preview);
+void model_sample(ModelInstance *comp, long long k, int preview);
+/* The FMU's communication time. */
 double model_time(const ModelData *d);
+/* Where a deserialized or set FMU state contradicts itself or the parameter ranges: 0 if it is
+   consistent; else 1 and a sentence naming the field into msg. */
+int model_state_problem(const ModelData *d, char *msg, size_t len);
 
 #endif

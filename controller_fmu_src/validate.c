@@ -4,6 +4,8 @@
 #include <stdio.h>
 
 #include "instance.h"
+#include "plan_check.h"
+#include "plan_grid.h"
 #include "variables.h"
 
 Status var_unknown(ModelInstance *comp, const char *type, unsigned int vr) {
@@ -111,31 +113,283 @@ static Status check_ranges(ModelInstance *comp) {
     return StatusOK;
 }
 
+/* "Parameter name = value: why" into msg; returns 1 (a problem). */
+static int param_problem(char *msg, size_t len, const char *name, double value, const char *why) {
+    snprintf(msg, len, "Parameter %s = %.12g: %s", name, value, why);
+    return 1;
+}
+
 /* The penalty step (Eq. 14) and the initial inertia matrix. */
-static Status check_model(ModelInstance *comp) {
-    const ModelData *d = &comp->d;
-    char msg[400];
+static int model_problem(const ModelData *d, char *msg, size_t len) {
+    char why[300];
     const double kappa = penalty_factor(&d->gains);
     if (!(kappa > 0.0 && kappa < 2.0)) {
-        snprintf(msg, sizeof msg,
+        snprintf(why, sizeof why,
                  "penalty step unstable: (gamma1_M12 lambda_pen1 + gamma2_M12 lambda_pen2)/2 = "
                  "%.6g must lie in (0, 2) (the difference of the two M12 estimates is multiplied "
                  "by 1 - that each sample)", kappa);
-        return fail(comp, "lambda_pen1", d->gains.lambda_pen[0], msg);
+        return param_problem(msg, len, "lambda_pen1", d->gains.lambda_pen[0], why);
     }
     const double m12 = 0.5 * (d->phi0[0][0] + d->phi0[1][0]);
     if (!(d->phi0[0][1] > 0.0))
-        return fail(comp, "phi1_M11_0", d->phi0[0][1], "must be > 0 (inertia)");
+        return param_problem(msg, len, "phi1_M11_0", d->phi0[0][1], "must be > 0 (inertia)");
     if (!(d->phi0[1][1] > 0.0))
-        return fail(comp, "phi2_M22_0", d->phi0[1][1], "must be > 0 (inertia)");
+        return param_problem(msg, len, "phi2_M22_0", d->phi0[1][1], "must be > 0 (inertia)");
     if (!(d->phi0[0][1] * d->phi0[1][1] > m12 * m12))
-        return fail(comp, "phi1_M12_0", d->phi0[0][0],
-                    "the initial inertia matrix must be positive definite: M11 M22 > M12^2");
-    return StatusOK;
+        return param_problem(msg, len, "phi1_M12_0", d->phi0[0][0], "the initial inertia matrix "
+                             "must be positive definite: M11 M22 > M12^2");
+    return 0;
+}
+
+static int before_k_r(const ModelData *d, char *msg, size_t len) {
+    const char *fmt = "Parameter %s = %d: must be <= k_r_plan = %d (%s)";
+    if (d->n_est_stop > d->k_r) {
+        snprintf(msg, len, fmt, "n_est_stop", d->n_est_stop, d->k_r,
+                 "estimation stops n_est_stop samples before the planned release");
+        return 1;
+    }
+    if (d->n_mod_before > d->k_r) {
+        snprintf(msg, len, fmt, "n_mod_before", d->n_mod_before, d->k_r,
+                 "the window cannot start before sample 0");
+        return 1;
+    }
+    return 0;
+}
+
+int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len) {
+    char why[300];
+    PlanTorque torque;
+    if (before_k_r(d, msg, len))
+        return 1;
+    if (d->plan.t_end / d->Ts > 1e7)
+        return param_problem(msg, len, d->T_dec > 0.0 ? "T_dec" : "Ts",
+                             d->T_dec > 0.0 ? d->T_dec : d->Ts, "the planned motion would last "
+                             "more than 1e7 samples; shorten T_dec or increase Ts");
+    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi0, d->gains.tau_max, d->Ts, &torque);
+    tau_plan_max[0] = torque.tau_max[0];
+    tau_plan_max[1] = torque.tau_max[1];
+    if (torque.joint < 0)
+        return 0;
+    snprintf(why, sizeof why,
+             "the planned trajectory needs |tau%d| = %.6g N m at t = %.6g s with the initial "
+             "estimates (Eq. 3), more than the limit", torque.joint + 1, torque.tau, torque.t);
+    return param_problem(msg, len, torque.joint == 0 ? "tau_max1" : "tau_max2",
+                         d->gains.tau_max[torque.joint], why);
 }
 
 Status model_validate(ModelInstance *comp) {
+    char msg[600];
     if (check_ranges(comp) != StatusOK)
         return StatusError;
-    return check_model(comp);
+    if (!model_problem(&comp->d, msg, sizeof msg))
+        return StatusOK;
+    instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
+    return StatusError;
+}
+
+/* ---- FMU states: every field checked before a state is used -------------------------------- */
+
+#define PROBLEM(...)                            \
+    do {                                        \
+        snprintf(msg, len, __VA_ARGS__);        \
+        return 1;                               \
+    } while (0)
+
+static int is_flag(int x) {
+    return x == 0 || x == 1;
+}
+
+/* Parameters in their ranges (as the setters), inputs finite. */
+static int values_problem(const ModelData *d, char *msg, size_t len) {
+    ModelInstance tmp;          /* the accessors read comp->d; nothing is logged from here */
+    char range[120];
+    tmp.logMessage = NULL;
+    tmp.d = *d;
+    for (unsigned int vr = 1; vr < VR_COUNT; vr++) {
+        const VarInfo *v = var_lookup(vr);
+        if (!v || (v->causality != CAUS_PARAMETER && v->causality != CAUS_INPUT))
+            continue;
+        const double value = param_value(&tmp, vr);
+        if (isfinite(value) && in_range(v, value))
+            continue;
+        range_text(v, range, sizeof range);
+        PROBLEM("%s %s = %g is not finite or out of range (%s)",
+                v->causality == CAUS_PARAMETER ? "parameter" : "input", v->name, value,
+                *range ? range : "any finite value");
+    }
+    return 0;
+}
+
+/* Each finite field: 0, or 1 and its name in msg. */
+static int finite_problem(const char *name, double value, char *msg, size_t len) {
+    if (isfinite(value))
+        return 0;
+    PROBLEM("field %s = %g is not finite", name, value);
+}
+
+static int flag_problem(const char *name, int value, int max, char *msg, size_t len) {
+    if (value >= 0 && value <= max)
+        return 0;
+    PROBLEM("field %s = %d is out of [0, %d]", name, value, max);
+}
+
+/* Outputs that must always be finite (e, e', tau_f may overflow with absurd inputs). */
+static int outputs_problem(const ModelData *d, char *msg, size_t len) {
+    static const char *const qd_names[3][2] = {
+        { "qd[0]", "qd[1]" }, { "qd_dot[0]", "qd_dot[1]" }, { "qd_ddot[0]", "qd_ddot[1]" }
+    };
+    char name[40];
+    for (int j = 0; j < 2; j++) {
+        if (!(fabs(d->ctl.tau[j]) <= d->gains.tau_max[j]))
+            PROBLEM("field ctl.tau[%d] = %g is not finite or above tau_max%d", j, d->ctl.tau[j],
+                    j + 1);
+        const double qd[3] = { d->qd[j], d->qd_dot[j], d->qd_ddot[j] };
+        for (int i = 0; i < 3; i++) {
+            if (finite_problem(qd_names[i][j], qd[i], msg, len))
+                return 1;
+        }
+        for (int i = 0; i < N_PHI; i++) {
+            snprintf(name, sizeof name, "phi[%d][%d] (estimate)", j, i);
+            if (finite_problem(name, d->phi[j][i], msg, len))
+                return 1;
+        }
+    }
+    return finite_problem("e_y_pred", d->e_y_pred, msg, len) ||
+           finite_problem("t_R", d->t_R, msg, len) ||
+           flag_problem("saturated", d->saturated, 1, msg, len) ||
+           flag_problem("estimating", d->estimating, 1, msg, len) ||
+           flag_problem("stage", d->stage, 4, msg, len) ||
+           flag_problem("ctl.saturated", d->ctl.saturated, 3, msg, len) ||
+           flag_problem("ctl.nonfinite", d->ctl.nonfinite, 3, msg, len) ||
+           flag_problem("ctl.update_rejected", d->ctl.update_rejected, 1, msg, len);
+}
+
+/* The instance state is one this FMU enters, and the plan exists exactly after initialisation. */
+static int mode_problem(const ModelData *d, char *msg, size_t len) {
+    const int before = d->state == Instantiated || d->state == InitializationMode;
+    const int after = d->state == StepComplete || d->state == Terminated;
+    if (!before && !after)
+        PROBLEM("field state = %d is not an instance state of this FMU", (int)d->state);
+    if (!is_flag(d->plan_ok) || d->plan_ok != after)
+        PROBLEM("field plan_ok = %d contradicts state = %d (a plan exists exactly after "
+                "exitInitializationMode)", d->plan_ok, (int)d->state);
+    return finite_problem("startTime", d->startTime, msg, len) ||
+           finite_problem("time", d->time, msg, len);
+}
+
+static int plans_equal(const Plan *a, const Plan *b) {
+    int same = a->t_r == b->t_r && a->t_f == b->t_f && a->t_S1 == b->t_S1 && a->t_S2 == b->t_S2;
+    same = same && a->t_end == b->t_end && a->n_solutions == b->n_solutions;
+    same = same && a->n_real_roots == b->n_real_roots && a->joint == b->joint;
+    for (int j = 0; j < 2; j++) {
+        same = same && a->theta_r[j] == b->theta_r[j] && a->w[j] == b->w[j];
+        same = same && a->t_start[j] == b->t_start[j] && a->Ta[j] == b->Ta[j];
+        same = same && a->Td[j] == b->Td[j] && a->theta0[j] == b->theta0[j];
+    }
+    return same;
+}
+
+/* t_t_plan, t_c_plan as release_on_grid allows them, and t_r on the grid where it must be. */
+static int grid_problem(const ModelData *d, char *msg, size_t len) {
+    const int keeps_t_t = d->release_on_grid != 2;
+    const int keeps_t_c = d->release_on_grid != 1;
+    if (keeps_t_t && d->t_t_plan != d->t_t)
+        PROBLEM("field t_t_plan = %g is not t_t = %g (release_on_grid = %d keeps t_t)",
+                d->t_t_plan, d->t_t, d->release_on_grid);
+    if (keeps_t_c && d->t_c_plan != d->t_c)
+        PROBLEM("field t_c_plan = %g is not t_c = %g (release_on_grid = %d keeps t_c)",
+                d->t_c_plan, d->t_c, d->release_on_grid);
+    if (!in_range(var_lookup(vr_t_t), d->t_t_plan))
+        PROBLEM("field t_t_plan = %g is out of the range of t_t", d->t_t_plan);
+    if (!in_range(var_lookup(vr_t_c), d->t_c_plan) || !(d->t_c_plan < d->t_t_plan))
+        PROBLEM("field t_c_plan = %g is out of the range of t_c or not below t_t_plan",
+                d->t_c_plan);
+    if (d->k_r != (int)floor(d->plan.t_r / d->Ts + 0.5) || d->k_r < 1)
+        PROBLEM("field k_r = %d is not round(t_r / Ts) of the plan", d->k_r);
+    if (d->release_on_grid != 0 && !(fabs(d->plan.t_r - d->k_r * d->Ts) <= 1e-12))
+        PROBLEM("field plan.t_r = %.17g is not on the sample grid (release_on_grid = %d)",
+                d->plan.t_r, d->release_on_grid);
+    return 0;
+}
+
+/* The plan is the one the parameters give (t_t_plan, t_c_plan), within the limits. */
+static int plan_problem(const ModelData *d, char *msg, size_t len) {
+    PlanInput in;
+    Plan plan;
+    double tau[2];
+    if (model_problem(d, msg, len) || grid_problem(d, msg, len))
+        return 1;
+    model_plan_input(d, &in);
+    in.t_t = d->t_t_plan;
+    in.t_c = d->t_c_plan;
+    if (plan_compute(&in, &plan, NULL, 0) != PLAN_OK || !plans_equal(&plan, &d->plan))
+        PROBLEM("field plan is not the plan of the parameters (t_t_plan = %g, t_c_plan = %g)",
+                d->t_t_plan, d->t_c_plan);
+    if (model_plan_problem(d, tau, msg, len))
+        return 1;
+    if (tau[0] != d->tau_plan_max[0] || tau[1] != d->tau_plan_max[1])
+        PROBLEM("field tau_plan_max = (%g, %g) is not the plan's (%g, %g)", d->tau_plan_max[0],
+                d->tau_plan_max[1], tau[0], tau[1]);
+    return 0;
+}
+
+/* Sample counter, communication time and the release bookkeeping agree. */
+static int time_problem(const ModelData *d, char *msg, size_t len) {
+    if (d->n < 0 || d->n > MODEL_MAX_SAMPLES)
+        PROBLEM("field n = %lld (samples done) is out of [0, %lld]", d->n, MODEL_MAX_SAMPLES);
+    if (d->n == 0 && d->time != d->startTime)
+        PROBLEM("field time = %.17g is not startTime = %.17g before the first sample", d->time,
+                d->startTime);
+    const double last = d->startTime + (double)(d->n - 1) * d->Ts;
+    if (d->n > 0 && !(d->time > last && d->time <= d->startTime + (double)d->n * d->Ts))
+        PROBLEM("field time = %.17g is not after sample n - 1 = %lld and at most sample n",
+                d->time, d->n - 1);
+    if (d->sat_count < 0 || (long long)d->sat_count > d->n)
+        PROBLEM("field sat_count = %d is out of [0, n = %lld]", d->sat_count, d->n);
+    if (flag_problem("sat_warned", d->sat_warned, 1, msg, len) ||
+        flag_problem("window_logged", d->window_logged, 1, msg, len) ||
+        flag_problem("predictor_warned", d->predictor_warned, 1, msg, len) ||
+        flag_problem("nonfinite_warned", d->nonfinite_warned, 1, msg, len))
+        return 1;
+    if (d->estimating && !(d->mode >= 1 && d->n - 1 < (long long)d->k_r - d->n_est_stop))
+        PROBLEM("field estimating = 1 after estimation stopped (sample %lld)", d->n - 1);
+    return 0;
+}
+
+static int release_problem(const ModelData *d, char *msg, size_t len) {
+    const long long k_first = d->mode == 2 ? (long long)d->k_r - d->n_mod_before : d->k_r;
+    const long long k_last = d->mode == 2 ? (long long)d->k_r + d->n_mod_after : d->k_r;
+    if (flag_problem("released", d->released, 1, msg, len))
+        return 1;
+    if (!d->released) {
+        if (d->k_release != -1)
+            PROBLEM("field k_release = %lld is not -1 although released = 0", d->k_release);
+        if (d->t_release != -1.0)
+            PROBLEM("field t_release = %g is not -1 although released = 0", d->t_release);
+        if (d->n > k_last)
+            PROBLEM("field released = 0 after sample %lld, the last the release can come at",
+                    k_last);
+        return 0;
+    }
+    if (d->k_release < k_first || d->k_release > k_last || d->k_release >= d->n)
+        PROBLEM("field k_release = %lld is not a release sample in [%lld, %lld] before n = %lld",
+                d->k_release, k_first, k_last, d->n);
+    const double t_release = d->startTime + (double)d->k_release * d->Ts;
+    if (d->t_release != t_release)
+        PROBLEM("field t_release = %.17g is not the time of sample k_release = %lld",
+                d->t_release, d->k_release);
+    if (d->t_R != t_release)
+        PROBLEM("field t_R = %.17g is not t_release = %.17g after the release", d->t_R,
+                t_release);
+    return 0;
+}
+
+int model_state_problem(const ModelData *d, char *msg, size_t len) {
+    if (mode_problem(d, msg, len) || values_problem(d, msg, len) || outputs_problem(d, msg, len))
+        return 1;
+    if (!d->plan_ok)
+        return 0; /* the run state is set anew at exitInitializationMode */
+    if (plan_problem(d, msg, len) || time_problem(d, msg, len))
+        return 1;
+    return release_problem(d, msg, len);
 }

@@ -5,7 +5,9 @@ Prints
     the FMU's flags), for ordinary samples and for samples in the release window, where the
     predictor computes expm of the 4x4 error dynamics and scans up to 9 candidates;
   * the median us of one fmpy cycle setReal(4 inputs) + doStep + getReal(tau1, tau2), through
-    FMU2Slave's methods and through its raw ctypes functions (what cosim.master uses).
+    FMU2Slave's methods and through its raw ctypes functions (what cosim.master uses);
+  * the median ms of exitInitializationMode with release_on_grid = 0, 1, 2 (the search for the
+    release on the sample grid), and of one doStep of 1e9 Ts after the throw (fast-forwarded).
 Goal: < 2 us per sample in C."""
 from __future__ import annotations
 
@@ -137,6 +139,29 @@ def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]
     return statistics.median(high) / 1e3, statistics.median(raw) / 1e3
 
 
+def bench_init_and_long_step(fmu: Path, reps: int = 7) -> tuple[dict, float]:
+    from test_fmu_harness import Controller
+
+    init = {}
+    with Controller(fmu, {}, logging_on=False) as c:
+        for mode in (0, 1, 2):
+            times = []
+            for _ in range(reps):
+                c.slave.reset()
+                t0 = time.perf_counter()
+                c.initialize({"release_on_grid": mode, "t_r_target": (0.0, 0.306, 0.324)[mode]})
+                times.append(time.perf_counter() - t0)
+            init[mode] = statistics.median(times) * 1e3
+        for _ in range(200):                      # to the end of the throw: samples of Ts
+            c.step([0.0, 0.0, 0.0, 0.0])
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            c.step([0.0, 0.0, 0.0, 0.0], samples=10**9)
+            times.append(time.perf_counter() - t0)
+    return init, statistics.median(times) * 1e3
+
+
 def main() -> int:
     from cosim.fmu import build_fmu
     from test_fmu_harness import scenario_on_grid
@@ -155,6 +180,11 @@ def main() -> int:
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
     print(f"  FMU2Slave methods:        {high:8.2f} us")
     print(f"  raw ctypes functions:     {raw:8.2f} us   (as cosim.master.ControllerFMU.sample)")
+    init, long_step = bench_init_and_long_step(fmu)
+    print("fmpy, exitInitializationMode (plan, torque check, preview; median of 7):")
+    for mode, label in ((0, "t_t, t_c as given"), (1, "t_c moved onto 51 Ts"), (2, "t_t moved onto 54 Ts")):
+        print(f"  release_on_grid = {mode} ({label}): {init[mode]:8.3f} ms")
+    print(f"fmpy, one doStep of 1e9 Ts after the throw (fast-forwarded), median of 7: {long_step:8.3f} ms")
     return 0
 
 

@@ -136,11 +136,13 @@ def test_illegal_call_sequence_is_refused_and_logged(fmu_file):
         assert c.status(c.slave.doStep, c.t, 0.006) == ERROR
 
 
-@pytest.mark.parametrize("h", [0.005, 0.009, 0.0, -0.006, 0.006 * 1.5])
-def test_step_size_must_be_an_integer_multiple_of_Ts(fmu_file, h):
+@pytest.mark.parametrize("h", [0.0, -0.006, math.nan, math.inf, 0.006 * 1.5e12])
+def test_step_size_must_be_positive_and_at_most_1e12_samples(fmu_file, h):
+    """Any positive step is accepted (tests/test_fmu_steps.py); zero, negative, NaN, infinite and
+    steps of more than 1e12 Ts are refused naming the step size, and nothing moves."""
     with Controller(fmu_file) as c:
         assert c.status(c.slave.doStep, 0.0, h) == ERROR
-        assert "multiple of Ts" in c.log_text(ERROR)
+        assert "communicationStepSize" in c.log_text(ERROR) and "1e+12 samples" in c.log_text(ERROR)
         c.step([0, 0, 0, 0])  # still usable, and time did not move
         assert c.get("qd1") == 0.0 and c.k == 1
 

@@ -285,6 +285,7 @@ static void one_call(void) {
         const size_t use = chance(80) ? size : (chance(50) ? size - 1 - pick((unsigned)size - 1) : cap);
         CALL("fmi3SerializeFMUState", fmi3SerializeFMUState(c, st, chance(97) ? buf : NULL, use));
         if (chance(20)) buf[pick(8)] ^= (fmi3Byte)(1u << pick(8));
+        if (chance(30)) buf[8 + pick((unsigned)size - 8)] ^= (fmi3Byte)(1u << pick(8)); /* a field */
         const int i = (int)pick(N_STATES);
         const size_t dsize = chance(85) ? size : (size_t)pick((unsigned)cap + 1);
         CALL("fmi3DeserializeFMUState", fmi3DeserializeFMUState(c, chance(97) ? buf : NULL, dsize, chance(97) ? &s->states[i] : NULL));
