@@ -117,7 +117,7 @@ Status var_check_set(ModelInstance *comp, unsigned int vr, double value);
 """
 
 
-def _bound(kind_exclusive: bool, value, row) -> tuple[str, str]:
+def _bound(kind_exclusive: bool, value) -> tuple[str, str]:
     if value is None:
         return "BOUND_NONE", "0.0"
     return ("BOUND_EXCLUSIVE" if kind_exclusive else "BOUND_INCLUSIVE"), repr(float(value))
@@ -126,8 +126,8 @@ def _bound(kind_exclusive: bool, value, row) -> tuple[str, str]:
 def _info_rows(rows) -> list[str]:
     out = []
     for vr, r in numbered(rows):
-        lo_kind, lo = _bound(r.min_exclusive, r.min, r)
-        hi_kind, hi = _bound(False, r.max, r)
+        lo_kind, lo = _bound(r.min_exclusive, r.min)
+        hi_kind, hi = _bound(False, r.max)
         out.append(f"    [vr_{r.name}] = {{ \"{r.name}\", \"{r.unit}\", {C_CAUSALITY[r.causality]}, "
                    f"{C_TYPE[r.type][0]},\n        {lo_kind}, {hi_kind}, {lo}, {hi} }},")
     return out

@@ -2,6 +2,7 @@
    range from the table) and the validation of all parameters at exitInitializationMode. */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "instance.h"
 #include "plan_check.h"
@@ -203,7 +204,7 @@ static int is_flag(int x) {
 static int values_problem(const ModelData *d, char *msg, size_t len) {
     ModelInstance tmp;          /* the accessors read comp->d; nothing is logged from here */
     char range[120];
-    tmp.logMessage = NULL;
+    memset(&tmp, 0, sizeof tmp);
     tmp.d = *d;
     for (unsigned int vr = 1; vr < VR_COUNT; vr++) {
         const VarInfo *v = var_lookup(vr);

@@ -509,7 +509,8 @@ def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
     lines = [f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s",
              "[controller]",
              f"x_r = {plan.x_r!r}", f"y_r = {plan.y_r!r}", f"t_t = {plan.t_t!r}", f"t_c = {plan.t_c!r}",
-             f"x_e = {plan.x_e!r}", f"y_e = {plan.y_e!r}"]
+             f"x_e = {plan.x_e!r}", f"y_e = {plan.y_e!r}",
+             "release_on_grid = 0    # the FMU plans with t_t, t_c as above (not moved onto t_r_target)"]
     if Ts is not None:
         lines.append(f"Ts = {float(Ts)!r}")
     d = os.path.dirname(os.path.abspath(path))

@@ -118,3 +118,16 @@ def test_release_on_grid_0_plans_as_given_and_warns_off_grid(fmu_file):
         assert c.get("t_t_plan", "t_c_plan") == [0.8, 0.05]
         assert float(_t_r(0.8, 0.05)) == pytest.approx(c.get("t_r_plan"), abs=1e-12)
         assert any("not on the sample grid" in m for s, _, m in c.messages if s == 1)
+
+
+def test_a_cosim_plan_toml_gives_the_fmu_the_chosen_plan(tmp_path, fmu_file):
+    """`cosim plan --write-toml` settings over the paper defaults: the FMU plans with the chosen
+    t_t and t_c (release_on_grid = 0 in the file), not moved to the paper's t_r_target."""
+    from cosim.design import write_toml
+    from cosim.scenario import load_scenario
+    plan = P.plan_on_grid(0.25, 0.55, Ts=TS, t_t=0.8, t_c=0.03)
+    write_toml(tmp_path / "choice.toml", plan, Ts=TS)
+    params = load_scenario(tmp_path / "choice.toml").controller_parameters(2)
+    with Controller(fmu_file, params, plan_as_given=False) as c:
+        assert c.get("t_t_plan", "t_c_plan") == [plan.t_t, plan.t_c]
+        assert c.get("t_r_plan") == pytest.approx(plan.t_r, abs=1e-12)
