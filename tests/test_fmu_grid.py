@@ -1,8 +1,9 @@
 """The FMU puts the planned release on the sample grid itself (release_on_grid, t_r_target), so
-no master has to plan a throw a second time: the paper scenario's defaults (release_on_grid = 2,
-t_r_target = 0.324 s, t_c = 0.025 s) move t_t to about 0.822 s and the release to 54 samples
-exactly, without a warning; mode 2 moves t_t to the root nearest the given one; an unreachable
-release time is refused naming t_r_target, with the range the plans reach."""
+no master has to plan a throw a second time: the paper scenario's defaults (release_on_grid = 1,
+t_r_target = 0) move t_c onto the nearest sample (51, as cosim.planner does), the paper's own
+54 samples (release_on_grid = 2, t_r_target = 0.324 s) move t_t to about 0.822 s, both without a
+warning; mode 2 moves t_t to the root nearest the given one; an unreachable release time is
+refused naming t_r_target, with the range the plans reach."""
 from __future__ import annotations
 
 import re
@@ -15,32 +16,41 @@ from cosim.fmu import build_fmu
 from test_fmu_harness import Controller
 
 TS = 0.006
+PAPER_54 = {"release_on_grid": 2, "t_r_target": 0.324}
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_paper_throw_with_the_defaults_releases_at_sample_54_and_logs_no_warning(version):
-    """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters =
-    the FMU's defaults plus the nominal model), every log category on: no message of status
-    Warning or worse, the release at 54 Ts = 0.324 s; the log says where the release was put."""
+@pytest.mark.parametrize("extra,k", [({}, 51), (PAPER_54, 54)], ids=["defaults", "paper_54"])
+def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k):
+    """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters),
+    every log category on: no message of status Warning or worse, the planned and the actual
+    release at k Ts exactly; the log says where the release was put."""
     from cosim.master import ControllerFMU, run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
     scenario = load_scenario()
-    params = scenario.controller_parameters(2)
-    assert (params["release_on_grid"], params["t_r_target"], params["t_c"]) == (2, 0.324, 0.025)
+    params = {**scenario.controller_parameters(2), **extra}
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
         ctl.slave.setDebugLogging(True, [])
         result = run_throw(ctl, ArmPlant(scenario.plant), params)
     assert [m for m in result.log if not m.startswith("[OK]")] == []
-    assert any("release on the sample grid (release_on_grid = 2)" in m for m in result.log)
-    assert result.planned_release_time == pytest.approx(54 * TS, abs=1e-12)
-    assert result.release_time == pytest.approx(54 * TS, abs=1e-12)
+    assert any(f"release on the sample grid (release_on_grid = {params['release_on_grid']})" in m
+               for m in result.log)
+    assert result.planned_release_time == pytest.approx(k * TS, abs=1e-12)
+    assert result.release_time == pytest.approx(k * TS, abs=1e-12)
 
 
-def test_paper_defaults_move_t_t_to_822_ms_and_t_r_onto_54_samples(fmu_file):
+def test_default_plan_moves_t_c_onto_51_samples_as_the_python_planner(fmu_file):
     with Controller(fmu_file, plan_as_given=False) as c:
         t_t, t_c, t_r, k_r = c.get("t_t_plan", "t_c_plan", "t_r_plan", "k_r_plan")
-        assert (c.get("release_on_grid"), c.get("t_r_target"), c.get("t_t")) == (2, 0.324, 0.8)
+        assert (c.get("release_on_grid"), c.get("t_r_target"), c.get("t_c")) == (1, 0.0, 0.025)
+    assert k_r == 51 and abs(t_r - 51 * TS) < 1e-12 and t_t == 0.8
+    assert t_c == pytest.approx(P.t_c_for_sample_grid(0.265, 0.54, Ts=TS, t_t=0.8, t_c=0.025), abs=1e-12)
+
+
+def test_paper_54_samples_move_t_t_to_822_ms(fmu_file):
+    with Controller(fmu_file, PAPER_54) as c:
+        t_t, t_c, t_r, k_r = c.get("t_t_plan", "t_c_plan", "t_r_plan", "k_r_plan")
     assert k_r == 54 and abs(t_r - 54 * TS) < 1e-12
     assert t_c == 0.025 and 0.82 < t_t < 0.823
     # the Python planner agrees: t_t_plan gives t_r = 0.324 s with t_c = 0.025 s

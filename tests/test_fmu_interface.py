@@ -43,8 +43,8 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "phi2_Mg2_0": 1.39568832, "phi2_D2_0": 0.04, "phi2_F2_0": 0.08,
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
             "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0,
-            # the paper scenario's release on the grid: t_t moved so that t_r = 54 Ts = 0.324 s
-            "release_on_grid": 2, "t_r_target": 0.324}
+            # the paper scenario's release on the grid: t_c moved onto the nearest sample (51 Ts)
+            "release_on_grid": 1, "t_r_target": 0.0}
 
 
 def test_fmpy_validate_reports_no_problem(fmu_file):

@@ -39,7 +39,7 @@ def test_paper_scenario_start_values_come_from_paper_toml(fmu_file, table):
     from cosim.scenario import FACTS, PAPER_TOML
     paper = tomllib.loads(PAPER_TOML.read_text())
     md = {v.name: v for v in read_model_description(str(fmu_file)).modelVariables}
-    assert table.SCENARIO_KEYS == {k: c for k, (c, _) in FACTS.items() if c is not None}
+    assert table.SCENARIO_KEYS == {k: v[0] for k, v in FACTS.items() if v[0] is not None}
     for key, name in table.SCENARIO_KEYS.items():
         assert float(md[name].start) == paper["scenario"][key], name
     for name, value in paper["controller"].items():

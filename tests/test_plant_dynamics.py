@@ -13,22 +13,7 @@ from scipy.integrate import solve_ivp
 
 from plant import ArmPlant, PlantConfig, rigid_parameters
 from plant.config import rigid_model_torque
-
-
-def rigid_mass(p, th1, th2):
-    c = math.cos(th2 - th1)
-    return np.array([[p["M11"], p["M12"] * c], [p["M12"] * c, p["M22"]]])
-
-
-def rigid_accel(p, q, qd, tau, elbow_reaction=True):
-    """Accelerations of Eq. 1 solved for q''. With elbow_reaction, the elbow bearing friction
-    f = D2 (th2'-th1') + F2 sgn(th2'-th1') also acts, reversed, on link 1 (tau1 side: -f on the
-    right, i.e. +f added to the model torque), which Eq. 1 leaves out (plant/README.md)."""
-    rest = rigid_model_torque(p, q, qd, (0.0, 0.0))
-    if elbow_reaction:
-        w = qd[1] - qd[0]
-        rest[0] -= p["D2"] * w + p["F2"] * np.sign(w)
-    return np.linalg.solve(rigid_mass(p, *q), np.asarray(tau) - rest)
+from plant_helpers import rigid_accel
 
 
 @pytest.mark.parametrize("elbow_friction", [True, False])
@@ -126,7 +111,8 @@ def test_stiff_belt_motion_follows_rigid_model():
 
 @pytest.mark.parametrize("w", [0.005, 0.0125, 0.025, 0.05, 0.5])
 def test_coulomb_friction_is_linear_inside_the_regularisation_zone(w):
-    """The documented law: F v / v_reg for |v| <= v_reg, F sgn(v) beyond (v_reg = 0.025 rad/s).
+    """The documented law: F v / v_reg for |v| <= v_reg, F sgn(v) beyond (v_reg = the band the
+    plant chose, plant.numerics: 0.025 rad/s, the floor, with the friction of the other joints off).
     The generalised force the shoulder Coulomb friction adds, M (a_with - a_without), must be
     -0.1 min(|w| / v_reg, 1) sgn(w) N m on theta1 and nothing elsewhere (1e-12 N m)."""
     import dataclasses
@@ -135,7 +121,38 @@ def test_coulomb_friction_is_linear_inside_the_regularisation_zone(w):
                        elbow_coulomb_Nm=0.0, elbow_viscous_Nms_per_rad=0.0)
     fr = dataclasses.replace(base, shoulder_coulomb_Nm=0.1)
     state = ((0.3, 0.1, 0.1), (w, 0.0, 0.0), (0.0, 0.0))
-    da = ArmPlant(fr).accelerations_at(*state) - ArmPlant(base).accelerations_at(*state)
+    plant = ArmPlant(fr)
+    da = plant.accelerations_at(*state) - ArmPlant(base).accelerations_at(*state)
     f = flexible_mass_matrix(base, 0.1 - 0.3) @ da
-    expected = -0.1 * min(abs(w) / base.friction_regularisation_rad_per_s, 1.0) * np.sign(w)
+    v_reg = plant.numerics.friction_regularisation_rad_per_s
+    expected = -0.1 * min(abs(w) / v_reg, 1.0) * np.sign(w)
     assert np.allclose(f, [expected, 0.0, 0.0], atol=1e-12, rtol=0)
+
+
+def test_rigid_model_torque_is_vectorised_over_leading_axes():
+    """Arrays of states (shape (4, 5, 2)) give the same torques as one state at a time, bit for
+    bit, with parameters as rigid_parameters() gives them or as arrays broadcasting against the
+    states; a missing joint axis is refused."""
+    rng = np.random.default_rng(4)
+    p = rigid_parameters(PlantConfig())
+    q, qd, qdd = (rng.uniform(-3, 3, (4, 5, 2)) for _ in range(3))
+    qd[0, 0] = 0.0  # sgn(0) = 0
+    tau = rigid_model_torque(p, q, qd, qdd)
+    assert tau.shape == (4, 5, 2)
+    for i in range(4):
+        for j in range(5):
+            assert np.array_equal(tau[i, j], rigid_model_torque(p, q[i, j], qd[i, j], qdd[i, j]))
+    scaled = {k: v * np.linspace(0.5, 1.5, 5) for k, v in p.items()}
+    tau_s = rigid_model_torque(scaled, q, qd, qdd)
+    assert np.allclose(tau_s[:, 2], tau[:, 2], rtol=1e-15, atol=0)  # factor 1 at index 2
+    with pytest.raises(ValueError, match="trailing joint axis of length 2"):
+        rigid_model_torque(p, q[..., 0], qd[..., 0], qdd[..., 0])
+
+
+def test_the_planner_uses_the_plants_rigid_model():
+    """cosim.planner.rigid_torque is plant.rigid_model_torque with the FMU's parameter order."""
+    from cosim import planner
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.uniform(-3, 3, (50, 2)) for _ in range(3))
+    p = dict(zip(planner.PHI_NAMES, planner.NOMINAL_PHI))
+    assert np.array_equal(planner.rigid_torque(q, qd, qdd), rigid_model_torque(p, q, qd, qdd))
