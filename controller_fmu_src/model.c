@@ -39,6 +39,7 @@ static void predictor_input(const ModelData *d, PredictorInput *pi) {
     pi->y_e = d->y_e;
     pi->Ts = d->Ts;
     pi->latency = d->release_latency;
+    pi->subsample = d->release_subsample;
     for (int j = 0; j < 2; j++) {
         pi->Lambda[j] = d->gains.Lambda[j];
         pi->KD[j] = d->gains.KD[j];
@@ -136,7 +137,98 @@ static void start_throw(ModelData *d) {
     d->predictor_warned = 0;
     d->nonfinite_warned = 0;
     d->e_y_pred = 0.0;
+    d->release_delay = 0.0;
     d->t_R = d->startTime + d->k_r * d->Ts;
+}
+
+static void flex_model(const ModelData *d, const double phi[2][N_PHI], FlexModel *m) {
+    memcpy(m->phi, phi, sizeof m->phi);
+    m->k_belt = d->belt_stiffness;
+    m->d_belt = d->belt_damping;
+    m->J_rotor = d->rotor2_inertia;
+}
+
+static void observer_measurement(const ModelData *d, double y[OBS_MAX_MEAS]) {
+    y[0] = d->q_m[0];
+    y[1] = d->q_m[1];
+    y[2] = d->theta2_l;
+}
+
+/* The link state the predictions use: the observer's, or the motor encoders. */
+static void link_state(ModelData *d) {
+    d->q_obs[0] = d->obs_on ? d->obs_x[FX_TH1] : d->q_m[0];
+    d->q_obs[1] = d->obs_on ? d->obs_x[FX_TH2] : d->q_m[1];
+    d->omega_obs[0] = d->obs_on ? d->obs_x[FX_W1] : d->omega_m[0];
+    d->omega_obs[1] = d->obs_on ? d->obs_x[FX_W2] : d->omega_m[1];
+}
+
+/* The belt observer's gain (the initial estimates at the planned release configuration) and its
+   start at the measurement of exitInitializationMode. */
+static Status observer_init(ModelInstance *comp) {
+    ModelData *d = &comp->d;
+    char msg[400];
+    FlexModel m;
+    double y[OBS_MAX_MEAS];
+    d->obs_on = 0;
+    d->obs_warned = 0;
+    d->obs_traj.n = 0;
+    if (d->link_state_source == 0)
+        return StatusOK;
+    flex_model(d, (const double(*)[N_PHI])d->phi0, &m);
+    const int n_meas = d->link_state_source == 2 ? 3 : 2;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    if (!observer_gain(&m, c, d->Ts, n_meas, &d->obs_gain, msg, sizeof msg))
+        return fail(comp, "rotor2_inertia", d->rotor2_inertia, msg);
+    if (flex_substeps(&m, d->Ts) == 0)
+        return fail(comp, "belt_stiffness", d->belt_stiffness,
+                    "the belt observer needs more than 32 RK4 substeps per sample for this belt "
+                    "mode; lower belt_stiffness or Ts, or set link_state_source = 0");
+    observer_measurement(d, y);
+    observer_start(&m, n_meas, y, d->omega_m, d->obs_x);
+    d->obs_on = 1;
+    return StatusOK;
+}
+
+/* Stop the observer for the rest of the throw: the predictions use the motor encoders. */
+static void observer_stop(ModelInstance *comp, long long k, const char *why) {
+    ModelData *d = &comp->d;
+    d->obs_on = 0;
+    d->obs_traj.n = 0;
+    memset(d->obs_x, 0, sizeof d->obs_x); /* unused from now on; an FMU state stays finite */
+    if (d->obs_warned)
+        return;
+    d->obs_warned = 1;
+    instance_log(comp, StatusWarning, LOG_WARNING,
+                 "sample %lld: the belt observer stops (%s; M22 estimate %.6g, rotor2_inertia "
+                 "%.6g kg m^2): the predictions use the motor encoders from now on", k, why,
+                 d->phi[1][1], d->rotor2_inertia);
+}
+
+/* This sample's measurement into the observer; an overflow (absurd measurements) stops it. */
+static void observer_update(ModelInstance *comp, long long k) {
+    ModelData *d = &comp->d;
+    double y[OBS_MAX_MEAS];
+    observer_measurement(d, y);
+    observer_correct(&d->obs_gain, y, d->obs_x);
+    for (int i = 0; i < OBS_NX; i++) {
+        if (!isfinite(d->obs_x[i])) {
+            observer_stop(comp, k, "its state overflowed with the measurements");
+            return;
+        }
+    }
+}
+
+/* The observer over this sample with the torque just computed: its dense output is the
+   predictor's flexible start, its end the next prior. */
+static void observer_propagate(ModelInstance *comp, long long k) {
+    ModelData *d = &comp->d;
+    FlexModel m;
+    if (!d->obs_on)
+        return;
+    flex_model(d, (const double(*)[N_PHI])d->phi, &m);
+    if (!flex_propagate(&m, d->obs_x, d->ctl.tau, d->Ts, &d->obs_traj))
+        observer_stop(comp, k, "its model is not valid with the current estimates, or its "
+                      "state overflowed");
 }
 
 Status model_exit_initialization(ModelInstance *comp) {
@@ -150,29 +242,34 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     d->plan_ok = 1;
     start_throw(d);
+    if (observer_init(comp) != StatusOK) {
+        d->plan_ok = 0;
+        return StatusError;
+    }
     model_sample(comp, 0, 1);
     return StatusOK;
 }
 
-static void do_release(ModelInstance *comp, long long k, const char *why) {
+static void do_release(ModelInstance *comp, long long k, double delay, const char *why) {
     ModelData *d = &comp->d;
     d->released = 1;
     d->k_release = k;
     d->t_release = d->startTime + (double)k * d->Ts;
-    d->t_R = d->t_release;
+    d->release_delay = delay;
+    d->t_R = d->t_release + delay;
     instance_log(comp, StatusOK, LOG_EVENTS,
-                 "release at sample %lld (t = %.6g s, planned sample %d), predicted target error "
-                 "%.6g m: %s", k, d->t_release, d->k_r, d->e_y_pred, why);
+                 "release at sample %lld + %.6g s (t = %.9g s, planned sample %d), predicted "
+                 "target error %.6g m: %s", k, delay, d->t_R, d->k_r, d->e_y_pred, why);
 }
 
 static void apply_release(ModelInstance *comp, long long k, const ReleaseDecision *r) {
     ModelData *d = &comp->d;
     if (r->t_R_sample >= 0)
-        d->t_R = d->startTime + (double)r->t_R_sample * d->Ts;
+        d->t_R = d->startTime + (double)r->t_R_sample * d->Ts + r->t_R_delay;
     if (r->e_y_valid)
         d->e_y_pred = r->e_y;
     if (r->release != RELEASE_NOT_YET)
-        do_release(comp, k, release_reason_text(r->release));
+        do_release(comp, k, r->delay, release_reason_text(r->release));
 }
 
 static int stage_at(const Plan *p, double t) {
@@ -231,6 +328,27 @@ static void count_and_warn(ModelInstance *comp, long long k) {
                  d->ctl.tau_unsat[1], d->gains.tau_max[0], d->gains.tau_max[1]);
 }
 
+static void predictor_start(const ModelData *d, PredictorStart *st) {
+    for (int j = 0; j < 2; j++) {
+        st->q[j] = d->q_obs[j];
+        st->q_dot[j] = d->omega_obs[j];
+    }
+    st->flex = (d->obs_on && d->obs_traj.n > 0) ? &d->obs_traj : NULL;
+}
+
+/* Modes 0/1: the planned instant, with release_subsample t_r itself (the sample floor(t_r / Ts)
+   and the rest as the delay; on the grid to 1e-12 s the sample itself), else sample k_r. */
+static void planned_instant(const ModelData *d, long *k_rel, double *delay) {
+    *k_rel = d->k_r;
+    *delay = 0.0;
+    if (!d->release_subsample)
+        return;
+    *k_rel = (long)floor(d->plan.t_r / d->Ts + 1e-9);
+    *delay = d->plan.t_r - (double)*k_rel * d->Ts;
+    if (!(*delay > 1e-12) || !(*delay < d->Ts))
+        *delay = 0.0;
+}
+
 /* Mode 2 in the window (k <= k_last: the release comes at the latest there, and no sample
    before the release is fast-forwarded): predict, then decide. */
 static void modify_release(ModelInstance *comp, long k) {
@@ -238,6 +356,7 @@ static void modify_release(ModelInstance *comp, long k) {
     const long k0 = (long)d->k_r - d->n_mod_before;
     const long k_last = (long)d->k_r + d->n_mod_after;
     PredictorInput pi;
+    PredictorStart st;
     PredictorResult res;
     if (k < k0)
         return;
@@ -247,8 +366,8 @@ static void modify_release(ModelInstance *comp, long k) {
                      "release-time modification window: samples %ld .. %ld", k0, k_last);
     }
     predictor_input(d, &pi);
-    predict_release(&pi, &d->plan, (const double(*)[N_PHI])d->phi, d->q_m, d->omega_m, k, k_last,
-                    &res);
+    predictor_start(d, &st);
+    predict_release_time(&pi, &d->plan, (const double(*)[N_PHI])d->phi, &st, k, k_last, &res);
     if (!res.ok && !d->predictor_warned) {
         d->predictor_warned = 1;
         instance_log(comp, StatusWarning, LOG_WARNING,
@@ -259,24 +378,43 @@ static void modify_release(ModelInstance *comp, long k) {
     apply_release(comp, k, &r);
 }
 
+/* Modes 0/1: release at the planned instant, predicted from the link state as in mode 2. */
+static void planned_release(ModelInstance *comp, long k) {
+    ModelData *d = &comp->d;
+    PredictorInput pi;
+    PredictorStart st;
+    long k_rel;
+    double delay;
+    double e_y = 0.0;
+    planned_instant(d, &k_rel, &delay);
+    predictor_input(d, &pi);
+    predictor_start(d, &st);
+    const double(*phi)[N_PHI] = (const double(*)[N_PHI])(d->mode == 0 ? d->phi0 : d->phi);
+    const int valid = k >= k_rel && predict_target_error(&pi, &d->plan, phi, &st, k, delay, &e_y);
+    const ReleaseDecision r = release_decide_planned(k, k_rel, delay, valid, e_y);
+    apply_release(comp, k, &r);
+}
+
+/* Before the release the observer takes this sample's measurement first; the control law
+   stays on the motor encoders (the paper's). */
 void model_sample(ModelInstance *comp, long long k, int preview) {
     ModelData *d = &comp->d;
+    if (!preview && d->obs_on && !d->released)
+        observer_update(comp, k);
+    if (!d->released)
+        link_state(d);
     control(d, k, preview);
     if (preview)
         return;
     count_and_warn(comp, k);
     if (d->released)
         return;
+    observer_propagate(comp, k);
     if (d->mode == 2) {
         modify_release(comp, (long)k);
         return;
     }
-    PredictorInput pi;
-    double e_y = 0.0;
-    predictor_input(d, &pi);
-    const int valid = k >= d->k_r && target_error(&pi, d->q_m, d->omega_m, &e_y);
-    const ReleaseDecision r = release_decide_planned((long)k, d->k_r, valid, e_y);
-    apply_release(comp, k, &r);
+    planned_release(comp, (long)k);
 }
 
 /* After sample k, is every further sample with the same inputs the same as k? The throw is

@@ -7,6 +7,7 @@
 #include <stddef.h>
 
 #include "control.h"
+#include "observer.h"
 #include "planner.h"
 #include "predictor.h"
 #include "status.h"
@@ -17,13 +18,17 @@ typedef struct {
     /* parameters */
     int mode, n_est_stop, n_mod_before, n_mod_after;
     double Ts, l1, l2, g, x_e, y_e, t_t, t_c, T_dec, theta0[2], x_r, y_r;
-    double release_latency;       /* s, the object leaves this long after the release sample */
+    double release_latency;       /* s, the object leaves this long after the release command */
+    int release_subsample;        /* 1: the release command between samples (release_delay) */
+    int link_state_source;        /* 0 motor encoders, 1 belt observer, 2 + link encoder */
+    double belt_stiffness, belt_damping, rotor2_inertia;  /* the observer's belt model */
     int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
     ControlGains gains;
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
     double q_m[2], omega_m[2];
+    double theta2_l;              /* input: link-side encoder of link 2 (link_state_source 2) */
     /* plan (calculated parameters) */
     Plan plan;
     int plan_ok, k_r;
@@ -43,6 +48,13 @@ typedef struct {
     double qd[2], qd_dot[2], qd_ddot[2];
     ControlOutput ctl;
     int stage, saturated, estimating;
+    double release_delay;         /* s after t_release: the release command */
+    double q_obs[2], omega_obs[2];  /* the link state the predictions use */
+    /* belt observer (link_state_source >= 1): state, gain, this sample's propagation */
+    double obs_x[OBS_NX];
+    ObserverGain obs_gain;
+    FlexTrajectory obs_traj;
+    int obs_on, obs_warned;
 } ModelData;
 
 typedef struct ModelInstance ModelInstance;

@@ -39,7 +39,8 @@ int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau
     const double w2 = x[FX_W2];
     const double rel = w2 - w1;
     const double belt = m->k_belt * (x[FX_PHI] - x[FX_TH2]) + m->d_belt * (x[FX_WPHI] - w2);
-    const double elbow = m->phi[1][3] * rel + m->phi[1][4] * sgn(rel); /* reaction acts on link 1 */
+    /* the elbow's friction; its reaction acts on link 1 */
+    const double elbow = m->phi[1][3] * rel + m->phi[1][4] * sgn(rel);
     const double g1 = tau[0] + M12 * s * w2 * w2 - m->phi[0][3] * w1 - m->phi[0][4] * sgn(w1)
                       - m->phi[0][2] * cos(x[FX_TH1]) + elbow + x[FX_F1];
     const double g2 = belt - M12 * s * w1 * w1 - elbow - m->phi[1][2] * cos(x[FX_TH2]) + x[FX_F2];
@@ -232,8 +233,9 @@ static const int MEAS_INDEX[OBS_MAX_MEAS] = { FX_TH1, FX_PHI, FX_TH2 };
 
 /* One step of the Riccati recursion P <- Phi (P - K H P) Phi^T + Qd; returns 0 if S is singular,
    writes K = P H^T S^-1 (of the P passed in). */
-static int riccati_step(int nm, const double Phi[OBS_NX * OBS_NX], const double Qd[OBS_NX * OBS_NX],
-                        double P[OBS_NX * OBS_NX], double K[OBS_NX][OBS_MAX_MEAS]) {
+static int riccati_step(int nm, const double Phi[OBS_NX * OBS_NX],
+                        const double Qd[OBS_NX * OBS_NX], double P[OBS_NX * OBS_NX],
+                        double K[OBS_NX][OBS_MAX_MEAS]) {
     enum { N = OBS_NX };
     double S[9], Si[9], Pp[N * N], T[N * N];
     const double r = OBS_ENCODER_SD * OBS_ENCODER_SD;

@@ -11,7 +11,7 @@
 
 #define FLEX_NX 6             /* theta1, theta2, phi_m2 (rad), omega1, omega2, omega_m2 (rad/s) */
 #define OBS_NX 8              /* FLEX_NX + bias torques on link 1 and link 2 (N m) */
-#define OBS_MAX_MEAS 3        /* theta1_m, phi_m2 (motor encoders) [+ theta2 from a link encoder] */
+#define OBS_MAX_MEAS 3        /* theta1_m, phi_m2 (motor encoders) [+ theta2_l, link encoder] */
 #define FLEX_MAX_SUBSTEPS 32  /* RK4 substeps per propagation; more means the belt is too stiff */
 #define FLEX_STEP_RHO 1.0     /* substep h chosen so that the belt mode's |lambda| h <= this */
 #define OBS_MAX_ITER 10000    /* Riccati iterations for the steady-state gain */

@@ -56,7 +56,7 @@ int target_error(const PredictorInput *in, const double q[2], const double q_dot
 int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const double q[2],
                    double A[16]);
 
-/* Choose the release instant at sample k among the instants t_k + tau, 0 <= tau <= (k_last - k) Ts:
+/* Choose the release instant at sample k among t_k + tau, 0 <= tau <= (k_last - k) Ts:
    with in->subsample = 0 the samples n = k .. k_last (smallest |e_y|, first on ties: the paper);
    with in->subsample = 1 the earliest instant where the predicted e_y crosses zero, else the
    instant of the smallest |e_y| (a bounded search between the samples). The hand state of an

@@ -6,18 +6,22 @@ static ReleaseDecision hold(void) {
     ReleaseDecision d;
     d.release = RELEASE_NOT_YET;
     d.t_R_sample = -1;
+    d.t_R_delay = 0.0;
+    d.delay = 0.0;
     d.e_y_valid = 0;
     d.e_y = 0.0;
     return d;
 }
 
-ReleaseDecision release_decide_planned(long k, long k_r, int e_y_now_valid, double e_y_now) {
+ReleaseDecision release_decide_planned(long k, long k_rel, double delay, int e_y_valid,
+                                       double e_y) {
     ReleaseDecision d = hold();
-    if (k < k_r)
+    if (k < k_rel)
         return d;
     d.release = RELEASE_PLANNED;
-    d.e_y_valid = e_y_now_valid;
-    d.e_y = e_y_now;
+    d.delay = (k == k_rel) ? delay : 0.0;
+    d.e_y_valid = e_y_valid;
+    d.e_y = e_y;
     return d;
 }
 
@@ -39,10 +43,12 @@ ReleaseDecision release_decide(long k, long k_r, long k_last, const PredictorRes
     }
     if (res->best >= 0) {
         d.t_R_sample = res->best;
+        d.t_R_delay = res->delay;
         d.e_y_valid = 1;
         d.e_y = res->e_y;
         if (res->best == k) {
             d.release = RELEASE_BEST;
+            d.delay = res->delay;
             return d;
         }
     }
@@ -60,7 +66,7 @@ const char *release_reason_text(ReleaseReason reason) {
     case RELEASE_NO_PREDICTION:
         return "planned sample (no prediction)";
     case RELEASE_BEST:
-        return "smallest predicted |e_y| among the candidates";
+        return "smallest predicted |e_y| (between samples: its earliest zero)";
     case RELEASE_WINDOW_END:
         return "end of the window";
     default:

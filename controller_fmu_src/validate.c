@@ -255,6 +255,14 @@ static int outputs_problem(const ModelData *d, char *msg, size_t len) {
                 return 1;
         }
     }
+    for (int j = 0; j < 2; j++) {
+        snprintf(name, sizeof name, "q_obs[%d]", j);
+        if (finite_problem(name, d->q_obs[j], msg, len))
+            return 1;
+        snprintf(name, sizeof name, "omega_obs[%d]", j);
+        if (finite_problem(name, d->omega_obs[j], msg, len))
+            return 1;
+    }
     return finite_problem("e_y_pred", d->e_y_pred, msg, len) ||
            finite_problem("t_R", d->t_R, msg, len) ||
            flag_problem("saturated", d->saturated, 1, msg, len) ||
@@ -357,10 +365,80 @@ static int time_problem(const ModelData *d, char *msg, size_t len) {
     return 0;
 }
 
+/* The sample of the planned release in modes 0/1 (model.c, planned_instant). */
+static long long planned_sample(const ModelData *d) {
+    if (!d->release_subsample)
+        return d->k_r;
+    return (long long)floor(d->plan.t_r / d->Ts + 1e-9);
+}
+
+static int gains_equal(const ObserverGain *a, const ObserverGain *b) {
+    int same = a->n_meas == b->n_meas && a->iterations == b->iterations;
+    for (int i = 0; i < OBS_NX; i++) {
+        for (int j = 0; j < OBS_MAX_MEAS; j++) {
+            same = same && a->K[i][j] == b->K[i][j];
+        }
+    }
+    return same;
+}
+
+/* The observer's state, gain and dense output: finite, sized as link_state_source says, the gain
+   the one exitInitializationMode computes. */
+static int observer_problem(const ModelData *d, char *msg, size_t len) {
+    ObserverGain g;
+    FlexModel m;
+    char why[400];
+    const FlexTrajectory *t = &d->obs_traj;
+    if (flag_problem("obs_on", d->obs_on, 1, msg, len) ||
+        flag_problem("obs_warned", d->obs_warned, 1, msg, len))
+        return 1;
+    if (d->link_state_source == 0 && d->obs_on)
+        PROBLEM("field obs_on = 1 although link_state_source = 0");
+    if (d->link_state_source == 0)
+        return 0;
+    memcpy(m.phi, d->phi0, sizeof m.phi);
+    m.k_belt = d->belt_stiffness;
+    m.d_belt = d->belt_damping;
+    m.J_rotor = d->rotor2_inertia;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    const int n_meas = d->link_state_source == 2 ? 3 : 2;
+    const int gain_ok = observer_gain(&m, c, d->Ts, n_meas, &g, why, sizeof why);
+    if (!gain_ok || !gains_equal(&g, &d->obs_gain))
+        PROBLEM("field obs_gain is not the observer gain of the parameters");
+    for (int i = 0; i < OBS_NX; i++) {
+        if (!isfinite(d->obs_x[i]))
+            PROBLEM("field obs_x[%d] = %g is not finite", i, d->obs_x[i]);
+    }
+    const int covers = t->n == 0 || fabs(t->n * t->h - d->Ts) <= 1e-12;
+    if (t->n < 0 || t->n > FLEX_MAX_SUBSTEPS || !covers)
+        PROBLEM("field obs_traj (%d substeps of %g s) does not cover one sample", t->n, t->h);
+    for (int i = 0; i <= t->n; i++) {
+        for (int j = 0; j < FLEX_NX; j++) {
+            if (!isfinite(t->x[i][j]) || !isfinite(t->xdot[i][j]))
+                PROBLEM("field obs_traj node %d is not finite", i);
+        }
+    }
+    return 0;
+}
+
+static int delay_problem(const ModelData *d, char *msg, size_t len) {
+    if (!(d->release_delay >= 0.0 && d->release_delay < d->Ts))
+        PROBLEM("field release_delay = %g is out of [0, Ts)", d->release_delay);
+    if (d->release_delay != 0.0 && (!d->released || !d->release_subsample))
+        PROBLEM("field release_delay = %g is not 0 although released = %d, release_subsample = %d",
+                d->release_delay, d->released, d->release_subsample);
+    if (d->released && d->t_R != d->t_release + d->release_delay)
+        PROBLEM("field t_R = %.17g is not t_release + release_delay = %.17g after the release",
+                d->t_R, d->t_release + d->release_delay);
+    return 0;
+}
+
 static int release_problem(const ModelData *d, char *msg, size_t len) {
-    const long long k_first = d->mode == 2 ? (long long)d->k_r - d->n_mod_before : d->k_r;
-    const long long k_last = d->mode == 2 ? (long long)d->k_r + d->n_mod_after : d->k_r;
-    if (flag_problem("released", d->released, 1, msg, len))
+    const long long k_plan = planned_sample(d);
+    const long long k_first = d->mode == 2 ? (long long)d->k_r - d->n_mod_before : k_plan;
+    const long long k_last = d->mode == 2 ? (long long)d->k_r + d->n_mod_after : k_plan;
+    if (flag_problem("released", d->released, 1, msg, len) || delay_problem(d, msg, len) ||
+        observer_problem(d, msg, len))
         return 1;
     if (!d->released) {
         if (d->k_release != -1)
@@ -379,9 +457,6 @@ static int release_problem(const ModelData *d, char *msg, size_t len) {
     if (d->t_release != t_release)
         PROBLEM("field t_release = %.17g is not the time of sample k_release = %lld",
                 d->t_release, d->k_release);
-    if (d->t_R != t_release)
-        PROBLEM("field t_R = %.17g is not t_release = %.17g after the release", d->t_R,
-                t_release);
     return 0;
 }
 

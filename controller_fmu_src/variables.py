@@ -34,6 +34,7 @@ TYPES = ("Real", "Integer", "Boolean")
 UNITS = {"s": {"s": 1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
          "rad/s2": {"rad": 1, "s": -2}, "1/s": {"s": -1}, "m/s2": {"m": 1, "s": -2},
          "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+         "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
          "kg.m2": {"kg": 1, "m": 2}, "s4/rad2": {"s": 4, "rad": -2}, "1/(N.m)": {"kg": -1, "m": -2, "s": 2},
          "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}}
 CAUSALITIES = ("parameter", "input", "output", "calculatedParameter")
@@ -204,9 +205,9 @@ ROWS: list[Var] = [
     calc("tau_plan_max2", R, "N.m", "tau_plan_max[1]",
          "Max |tau2| of the planned trajectory with the initial estimates (Eq. 3)"),
     # appended after the first release (value references are never reused or moved)
-    par("release_latency", R, "s", 0.0, "release_latency", "Release latency the predictor allows for: "
-        "the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)",
-        min=0.0, max=0.05),
+    par("release_latency", R, "s", 0.002, "release_latency", "Latency of the hand: the object leaves "
+        "this long after the release command; every prediction, in every mode, takes the hand state "
+        "then (0: the paper's predictor, Eq. 20-21)", min=0.0, max=0.05),
     par("release_on_grid", I, "", PAPER, "release_on_grid", "Release on the sample grid: 0 plan with t_t "
         "and t_c as given (a warning when t_r is not a multiple of Ts), 1 move t_c, 2 move t_t so that "
         "t_r lands on the sample of t_r_target", min=0, max=2),
@@ -216,6 +217,30 @@ ROWS: list[Var] = [
     calc("t_t_plan", R, "s", "t_t_plan", "Total task time the plan used (t_t, moved with release_on_grid = 2)"),
     calc("t_c_plan", R, "s", "t_c_plan",
          "Half length of the release stage the plan used (t_c, moved with release_on_grid = 1)"),
+    # the release between samples and the belt observer (docs/design.md section 6)
+    par("release_subsample", I, "", 1, "release_subsample", "1: the release command is an instant "
+        "between samples, release_delay after the sample at which release rises (mode 2: chosen in "
+        "the window; modes 0, 1: the planned t_r itself); 0: at samples only (the paper)",
+        min=0, max=1),
+    par("link_state_source", I, "", 1, "link_state_source", "Link state of the predictions: 0 the "
+        "motor encoders (the paper), 1 the belt observer (motor encoders, torques, belt model), 2 the "
+        "belt observer that also reads the link-side encoder theta2_l", min=0, max=2),
+    par("belt_stiffness", R, "N.m/rad", 400.0, "belt_stiffness", "Belt model of the observer: "
+        "torsional stiffness between motor 2 and link 2", min=0.0, max=1e6, gt=True),
+    par("belt_damping", R, "N.m.s/rad", 0.1, "belt_damping", "Belt model of the observer: damping "
+        "on the twist rate", min=0.0, max=1e3),
+    par("rotor2_inertia", R, "kg.m2", 0.01, "rotor2_inertia", "Belt model of the observer: inertia "
+        "of the rotor of motor 2 behind the belt (a part of M22; below phi2_M22_0)", min=0.0,
+        max=10.0, gt=True),
+    inp("theta2_l", "rad", "theta2_l", "Link-side encoder angle of link 2 (absolute theta2), read "
+        "with link_state_source = 2"),
+    out("release_delay", R, "s", "release_delay", "The hand is commanded open this long after the "
+        "sample at which release rose (t_release), 0 <= release_delay < Ts; 0 before release"),
+    out("theta1_obs", R, "rad", "q_obs[0]", "Link angle 1 the predictions use (the observer's, or "
+        "the motor encoder's); frozen at release"),
+    out("theta2_obs", R, "rad", "q_obs[1]", "Link angle 2 the predictions use; frozen at release"),
+    out("omega1_obs", R, "rad/s", "omega_obs[0]", "Link rate 1 the predictions use; frozen at release"),
+    out("omega2_obs", R, "rad/s", "omega_obs[1]", "Link rate 2 the predictions use; frozen at release"),
 ]
 
 

@@ -33,7 +33,7 @@ from cosim.master import ESTIMATES
 PRESETS = {
     "nominal": {"mode": 0},
     "adaptive": {"mode": 1},
-    "paper": {"mode": 2},
+    "paper": {"mode": 2, "release_subsample": 0, "release_latency": 0.0, "link_state_source": 0},
     "proposed": {"mode": 2},
 }
 

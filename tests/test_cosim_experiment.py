@@ -64,9 +64,13 @@ def test_release_time_reported_equals_the_release_edge_in_the_trace(controller, 
     release = result.column("release")
     edges = np.flatnonzero(np.diff(np.r_[0.0, release]) > 0.5)
     assert len(edges) == 1, "release must rise exactly once"
-    assert result.column("time")[edges[0]] == pytest.approx(result.release_time, abs=1e-12)
-    assert result.column("t_release")[-1] == pytest.approx(result.release_time, abs=1e-12)
-    # the plant's object leaves the hand at that sample (plus its mechanical latency)
+    # the command instant is the edge's sample plus the FMU's release_delay (0 <= delay < Ts)
+    delay = result.column("release_delay")[edges[0]]
+    assert 0.0 <= delay < 0.006
+    assert result.column("time")[edges[0]] + delay == pytest.approx(result.release_time, abs=1e-12)
+    assert result.column("t_release")[-1] == pytest.approx(result.column("time")[edges[0]], abs=1e-12)
+    # the plant commands the release then; the object leaves its mechanical latency later
+    assert result.flight["release_command_time"] == pytest.approx(result.release_time, abs=1e-12)
     assert result.flight["release_time"] >= result.release_time - 1e-12
 
 

@@ -174,15 +174,25 @@ def test_a_step_of_m_samples_performs_m_samples(fmu_file):
         assert a.t == b.t
 
 
-def test_time_is_start_time_plus_n_Ts(fmu_file):
-    """startTime 1.5 s: the release happens at startTime + k_r Ts and doStep points follow the grid
-    without drift over 400 samples."""
-    with Controller(fmu_file, {"mode": 0}, start_time=1.5) as c:
-        k_r = c.get("k_r_plan")
+@pytest.mark.parametrize("subsample", [0, 1])
+def test_time_is_start_time_plus_n_Ts(fmu_file, subsample):
+    """startTime 1.5 s, a plan off the sample grid: the release happens at startTime + k_r Ts, or
+    with release_subsample at the planned instant startTime + t_r_plan itself (release_delay
+    after the sample before it), and doStep points follow the grid without drift over 400
+    samples."""
+    with Controller(fmu_file, {"mode": 0, "release_on_grid": 0, "release_subsample": subsample},
+                    start_time=1.5) as c:
+        k_r, t_r = c.get("k_r_plan"), c.get("t_r_plan")
+        assert abs(t_r - k_r * 0.006) > 1e-6
         for k in range(400):
             c.slave.doStep(1.5 + k * 0.006, 0.006)
             c.k += 1
-        assert c.get("t_release") == pytest.approx(1.5 + k_r * 0.006, abs=1e-12)
+        if subsample:
+            assert c.get("t_release") == pytest.approx(1.5 + math.floor(t_r / 0.006) * 0.006, abs=1e-12)
+            assert c.get("t_release") + c.get("release_delay") == pytest.approx(1.5 + t_r, abs=1e-12)
+        else:
+            assert c.get("t_release") == pytest.approx(1.5 + k_r * 0.006, abs=1e-12)
+            assert c.get("release_delay") == 0.0
 
 
 def test_simulate_fmu_runs_the_default_experiment(fmu_file):

@@ -22,14 +22,15 @@ PAPER_54 = {"release_on_grid": 2, "t_r_target": 0.324}
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("extra,k", [({}, 51), (PAPER_54, 54)], ids=["defaults", "paper_54"])
 def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k):
-    """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters),
-    every log category on: no message of status Warning or worse, the planned and the actual
-    release at k Ts exactly; the log says where the release was put."""
+    """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters,
+    the paper's predictor), every log category on: no message of status Warning or worse, the
+    planned and the actual release at k Ts exactly; the log says where the release was put."""
     from cosim.master import ControllerFMU, run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
+    from cosim.runner import PRESETS
     scenario = load_scenario()
-    params = {**scenario.controller_parameters(2), **extra}
+    params = {**scenario.controller_parameters(PRESETS["paper"]), **extra}
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
         ctl.slave.setDebugLogging(True, [])
         result = run_throw(ctl, ArmPlant(scenario.plant), params)

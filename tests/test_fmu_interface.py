@@ -24,13 +24,16 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    "Lambda1", "Lambda2", "KD1", "KD2",
                    "gamma1_M12", "gamma1_M11", "gamma1_Mg1", "gamma1_D1", "gamma1_F1",
                    "gamma2_M12", "gamma2_M22", "gamma2_Mg2", "gamma2_D2", "gamma2_F2",
-                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency", "t_r_target"]
-PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid"]
-INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m"]
+                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency", "t_r_target",
+                   "belt_stiffness", "belt_damping", "rotor2_inertia"]
+PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "release_subsample",
+                  "link_state_source"]
+INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m", "theta2_l"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
                     "e1", "e2", "e1_dot", "e2_dot", "tau_f1", "tau_f2",
                     "phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
-                    "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release"],
+                    "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release",
+                    "release_delay", "theta1_obs", "theta2_obs", "omega1_obs", "omega2_obs"],
            "Integer": ["stage", "sat_count"], "Boolean": ["release", "saturated", "estimating"]}
 CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
                        "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"],
@@ -42,7 +45,11 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "phi1_D1_0": 0.04, "phi1_F1_0": 0.08, "phi2_M12_0": 0.043250688, "phi2_M22_0": 0.040776874666667,
             "phi2_Mg2_0": 1.39568832, "phi2_D2_0": 0.04, "phi2_F2_0": 0.08,
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
-            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0,
+            "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4,
+            # the extensions of docs/design.md section 6, all on: a 2 ms solenoid, the release
+            # between samples, the belt observer with the plant's nominal belt
+            "release_latency": 0.002, "release_subsample": 1, "link_state_source": 1,
+            "belt_stiffness": 400.0, "belt_damping": 0.1, "rotor2_inertia": 0.01,
             # the paper scenario's release on the grid: t_c moved onto the nearest sample (51 Ts)
             "release_on_grid": 1, "t_r_target": 0.0}
 

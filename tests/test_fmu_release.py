@@ -15,6 +15,9 @@ from scipy.linalg import expm
 from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}
+# the paper's predictor: release at samples, no latency, the motor encoders (the FMU's defaults
+# switch on the extensions of docs/design.md section 6, tested in test_fmu_subsample.py)
+PAPER = {"release_subsample": 0, "release_latency": 0.0, "link_state_source": 0}
 L1 = L2 = 0.304
 G, XE, YE = 9.81, -2.0, 0.5
 LAM = np.array([20.0, 20.0])
@@ -83,7 +86,7 @@ def rises_once(release):
 def test_release_once_at_the_planned_sample_in_modes_0_and_1(fmu_file, t_c_grid, mode):
     """Modes 0 and 1: release rises exactly once, at k_r_plan; t_release = k_r Ts; e_y_pred is the
     target error predicted from the measured state at that sample, then frozen."""
-    r = closed_loop(fmu_file, dict(WRONG, mode=mode, t_c=t_c_grid), n_samples=60)
+    r = closed_loop(fmu_file, dict(WRONG, **PAPER, mode=mode, t_c=t_c_grid), n_samples=60)
     k_r = r["k_r"]
     assert k_r == 51
     k_rel = rises_once(r["release"])
@@ -104,7 +107,7 @@ def test_mode_2_releases_where_the_predictor_says(fmu_file, t_c_grid, gain_scale
     chooses itself (or the last of the window); before the window t_R is the planned sample time.
     Smaller adaptation gains leave larger tracking errors, so the chosen sample moves (here 51, 52,
     53)."""
-    params = dict(WRONG, mode=2, t_c=t_c_grid)
+    params = dict(WRONG, **PAPER, mode=2, t_c=t_c_grid)
     for n in ESTIMATES:
         params["gamma" + n[3:]] = DEFAULT_GAMMA.get(n[5:], 1e-3) * gain_scale
     r = closed_loop(fmu_file, params, n_samples=60)
@@ -135,7 +138,7 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     2-4 cm, the 9 mm per ms of release timing of SPEC.md section 4."""
     from cosim.planner import plan_throw
     latency = 0.003
-    params = dict(WRONG, mode=2, t_c=t_c_grid, release_latency=latency)
+    params = dict(WRONG, **dict(PAPER, release_latency=latency), mode=2, t_c=t_c_grid)
     for n in ESTIMATES:
         params["gamma" + n[3:]] = DEFAULT_GAMMA.get(n[5:], 1e-3) * 0.1
     r = closed_loop(fmu_file, params, n_samples=60)

@@ -122,6 +122,9 @@ int main(void) {
     F("phi", phi[0][1]) F("plan.t_r", plan.t_r) F("k_r", k_r) F("sat_count", sat_count)
     F("tau", ctl.tau[0]) F("plan_ok", plan_ok) F("t_t_plan", t_t_plan) F("mode", mode)
     F("tau_plan_max", tau_plan_max[1]) F("theta1_m", q_m[0]) F("window_logged", window_logged)
+    F("release_delay", release_delay) F("obs_on", obs_on) F("obs_x", obs_x[4])
+    F("obs_gain", obs_gain.K[1][1]) F("obs_traj.n", obs_traj.n) F("obs_traj.x", obs_traj.x[1][4])
+    F("q_obs", q_obs[1])
     return 0;
 }
 """
@@ -169,9 +172,16 @@ EDITS = [
     ("tau_plan_max", "d", 0.0, "tau_plan_max"),
     ("theta1_m", "d", math.inf, "input theta1_m"),
     ("window_logged", "i", 3, "window_logged"),
+    ("release_delay", "d", 0.001, "release_delay"),           # a delay before the release
+    ("obs_on", "i", 2, "obs_on"),
+    ("obs_x", "d", math.inf, "obs_x[4]"),
+    ("obs_gain", "d", 0.5, "obs_gain"),                        # not the gain of the parameters
+    ("obs_traj.n", "i", 40, "obs_traj"),                      # more substeps than the array holds
+    ("obs_traj.x", "d", math.nan, "obs_traj"),
+    ("q_obs", "d", math.nan, "q_obs[1]"),
 ]
-AFTER_RELEASE = [("k_release", "q", 3, "k_release"), ("t_release", "d", 0.3, "t_release"),
-                 ("released", "i", 0, "released")]
+AFTER_RELEASE = [("k_release", "q", 3, "k_release"), ("t_release", "d", 0.25, "t_release"),
+                 ("released", "i", 0, "released"), ("release_delay", "d", 0.0065, "release_delay")]
 
 
 def _edited(blob: bytes, layout: dict, field: str, fmt: str, value) -> bytes:

@@ -19,6 +19,7 @@ from cosim.scenario import load_scenario
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 # parameters that must be strictly positive: the XML can only say min="0", the setter refuses 0 too
 STRICT = {"Ts", "l1", "l2", "t_t", "t_c", "Lambda1", "Lambda2", "KD1", "KD2", "tau_max1", "tau_max2",
+          "belt_stiffness", "rotor2_inertia",
           *[f"gamma1_{n}" for n in ("M12", "M11", "Mg1", "D1", "F1")],
           *[f"gamma2_{n}" for n in ("M12", "M22", "Mg2", "D2", "F2")]}
 
@@ -57,7 +58,7 @@ def test_nan_and_inf_are_refused_for_every_real_parameter_and_input(version):
         _in_init(ctl)
         names = [v.name for v in ctl.model_description.modelVariables
                  if v.causality in ("parameter", "input") and v.type in ("Real", "Float64")]
-        assert len(names) == 47
+        assert len(names) == 51
         for name in names:
             before = _get(ctl, name)
             for bad in (math.nan, math.inf, -math.inf):
@@ -138,7 +139,7 @@ def test_both_descriptions_declare_the_same_ranges():
     assert r2["mode"] == ("0", "2", "2") and float(r2["Ts"][0]) == 0 and r2["n_mod_after"][0] == "0"
     assert set(r2) == STRICT | {"g", "T_dec", "lambda_pen1", "lambda_pen2", "mode", "n_est_stop",
                                 "n_mod_before", "n_mod_after", "release_latency", "release_on_grid",
-                                "t_r_target"}
+                                "t_r_target", "release_subsample", "link_state_source", "belt_damping"}
 
 
 @pytest.mark.parametrize("version", [2, 3])
