@@ -2,8 +2,11 @@
 
 Prints
   * the median ns of one control sample in C (model.c without the FMI shell, compiled here with
-    the FMU's flags), for ordinary samples and for samples in the release window, where the
-    predictor computes expm of the 4x4 error dynamics and scans up to 9 candidates;
+    the FMU's flags), replaying the measured inputs of a co-simulated throw, for ordinary samples
+    and for samples in the release window, with the paper's predictor (expm of the 4x4 error
+    dynamics, up to 9 candidates) and with the release between samples, the latency and the belt
+    observer (which propagates its flexible-arm model every sample); and the time of
+    exitInitializationMode in C (with the observer: its Kalman gain);
   * the median us of one fmpy cycle setReal(4 inputs) + doStep + getReal(tau1, tau2), through
     FMU2Slave's methods and through its raw ctypes functions (what cosim.master uses);
   * the median ms of exitInitializationMode with release_on_grid = 0, 1, 2 (the search for the
@@ -33,6 +36,8 @@ DRIVER = r"""
 #include <time.h>
 #include "instance.h"
 
+#define MAX_SAMPLES 1000
+
 static double now_ns(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -44,15 +49,37 @@ static int cmp(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
+static void measure(ModelData *d, const double in[5]) {
+    d->q_m[0] = in[0];
+    d->q_m[1] = in[1];
+    d->omega_m[0] = in[2];
+    d->omega_m[1] = in[3];
+    d->theta2_l = in[4];
+}
+
+/* argv: reps, t_c, release_subsample, release_latency, link_state_source; stdin: the inputs of
+   a co-simulated throw, 5 per line (theta1_m, theta2_m, omega1_m, omega2_m, theta2_l). */
 int main(int argc, char **argv) {
-    const int reps = argc > 1 ? atoi(argv[1]) : 2000;
-    const double t_c = argc > 2 ? atof(argv[2]) : 0.05;
+    static double in[MAX_SAMPLES][5];
+    int n_in = 0;
+    while (n_in < MAX_SAMPLES && scanf("%lf %lf %lf %lf %lf", &in[n_in][0], &in[n_in][1],
+                                      &in[n_in][2], &in[n_in][3], &in[n_in][4]) == 5)
+        n_in++;
+    if (argc != 6) { fprintf(stderr, "usage: reps t_c subsample latency source < inputs\n"); return 2; }
+    const int reps = atoi(argv[1]);
     ModelInstance comp;
     memset(&comp, 0, sizeof comp);
     model_set_defaults(&comp.d);
-    comp.d.t_c = t_c;
+    comp.d.t_c = atof(argv[2]);
+    comp.d.release_on_grid = 0;
+    comp.d.release_subsample = atoi(argv[3]);
+    comp.d.release_latency = atof(argv[4]);
+    comp.d.link_state_source = atoi(argv[5]);
     comp.d.state = InitializationMode;
+    measure(&comp.d, in[0]);
+    double t_init = now_ns();
     if (model_exit_initialization(&comp) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
+    t_init = now_ns() - t_init;
     const ModelData start = comp.d;
     const long k0 = comp.d.k_r - comp.d.n_mod_before;
     double *ordinary = malloc(sizeof(double) * reps), *window = malloc(sizeof(double) * reps);
@@ -60,18 +87,15 @@ int main(int argc, char **argv) {
     volatile double sink = 0.0;
     for (int r = 0; r < reps; r++) {
         comp.d = start;
-        /* measured state = reference of the previous sample plus a small offset: realistic errors */
         double t0 = now_ns();
         for (long k = 0; k < k0; k++) {
-            comp.d.q_m[0] = comp.d.qd[0] - 1e-3; comp.d.q_m[1] = comp.d.qd[1] + 2e-3;
-            comp.d.omega_m[0] = comp.d.qd_dot[0] - 0.02; comp.d.omega_m[1] = comp.d.qd_dot[1] + 0.03;
+            measure(&comp.d, in[k]);
             model_sample(&comp, k, 0);
         }
         double t1 = now_ns();
         long k = k0;
-        for (; !comp.d.released; k++) {
-            comp.d.q_m[0] = comp.d.qd[0] - 1e-3; comp.d.q_m[1] = comp.d.qd[1] + 2e-3;
-            comp.d.omega_m[0] = comp.d.qd_dot[0] - 0.02; comp.d.omega_m[1] = comp.d.qd_dot[1] + 0.03;
+        for (; !comp.d.released && k < n_in; k++) {
+            measure(&comp.d, in[k]);
             model_sample(&comp, k, 0);
         }
         double t2 = now_ns();
@@ -82,14 +106,32 @@ int main(int argc, char **argv) {
     }
     qsort(ordinary, reps, sizeof(double), cmp);
     qsort(window, reps, sizeof(double), cmp);
-    printf("%.1f %.1f %ld %ld %g\n", ordinary[reps / 2], window[reps / 2], k0, n_window, (double)sink * 0.0);
+    printf("%.1f %.1f %ld %ld %.1f %d %g\n", ordinary[reps / 2], window[reps / 2], k0, n_window,
+           t_init / 1e3, comp.d.obs_on, (double)sink * 0.0);
     free(ordinary); free(window);
     return 0;
 }
 """
+# the C driver's configurations: release_subsample, release_latency, link_state_source
+CONFIGS = {"the paper's predictor": (0, 0.0, 0), "all three (the FMU's defaults)": (1, 0.002, 1),
+           "all three, link encoder input": (1, 0.002, 2)}
 
 
-def bench_c(t_c: float) -> tuple[float, float, int, int]:
+def recorded_inputs(fmu: Path, t_c: float) -> str:
+    """The measured inputs of throw 0 of the paper experiment's disturbed plant (encoder counts
+    and noise) and the plant's true theta2 as the link encoder, one line per sample: what the C
+    driver replays."""
+    from cosim import master, runner
+    from cosim.scenario import load_scenario
+    scenario = load_scenario()
+    params = scenario.controller_parameters({"mode": 2, "release_on_grid": 0, "t_c": t_c})
+    with master.ControllerFMU(fmu) as ctl:
+        result = master.run_throw(ctl, runner.make_plant(scenario, 1, 0), params)
+    rows = zip(*(result.column(n) for n in (*master.INPUTS, "theta2")))
+    return "\n".join(" ".join(repr(float(v)) for v in r) for r in rows) + "\n"
+
+
+def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000) -> tuple:
     from cosim.fmu import builder
     b = builder()
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,8 +145,9 @@ def bench_c(t_c: float) -> tuple[float, float, int, int]:
         cc = shlex.split(os.environ.get("CC", "cc"))
         flags = [f for f in b.CFLAGS if f not in ("-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L")]
         subprocess.run(cc + flags + incs + ["-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
-        out = subprocess.run([str(exe), "3000", repr(t_c)], capture_output=True, text=True, check=True).stdout.split()
-    return float(out[0]), float(out[1]), int(out[2]), int(out[3])
+        args = [str(exe), str(reps), repr(t_c), *(repr(v) for v in config)]
+        out = subprocess.run(args, input=inputs, capture_output=True, text=True, check=True).stdout.split()
+    return float(out[0]), float(out[1]), int(out[2]), int(out[3]), float(out[4]), int(out[5])
 
 
 def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]:
@@ -168,14 +211,19 @@ def main() -> int:
 
     fmu = build_fmu()
     t_c = scenario_on_grid(fmu, k=51)
-    runs = [bench_c(t_c) for _ in range(5)]
-    ordinary = statistics.median(r[0] for r in runs)
-    window = statistics.median(r[1] for r in runs)
-    k0, n_window = runs[0][2], runs[0][3]
-    print("C, one control sample (model.c, -O2), median of 5 runs x 3000 throws:")
-    print(f"  ordinary sample (k < {k0}):                  {ordinary:8.1f} ns")
-    print(f"  release-window sample with predictor ({n_window} samples): {window:8.1f} ns")
-    print(f"  goal < 2000 ns per sample: {'met' if max(ordinary, window) < 2000 else 'NOT met'}")
+    inputs = recorded_inputs(fmu, t_c)
+    print("C, one control sample (model.c, -O2) replaying the inputs of a co-simulated throw,")
+    print("median of 5 runs x 3000 throws (ordinary samples: k < k_r - n_mod_before):")
+    worst = 0.0
+    for label, config in CONFIGS.items():
+        runs = [bench_c(t_c, inputs, config) for _ in range(5)]
+        ordinary = statistics.median(r[0] for r in runs)
+        window = statistics.median(r[1] for r in runs)
+        init_us = statistics.median(r[4] for r in runs)
+        worst = max(worst, ordinary, window)
+        print(f"  {label:32s} ordinary {ordinary:7.1f} ns, release window ({runs[0][3]} samples) "
+              f"{window:7.1f} ns, exitInitialization {init_us:7.1f} us{'' if runs[0][5] or not config[2] else ' (observer off!)'}")
+    print(f"  goal < 2000 ns per sample: {'met' if worst < 2000 else 'NOT met'}")
     high, raw = bench_fmpy(fmu, t_c)
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
     print(f"  FMU2Slave methods:        {high:8.2f} us")
