@@ -87,6 +87,7 @@ def table1_rows(rows, n_throws: int) -> list[dict]:
             row[f"{name}_release_s"] = r["release_s"] if r else math.nan
             row[f"{name}_predicted_m"] = r["predicted_error_m"] if r else math.nan
             row[f"{name}_measured_m"] = r["target_error_m"] if r else math.nan
+            row[f"{name}_status"] = r["flight_status"] if r else "not run"
         out.append(row)
     return out
 
@@ -111,6 +112,8 @@ def table1_markdown(rows, n_throws: int) -> str:
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def cells(r, name):
+        if r[f"{name}_status"] == "refused":
+            return ["refused"] * (2 if name == "nominal" else 3)
         if not np.isfinite(r[f"{name}_release_s"]):
             return ["not run"] * (2 if name == "nominal" else 3)
         c = [f"{r[f'{name}_release_s']:.4f}"]

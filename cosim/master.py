@@ -49,6 +49,11 @@ class ControllerError(RuntimeError):
     """An FMI call of the controller failed; the message carries the FMU's own log lines."""
 
 
+class ThrowRefused(ControllerError):
+    """The controller refused to start the throw (exitInitializationMode: e.g. the plan with the
+    carried estimates exceeds the torque limit). A legitimate outcome of a throw, not a fault."""
+
+
 class ControllerFMU:
     """One instance of the controller FMU (FMI 2.0 or 3.0 co-simulation) in fmpy, with its log captured.
 
@@ -336,7 +341,10 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     if it is still in the air. `parameters` are the controller FMU's (by name)."""
     q0 = (float(parameters.get("theta1_0", 0.0)), float(parameters.get("theta2_0", 0.0)))
     plant.reset(q0=q0)
-    controller.start_throw(parameters, plant.sensors())
+    try:
+        controller.start_throw(parameters, plant.sensors())
+    except ControllerError as exc:
+        raise ThrowRefused(str(exc)) from None
     Ts = controller.Ts
     n_max = int(math.floor(t_max / Ts + 1e-9))
     out_names = controller.output_names

@@ -197,9 +197,11 @@ def refused_row(task: ThrowTask, message: str) -> dict:
 
 @dataclass
 class TaskError:
-    """A throw that failed in a worker: its key and the error (as text, so any error pickles)."""
+    """A throw that failed in a worker: its key and the error (as text, so any error pickles);
+    `refused`: the controller refused to start it (a recorded outcome, not a fault)."""
     key: str
     message: str
+    refused: bool = False
 
 
 class ThrowFailed(RuntimeError):
@@ -214,6 +216,8 @@ def run_task_safe(task: ThrowTask):
     """run_task, with an error returned as a TaskError instead of raised."""
     try:
         return run_task(task)
+    except master.ThrowRefused as exc:
+        return TaskError(task.series.key(task.throw), str(exc), refused=True)
     except Exception as exc:  # noqa: BLE001 - reported by the client with the throw it belongs to
         return TaskError(task.series.key(task.throw), f"{type(exc).__name__}: {exc}")
 
@@ -353,8 +357,9 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
             t_max: float = 2.0, on_result=None, progress: bool = True, on_error: str = "stop") -> int:
     """Run every unfinished throw of `series_list`, writing each row (and `on_result(result)`, e.g.
     its trace) into the RunFolder `folder` as it finishes. Returns the number of throws run.
-    A throw that fails raises ThrowFailed (on_error = "stop") or is written as a "refused" row and
-    its series goes on ("record"). Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM."""
+    A throw the controller refuses to start is written as a "refused" row and its series goes on;
+    a throw that fails otherwise raises ThrowFailed (on_error = "stop") or is recorded the same way
+    ("record"). Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM."""
     if on_error not in ("stop", "record"):
         raise ValueError(f"on_error = {on_error!r}; allowed: stop, record")
     from tqdm import tqdm
@@ -380,7 +385,7 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
                     res = engine.result(handle)
                     task = by_key.pop(res.key)
                     if isinstance(res, TaskError):
-                        if on_error == "stop":
+                        if on_error == "stop" and not res.refused:
                             raise ThrowFailed(task.series, task.throw, res.message)
                         res = TaskResult(res.key, refused_row(task, res.message))
                     elif on_result is not None:    # e.g. the trace, before the row that marks the throw done

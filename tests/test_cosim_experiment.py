@@ -278,3 +278,25 @@ def test_a_failing_throw_keeps_the_throws_done_before_it(tmp_path, capsys, fmu_f
     assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--resume"]) == 0
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "complete"
     assert len(list((tmp_path / "traces").glob("*.csv"))) == 6
+
+
+def test_a_throw_the_controller_refuses_is_recorded_and_the_experiment_goes_on(tmp_path, capsys, fmu_file, monkeypatch):
+    # e.g. carried estimates that make the next plan exceed the torque limit: the controller's
+    # refusal is an outcome of that throw (a row "refused", shown in Table 1), not a fault
+    from cosim.cli import main
+    real = master.run_throw
+    calls = {"n": 0}
+
+    def refusing(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise master.ThrowRefused("controller FMU: exitInitializationMode failed (injected)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(master, "run_throw", refusing)
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 0
+    rows = {(r["controller"], r["throw"]): r for r in
+            (json.loads(p.read_text()) for p in (tmp_path / "rows").glob("*.json"))}
+    assert rows[("paper", 1)]["flight_status"] == "refused" and "injected" in rows[("paper", 1)]["error"]
+    assert math.isnan(rows[("paper", 1)]["target_error_m"]) and len(rows) == 6
+    assert "| refused | refused | refused |" in (tmp_path / "table1.md").read_text()
