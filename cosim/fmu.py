@@ -1,38 +1,46 @@
-"""Build the controller FMU from controller_fmu_src/, on demand: fmus/ThrowController.fmu (FMI 2.0)
-or fmus/ThrowController3.fmu (FMI 3.0, `fmi_version=3`).
+"""Build the controller FMU from its C sources, on demand: ThrowController.fmu (FMI 2.0) or
+ThrowController3.fmu (FMI 3.0, `fmi_version=3`).
 
-`build_fmu()` rebuilds when the FMU is missing or older than any of its sources (the C files, the
-variable table controller_fmu_src/variables.py and cosim/data/paper.toml, which gives the
-defaults); the work is done by controller_fmu_src/build_fmu.py (standard library + a C compiler),
-which this module loads.
+The sources are the package `controller_fmu_src` (installed with the project, so a wheel or a
+plain `pip install .` carries them). Where the FMUs go:
+- in a checkout of the repository: its `fmus/` folder;
+- in an installed package: a per-user cache, `$XDG_CACHE_HOME/throwing-robot/fmus/` (default
+  `~/.cache/...`), since site-packages may be read-only;
+- `$THROWING_ROBOT_FMU_DIR` overrides both.
+`build_fmu()` rebuilds when the FMU is missing or its sources changed: a digest of every source
+(the C files, the variable table, cosim/data/paper.toml which gives the start values) is kept
+beside the FMU in `<name>.fmu.sources`. The work is done by controller_fmu_src/build_fmu.py
+(standard library and a C compiler), which this module loads.
 """
 from __future__ import annotations
 
-import argparse
+import hashlib
 import importlib.util
+import os
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-SRC_DIR = REPO / "controller_fmu_src"
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent        # the checkout, or site-packages
+SRC_DIR = PACKAGE_ROOT / "controller_fmu_src"
+PAPER_TOML = PACKAGE_ROOT / "cosim" / "data" / "paper.toml"
+FMI_VERSIONS = (2, 3)
+NAMES = {2: "ThrowController.fmu", 3: "ThrowController3.fmu"}
 
 
 def builder():
     """controller_fmu_src/build_fmu.py as a module: `generate(dir)`, `sources(v)`, `source_paths(v,
     dir)`, `include_dirs(dir)`, `table()`, `build(...)` (for tests and tools that compile the C
     sources themselves)."""
-    return _builder()
-
-
-def _builder():
-    spec = importlib.util.spec_from_file_location("throw_controller_build_fmu", SRC_DIR / "build_fmu.py")
-    if spec is None or spec.loader is None:
-        raise FileNotFoundError(f"controller sources not found: {SRC_DIR / 'build_fmu.py'}")
+    path = SRC_DIR / "build_fmu.py"
+    spec = importlib.util.spec_from_file_location("throw_controller_build_fmu", path)
+    if spec is None or spec.loader is None or not path.is_file():
+        raise FileNotFoundError(f"controller sources not found: {path} (a broken installation? "
+                                "reinstall the package)")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-FMI_VERSIONS = (2, 3)
+_builder = builder
 
 
 def _check_version(fmi_version) -> int:
@@ -41,51 +49,64 @@ def _check_version(fmi_version) -> int:
     return int(fmi_version)
 
 
+def in_checkout() -> bool:
+    """True when running from a checkout of the repository (not an installed package)."""
+    return (PACKAGE_ROOT / "pyproject.toml").is_file() and (PACKAGE_ROOT / "controller_fmu_src").is_dir()
+
+
+def fmu_dir() -> Path:
+    """The folder the built FMUs live in (see the module docstring)."""
+    if os.environ.get("THROWING_ROBOT_FMU_DIR"):
+        return Path(os.environ["THROWING_ROBOT_FMU_DIR"])
+    if in_checkout():
+        return PACKAGE_ROOT / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "throwing-robot" / "fmus"
+
+
 def fmu_path(fmi_version: int = 2) -> Path:
     """Where the controller FMU of that FMI version (2 or 3) is (or will be) built."""
-    return REPO / "fmus" / ("ThrowController3.fmu" if _check_version(fmi_version) == 3 else "ThrowController.fmu")
+    return fmu_dir() / NAMES[_check_version(fmi_version)]
 
 
 def _sources() -> list[Path]:
     own = [p for p in SRC_DIR.iterdir() if p.suffix in (".c", ".h", ".py", ".txt")]
-    return sorted(own + [REPO / "cosim" / "data" / "paper.toml"])
+    return sorted(own + [PAPER_TOML])
+
+
+def sources_digest() -> str:
+    """SHA-256 over the names and contents of every file the FMU is made from."""
+    h = hashlib.sha256()
+    for p in _sources():
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _digest_file(path: Path) -> Path:
+    return path.with_name(path.name + ".sources")
 
 
 def is_stale(path: Path | None = None, fmi_version: int = 2) -> bool:
-    """True when the FMU is missing or older than any source file, the variable table or the
-    paper scenario's TOML (the FMU's start values)."""
+    """True when the FMU is missing or was built from other sources than the current ones."""
     path = Path(path or fmu_path(fmi_version))
     if not path.is_file():
         return True
-    built = path.stat().st_mtime
-    return any(src.stat().st_mtime > built for src in _sources())
+    try:
+        return _digest_file(path).read_text().strip() != sources_digest()
+    except OSError:
+        return True
 
 
 def build_fmu(force: bool = False, out: Path | None = None, cc: str | None = None, verbose: bool = False,
               fmi_version: int = 2) -> Path:
     """Path of an up-to-date controller FMU of that FMI version (2 or 3), compiling it first if
-    needed (RuntimeError on failure)."""
+    needed (RuntimeError on failure, OSError if the folder cannot be written)."""
     fmi_version = _check_version(fmi_version)
     path = Path(out or fmu_path(fmi_version))
     if force or is_stale(path, fmi_version):
-        _builder().build(path, cc=cc, verbose=verbose, fmi_version=fmi_version)
+        digest = sources_digest()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        builder().build(path, cc=cc, verbose=verbose, fmi_version=fmi_version)
+        from cosim.master import atomic_write
+        atomic_write(_digest_file(path), lambda f: f.write(digest.encode() + b"\n"))
     return path
-
-
-def configure_build(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--force", action="store_true", help="rebuild even when the FMU is up to date")
-    parser.add_argument("--fmi", choices=("2", "3", "both"), default="both", help="FMI version(s) to build (default: both)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help=f"FMU file to write, with --fmi 2 or 3 (default: {fmu_path(2).relative_to(REPO)}, "
-                             f"{fmu_path(3).relative_to(REPO)})")
-    parser.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
-    parser.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
-
-
-def run_build(args: argparse.Namespace) -> int:
-    versions = FMI_VERSIONS if getattr(args, "fmi", "both") == "both" else (int(args.fmi),)
-    if args.out is not None and len(versions) > 1:
-        raise ValueError("--out needs --fmi 2 or --fmi 3")
-    for v in versions:
-        print(build_fmu(force=args.force, out=args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
-    return 0
