@@ -22,7 +22,7 @@ typedef struct {
 
 double sgn(double x); /* sgn(0) = 0 */
 
-/* Per-joint regressors zeta_j(q, q', qr'') of Eq. 10 (SPEC.md section 2). */
+/* Per-joint regressors zeta_j(q, q', qr'') of Eq. 10 (docs/paper.md section 2). */
 void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2], double zeta[2][N_PHI]);
 
 /* One sample of the proposed controller (Eq. 11-14). phi is updated in place when `estimate` is

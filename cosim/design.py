@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import planner as P
-from cosim.paper import design_defaults
+from cosim.paper import controller_defaults, design_defaults
 
 STATUS_TORQUE = 4  # map-only status: throwable, but the planned torque exceeds tau_max
 WEIGHTS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -57,7 +57,8 @@ class DesignConfig:
     n: int = 200                      # grid points per axis
     shift: float = 0.05               # release position shift of Fig. 6a [m]
     vel_scale: float = 0.10           # relative release velocity shift of Fig. 6b
-    tau_max: tuple[float, float] = (40.0, 20.0)  # the controller FMU's default limits
+    tau_max: tuple[float, float] = (controller_defaults()["tau_max1"],   # the controller
+                                    controller_defaults()["tau_max2"])   # FMU's default limits
     phi: tuple | None = None          # rigid model of the torque check; None: the paper's nominal model
     torque_nodes: int = 64            # time nodes per trajectory for the map's torque check
 

@@ -31,3 +31,11 @@ def nominal_phi() -> tuple:
     e = load_scenario().nominal_estimates()
     return tuple(float(e[k]) for k in ("phi1_M12_0", "phi1_M11_0", "phi1_Mg1_0", "phi1_D1_0", "phi1_F1_0",
                                        "phi2_M22_0", "phi2_Mg2_0", "phi2_D2_0", "phi2_F2_0"))
+
+
+@functools.lru_cache(maxsize=1)
+def controller_defaults() -> dict:
+    """The controller FMU's parameter start values by name, from its variable table
+    (controller_fmu_src/variables.py, which takes the paper scenario's from paper.toml)."""
+    from controller_fmu_src.variables import load
+    return {v.name: v.start for v in load() if v.causality == "parameter"}

@@ -108,7 +108,7 @@ def bench_c(t_c: float) -> tuple[float, float, int, int]:
 
 
 def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]:
-    from test_fmu_harness import Controller
+    from fmu_helpers import Controller
 
     with Controller(fmu, {"t_c": t_c}, logging_on=False) as c:
         s = c.slave
@@ -140,7 +140,7 @@ def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]
 
 
 def bench_init_and_long_step(fmu: Path, reps: int = 7) -> tuple[dict, float]:
-    from test_fmu_harness import Controller
+    from fmu_helpers import Controller
 
     init = {}
     with Controller(fmu, {}, logging_on=False) as c:
@@ -164,7 +164,7 @@ def bench_init_and_long_step(fmu: Path, reps: int = 7) -> tuple[dict, float]:
 
 def main() -> int:
     from cosim.fmu import build_fmu
-    from test_fmu_harness import scenario_on_grid
+    from fmu_helpers import scenario_on_grid
 
     fmu = build_fmu()
     t_c = scenario_on_grid(fmu, k=51)

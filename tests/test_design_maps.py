@@ -162,7 +162,7 @@ def test_cosim_plan_infeasible_input_exits_2_with_advice(args, pattern, capsys):
 
 
 def test_scenario_report_numbers():
-    """SPEC.md section 4: at p_r = [0.265, 0.54], t_c = 0.05 s, t_r = 0.22124 s for t_t = 0.7 s and
+    """docs/paper.md section 7: at p_r = [0.265, 0.54], t_c = 0.05 s, t_r = 0.22124 s for t_t = 0.7 s and
     0.30174 s for t_t = 0.8 s (1e-5 s); 54 samples are out of reach of t_c at t_t = 0.8 s."""
     text = D.scenario_report(t_c=0.05)
     assert "t_c = 0.0500 s: t_r = 0.221237 s" in text

@@ -17,7 +17,7 @@ from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from test_fmu_harness import fmu_source, fmu_xml, hand_written_c
+from fmu_helpers import fmu_source, fmu_xml, hand_written_c
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 TYPE3 = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}

@@ -40,7 +40,7 @@ def readme_rows() -> list[dict]:
 
 def xml_rows(fmi3: bool) -> list[dict]:
     from cosim.fmu import build_fmu
-    from test_fmu_harness import fmu_xml
+    from fmu_helpers import fmu_xml
     root = fmu_xml(build_fmu(fmi_version=3 if fmi3 else 2))
     out = []
     for el in root.find("ModelVariables"):

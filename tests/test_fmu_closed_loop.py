@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}  # every parameter 20 % low
 

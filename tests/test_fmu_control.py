@@ -1,5 +1,5 @@
 """Controller maths against an independent numpy evaluation of the paper (Eq. 3, 5, 10-14) and
-SPEC.md section 2/3, on stepped traces with varied inputs.
+docs/paper.md sections 2 and 3, on stepped traces with varied inputs.
 
 Tolerance: the C and the numpy code evaluate the same sums of a few products in possibly a
 different order, so they agree to a few ulps of the largest term; 1e-12 relative to the sum of
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fmu_harness import ESTIMATES, Controller
+from fmu_helpers import ESTIMATES, Controller
 
 REL = 1e-12
 NOMINAL = np.array([[0.0462, 0.1332, 4.47, 0.05, 0.1], [0.0462, 0.0408, 1.49, 0.05, 0.1]])
@@ -21,7 +21,7 @@ def sgn(x):
 
 
 def zeta(q, qdot, qr_dd):
-    """Per-joint regressors of Eq. 10 as written in SPEC.md section 2."""
+    """Per-joint regressors of Eq. 10 as written in docs/paper.md section 2."""
     s, c = np.sin(q[1] - q[0]), np.cos(q[1] - q[0])
     z1 = np.array([c * qr_dd[1] - s * qdot[1] ** 2, qr_dd[0], np.cos(q[0]), qdot[0], sgn(qdot[0])])
     z2 = np.array([c * qr_dd[0] + s * qdot[0] ** 2, qr_dd[1], np.cos(q[1]), qdot[1] - qdot[0], sgn(qdot[1] - qdot[0])])
@@ -66,7 +66,7 @@ def run_adaptive_trace(fmu_file, mode, n_samples=70, seed=0, zero_rate_every=7):
 def test_tau_and_estimates_follow_eq_11_to_14(fmu_file, seed):
     """Mode 1: per sample, tau_j = zeta_j(q, q', qr'') phi_hat_j(k) + KD_j (e_j' + Lambda_j e_j) with
     phi_hat(k) = phi_hat(k-1) + 2 Gamma zeta tau_f - Gamma lambda dDelta^2/dphi (penalty on phi_hat(k-1)),
-    while k < k_r - n_est_stop, frozen after (SPEC.md section 3, docs/design.md section 3)."""
+    while k < k_r - n_est_stop, frozen after (docs/paper.md section 3, docs/design.md section 3)."""
     k_r, phi, rows = run_adaptive_trace(fmu_file, mode=1, seed=seed)
     L = np.array([GAINS["Lambda1"], GAINS["Lambda2"]])
     KD = np.array([GAINS["KD1"], GAINS["KD2"]])

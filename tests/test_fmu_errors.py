@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from test_fmu_harness import HARNESS_DEFAULTS, Controller
+from fmu_helpers import HARNESS_DEFAULTS, Controller
 
 ERROR, DISCARD = 3, 2
 

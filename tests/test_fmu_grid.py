@@ -13,7 +13,7 @@ import pytest
 
 from cosim import planner as P
 from cosim.fmu import build_fmu
-from test_fmu_harness import Controller
+from fmu_helpers import Controller
 
 TS = 0.006
 PAPER_54 = {"release_on_grid": 2, "t_r_target": 0.324}

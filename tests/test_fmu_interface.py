@@ -14,7 +14,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from test_fmu_harness import fmu_source, hand_written_c
+from fmu_helpers import fmu_source, hand_written_c
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
 

@@ -1,4 +1,4 @@
-"""Release decision (paper Sec. 4, SPEC.md section 5, docs/design.md section 4) on closed-loop
+"""Release decision (paper Sec. 4, docs/paper.md section 5, docs/design.md section 4) on closed-loop
 traces: the release output rises exactly once; in modes 0/1 at k_r_plan; in mode 2 at the sample
 that a numpy re-implementation of the predictor (scipy.linalg.expm) chooses, with the same
 predicted target error.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}
 L1 = L2 = 0.304
@@ -132,7 +132,7 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     """release_latency = 3 ms: each candidate's hand state is the one predicted 3 ms after its
     sample (error dynamics propagated, reference taken then). The FMU's t_R and e_y_pred in the
     window equal the numpy predictor's. At the release sample the 3 ms move the predicted hit by
-    2-4 cm, the 9 mm per ms of release timing of SPEC.md section 4."""
+    2-4 cm, about 9 mm per ms of release timing (README)."""
     from cosim.planner import plan_throw
     latency = 0.003
     params = dict(WRONG, mode=2, t_c=t_c_grid, release_latency=latency)

@@ -244,7 +244,7 @@ def test_simulate_fmu_with_a_3ms_output_interval_runs_the_default_experiment(ver
 
 
 def test_model_descriptions_say_the_controller_samples_at_its_own_ts(fmu_file):
-    from test_fmu_harness import fmu_xml
+    from fmu_helpers import fmu_xml
     for version in (2, 3):
         root = fmu_xml(build_fmu(fmi_version=version))
         assert root.find("CoSimulation").get("canHandleVariableCommunicationStepSize") == "true"

@@ -173,7 +173,7 @@ def test_reference_before_start_is_rest_at_theta0():
 
 def test_torque_is_the_rigid_model_along_the_reference():
     """Plan.tau_max = max |Y(qd, qd', qd'') a| over the Ts/2 grid (design.md) with the nominal
-    model; at release (qd'' = 0) tau matches SPEC.md section 2 by hand to 1e-12 N m."""
+    model; at release (qd'' = 0) tau matches docs/paper.md section 2 by hand to 1e-12 N m."""
     p = P.plan_throw(0.265, 0.54, t_c=0.02, **SCEN)
     t = np.arange(0, p.t_end + 1e-12, 0.003)
     tau = np.abs(P.rigid_torque(*P.reference(p, t)))

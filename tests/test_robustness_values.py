@@ -121,7 +121,7 @@ def test_absurd_finite_inputs_never_give_nan_torque_or_estimates(version):
 
 def _ranges(fmi_version: int) -> dict:
     """name -> (min, max, start) as the built FMU's model description states them."""
-    from test_fmu_harness import fmu_xml
+    from fmu_helpers import fmu_xml
     fmi3 = fmi_version == 3
     out = {}
     for el in fmu_xml(build_fmu(fmi_version=fmi_version)).find("ModelVariables"):

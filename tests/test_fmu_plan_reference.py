@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fmu_harness import Controller
+from fmu_helpers import Controller
 
 L1 = L2 = 0.304
 G = 9.81
