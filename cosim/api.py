@@ -101,7 +101,9 @@ def run_campaign(config: str | Path, *, out: str | Path, workers: int | None = N
                  fmu: str | Path | None = None):
     """A campaign (cosim.campaign: a scenario file plus a [campaign] table) into the folder `out`:
     results.parquet, campaign.toml, summary.csv, figures. workers: local processes (default: all
-    cores); scheduler: the address of a Dask distributed scheduler instead."""
+    cores); scheduler: the address of a Dask distributed scheduler instead. Worker processes start
+    from a fresh interpreter, so a script that calls this with workers > 1 must do so under
+    `if __name__ == "__main__":` (Python's rule for multiprocessing)."""
     from cosim import campaign
     path = controller_fmu(fmi_version, fmu)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024):

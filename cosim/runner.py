@@ -292,8 +292,13 @@ class _Pool:
         from concurrent.futures import ProcessPoolExecutor
         import multiprocessing
         os.environ["THROWING_ROBOT_TMP"] = str(tmp_root)
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=worker_init)
+        # forkserver: a clean server process imports the heavy modules once, workers fork from it
+        # (fast start, no state inherited from this process); spawn where it does not exist
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload(["cosim.runner", "cosim.master", "plant"])
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
 
     def submit(self, fn, task):
         return self.pool.submit(fn, task)

@@ -17,6 +17,7 @@ refused naming the parameter that demands the step.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -216,7 +217,22 @@ def _reason(c, ph, h, n, v, band_name, why_smaller) -> str:
 def choose_numerics(config) -> Numerics:
     """The internal step and the friction band for a PlantConfig whose physical values are valid
     (PlantConfig.validate checks them first). Raises NumericsError naming the parameter that
-    demands more than MAX_STEPS_PER_SAMPLE steps per sample, or an explicit value that fails."""
+    demands more than MAX_STEPS_PER_SAMPLE steps per sample, or an explicit value that fails.
+    Remembered per configuration (its field values), since a config is often validated several
+    times before it is built (the disturbance's apply, then the plant)."""
+    key = dataclasses.astuple(config)
+    found = _CHOSEN.get(key)
+    if found is None:
+        if len(_CHOSEN) >= 512:
+            _CHOSEN.clear()
+        found = _CHOSEN[key] = _choose(config)
+    return found
+
+
+_CHOSEN: dict = {}   # field values of a PlantConfig -> its Numerics
+
+
+def _choose(config) -> Numerics:
     c = config
     ph = _physics(c)
     Ts = c.sample_period_s

@@ -121,7 +121,9 @@ def test_an_interrupted_campaign_resumes_to_the_rows_of_an_uninterrupted_one(tmp
     else:   # a worker process dies (SIGKILL): the client notices, keeps the rows, exits with an error
         import psutil
         children = psutil.Process(proc.pid).children(recursive=True)
-        workers = [c for c in children if "spawn_main" in " ".join(c.cmdline())]
+        # the workers are the leaf processes (a forkserver or spawn parent, and the resource
+        # tracker, are not workers)
+        workers = [c for c in children if not c.children() and "resource_tracker" not in " ".join(c.cmdline())]
         assert len(workers) == 2, [c.cmdline() for c in children]
         workers[-1].kill()
     _, err = proc.communicate(timeout=120)
