@@ -85,7 +85,7 @@ class TaskResult:
 
 
 # --- the worker side -----------------------------------------------------------------------------
-_WORKER: dict = {"fmus": {}, "scenarios": {}, "tmp": None}
+_WORKER: dict = {"fmus": {}, "plants": {}, "scenarios": {}, "tmp": None}
 
 
 def _worker_tmp() -> Path:
@@ -103,6 +103,7 @@ def _worker_cleanup() -> None:
         except Exception:  # noqa: BLE001 - best effort at exit
             pass
     _WORKER["fmus"].clear()
+    _WORKER["plants"].clear()
     if _WORKER["tmp"] is not None:
         shutil.rmtree(_WORKER["tmp"], ignore_errors=True)
         _WORKER["tmp"] = None
@@ -144,15 +145,32 @@ def _scenario(settings: dict):
     return sc
 
 
-def make_plant(scenario, seed: int | None, throw: int | None):
-    """The plant for one throw: the scenario's config with the seeded disturbance of throw `throw`
-    of a point with seed `seed` (None: undisturbed). Throw i of every controller at a point sees
-    the same realisation, so the comparison between controllers is paired."""
-    from plant import ArmPlant
+def plant_config(scenario, seed: int | None, throw: int | None):
+    """The plant configuration of one throw: the scenario's with the seeded disturbance of throw
+    `throw` of a point with seed `seed` (None: undisturbed). Throw i of every controller at a point
+    sees the same realisation, so the comparison between controllers is paired."""
     if throw is None or seed is None:
-        return ArmPlant(scenario.plant)
+        return scenario.plant
     rng = np.random.default_rng([seed, throw])
-    return ArmPlant(scenario.disturbance.sample(rng).apply(scenario.plant))
+    return scenario.disturbance.sample(rng).apply(scenario.plant)
+
+
+def make_plant(scenario, seed: int | None, throw: int | None):
+    """A new plant for one throw (plant_config)."""
+    from plant import ArmPlant
+    return ArmPlant(plant_config(scenario, seed, throw))
+
+
+def _plant(config):
+    """This worker thread's plant, reconfigured for the throw (built once, then reused)."""
+    from plant import ArmPlant
+    key = threading.get_ident()
+    p = _WORKER["plants"].get(key)
+    if p is None:
+        p = _WORKER["plants"][key] = ArmPlant(config)
+    else:
+        p.configure(config)
+    return p
 
 
 def throw_row(series: Series, throw: int, result: master.ThrowResult) -> dict:
@@ -226,7 +244,7 @@ def run_task(task: ThrowTask) -> TaskResult:
     """One throw (runs in a worker, or in this process)."""
     scenario = _scenario(task.settings)
     params = scenario.controller_parameters({**task.series.preset, **task.carried})
-    plant = make_plant(scenario, task.series.seed, task.throw)
+    plant = _plant(plant_config(scenario, task.series.seed, task.throw))
     result = master.run_throw(_controller(task.fmu), plant, params, t_max=task.t_max, record=task.series.record)
     row = throw_row(task.series, task.throw, result)
     trace = (result.columns, result.units, result.data) if task.series.record else None

@@ -151,7 +151,31 @@ class ArmPlant:
     """The throwing arm: build once, reset, then step in chunks (see plant/README.md)."""
 
     def __init__(self, config: Optional[PlantConfig] = None):
-        self.config = (config if config is not None else PlantConfig()).validate()
+        self._mbs = None  # built by the first reset, restarted by the later ones
+        self._apply(config if config is not None else PlantConfig())
+        self.reset()
+
+    def configure(self, config: PlantConfig) -> None:
+        """Take another configuration (e.g. the next throw's disturbance realisation) and reset,
+        reusing the Exudyn system when only parameter values change (same internal step, same
+        friction elements, same drag setting); otherwise it is rebuilt. Either way the next
+        throw is bit-identical to one of ArmPlant(config) (tests/test_plant_interface.py)."""
+        old = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
+        self._apply(config)
+        new = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
+        if old != new:
+            self._mbs = None
+        elif self._mbs is not None:
+            self._set_parameters()
+        self.reset()
+
+    @staticmethod
+    def _friction_shape(c: PlantConfig) -> tuple:
+        return (c.shoulder_viscous_Nms_per_rad > 0 or c.shoulder_coulomb_Nm > 0,
+                c.elbow_viscous_Nms_per_rad > 0 or c.elbow_coulomb_Nm > 0)
+
+    def _apply(self, config: PlantConfig) -> None:
+        self.config = config.validate()
         c = self.config
         self.numerics: Numerics = choose_numerics(c)
         """The internal step and friction band this plant integrates with, and why."""
@@ -160,10 +184,32 @@ class ArmPlant:
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
-        self._mbs = None  # built by the first reset, restarted by the later ones
         self._drag_k = (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
                         * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
-        self.reset()
+
+    def _set_parameters(self) -> None:
+        """The new configuration's values into the existing Exudyn objects (what _build sets from
+        the config; the link data follow in _restart)."""
+        c, mbs = self.config, self._mbs
+        mbs.SetObjectParameter(self._tree, "gravity", [0.0, -c.gravity_m_per_s2, 0.0])
+        mbs.SetObjectParameter(self._tree, "jointOffsets",
+                               exu.Vector3DList([[0, 0, 0], [c.link1_length_m, 0, 0], [0, 0, 0]]))
+        mbs.SetObjectParameter(self._belt, "stiffness", c.belt_stiffness_Nm_per_rad)
+        mbs.SetObjectParameter(self._belt, "damping", c.belt_damping_Nms_per_rad)
+        v_reg = self.numerics.friction_regularisation_rad_per_s
+        for obj, D, F in zip(self._friction, *self._friction_values(c)):
+            mbs.SetObjectParameter(obj, "damping", D)
+            mbs.SetObjectParameter(obj, "dynamicFrictionForce", F)
+            mbs.SetObjectParameter(obj, "frictionProportionalZone", v_reg)
+        mbs.SetObjectParameter(self._mass_point, "mass", c.object_mass_kg)
+
+    @staticmethod
+    def _friction_values(c: PlantConfig) -> tuple:
+        """(viscous, Coulomb) of the friction elements that exist, shoulder first."""
+        pairs = [(D, F) for D, F in ((c.shoulder_viscous_Nms_per_rad, c.shoulder_coulomb_Nm),
+                                     (c.elbow_viscous_Nms_per_rad, c.elbow_coulomb_Nm))
+                 if D > 0 or F > 0]
+        return [d for d, _ in pairs], [f for _, f in pairs]
 
     # ------------------------------------------------------------------------------- building
     def _link2_inertia(self, held: bool):
@@ -210,21 +256,22 @@ class ArmPlant:
         mg = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
         mq = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(3)]
         # belt: force k (q2 - q1 - 0) + d (q2' - q1'), twist = q2 - q1 = phi_m2 - theta2
-        mbs.AddObject(CoordinateSpringDamper(markerNumbers=[mq[1], mq[2]],
-                                             stiffness=c.belt_stiffness_Nm_per_rad,
-                                             damping=c.belt_damping_Nms_per_rad))
+        self._belt = mbs.AddObject(CoordinateSpringDamper(markerNumbers=[mq[1], mq[2]],
+                                                          stiffness=c.belt_stiffness_Nm_per_rad,
+                                                          damping=c.belt_damping_Nms_per_rad))
         v_reg = self.numerics.friction_regularisation_rad_per_s
+        self._friction = []
         for marker, D, F in ((mq[0], c.shoulder_viscous_Nms_per_rad, c.shoulder_coulomb_Nm),
                              (mq[1], c.elbow_viscous_Nms_per_rad, c.elbow_coulomb_Nm)):
             if D > 0 or F > 0:
-                mbs.AddObject(CoordinateSpringDamperExt(
+                self._friction.append(mbs.AddObject(CoordinateSpringDamperExt(
                     markerNumbers=[mg, marker], stiffness=0.0, damping=D,
                     dynamicFrictionForce=F, staticFrictionOffsetForce=0.0,
-                    viscousFrictionFactor=0.0, frictionProportionalZone=v_reg))
+                    viscousFrictionFactor=0.0, frictionProportionalZone=v_reg)))
         pnode = mbs.AddNode(NodePoint2D(referenceCoordinates=[0.0, 0.0],
                                         initialCoordinates=[0.0, 0.0],
                                         initialVelocities=[0.0, 0.0]))
-        mbs.AddObject(MassPoint2D(mass=c.object_mass_kg, nodeNumber=pnode))
+        self._mass_point = mbs.AddObject(MassPoint2D(mass=c.object_mass_kg, nodeNumber=pnode))
         pmarker = mbs.AddMarker(MarkerNodePosition(nodeNumber=pnode))
         if c.air_drag:
             load = mbs.AddLoad(LoadForceVector(markerNumber=pmarker, loadVector=[0.0, 0.0, 0.0],

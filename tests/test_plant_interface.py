@@ -21,6 +21,25 @@ def test_same_inputs_give_bit_identical_traces_and_reset_is_a_fresh_start():
     assert r1.status == "hit"
 
 
+def test_configure_reuses_the_system_and_gives_the_throw_of_a_new_plant():
+    """configure(config) on a used plant (the campaign's workers reuse one plant per process):
+    each of four disturbed configurations, and a belt that needs another internal step (a
+    rebuild), throws bit for bit as ArmPlant(config) does."""
+    import dataclasses
+    from plant import Disturbance
+    rng = np.random.default_rng(5)
+    configs = [Disturbance().sample(rng).apply(PlantConfig()) for _ in range(4)]
+    configs.append(dataclasses.replace(configs[0], belt_stiffness_Nm_per_rad=2500.0))
+    reused = ArmPlant(PlantConfig())
+    for c in configs:
+        reused.configure(c)
+        fresh = ArmPlant(c)
+        assert reused.numerics == fresh.numerics
+        r1, tr1 = pd_throw(reused, record=True)
+        r2, tr2 = pd_throw(fresh, record=True)
+        assert r1 == r2 and tr1 == tr2
+
+
 def test_one_chunk_equals_many_small_chunks():
     """Stepping 6 ms at once or as 12 x 0.5 ms (a given internal step) with the same torque is
     the same integration
