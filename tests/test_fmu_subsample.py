@@ -1,5 +1,5 @@
 """Release between samples, the latency and the belt observer through the FMU on stepped traces
-(docs/design.md section 6): the rigid arm of test_fmu_harness (Eq. 1, exact states) and the Exudyn
+(docs/design.md section 6): the rigid arm of fmu_helpers (Eq. 1, exact states) and the Exudyn
 plant co-simulated by cosim.master."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from test_fmu_harness import ESTIMATES, TRUE_PHI, Controller, rigid_arm_rhs, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, Controller, closed_loop, rigid_arm_rhs, scenario_on_grid
 from test_fmu_release import predict
 
 PAPER = {"release_subsample": 0, "release_latency": 0.0, "link_state_source": 0}
@@ -123,7 +123,6 @@ def test_modes_0_and_1_release_at_the_planned_instant_with_the_latency_in_the_pr
     samples = rigid_throw(fmu_file, dict(base, release_subsample=0), latency=L)
     assert samples["k_release"] == round(t_r / Ts) and samples["release_delay"][samples["k_release"]] == 0.0
     # e_y_pred of the sample-grid release: Eq. 20 over the latency from the measured state
-    from test_fmu_harness import closed_loop
     c = closed_loop(fmu_file, dict(base, release_subsample=0), n_samples=60)
     kk = round(t_r / Ts)
     if mode == 0:
