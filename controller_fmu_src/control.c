@@ -50,6 +50,8 @@ void control_adaptive(const ControlGains *g, const double qd[2], const double qd
     for (int j = 0; j < 2; j++) qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
     regressors(q, q_dot, qr_ddot, zeta);
     out->update_rejected = 0;
+    out->update_skipped = 0;
+    out->projected = 0;
     if (estimate) {
         const double diff = phi[0][0] - phi[1][0]; /* from phi(k-1) */
         double next[2][N_PHI];
@@ -69,6 +71,208 @@ void control_adaptive(const ControlGains *g, const double qd[2], const double qd
     }
     for (int j = 0; j < 2; j++) out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
     saturate(g, out);
+}
+
+/* ---- robust modifications (docs/design.md section 3) ---------------------------------------- */
+
+enum { I_M12 = 0, I_MJJ = 1, I_MG = 2, I_D = 3, I_F = 4 };
+
+void adapt_config_off(AdaptConfig *a) {
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            a->lo[j][i] = -HUGE_VAL;
+            a->hi[j][i] = HUGE_VAL;
+            a->phi_nom[j][i] = 0.0;
+        }
+    }
+    a->desired_regressor = 0;
+    a->projection = 0;
+    a->m_margin = 0.0;
+    a->skip_saturated = 0;
+    a->nu = 0.0;
+    a->dead_zone = 0.0;
+    a->s_alpha = 1.0;
+    a->leakage = 0.0;
+    a->rate_alpha = 1.0;
+}
+
+void adapt_default_bounds(AdaptConfig *a, const double phi_nom[2][N_PHI], double lo_rel,
+                          double hi_rel) {
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            const int friction = i == I_D || i == I_F;
+            a->lo[j][i] = friction ? 0.0 : lo_rel * phi_nom[j][i];
+            a->hi[j][i] = hi_rel * phi_nom[j][i];
+        }
+    }
+}
+
+void adapt_resolve_nominal(const double nom_param[2][N_PHI], const double phi0[2][N_PHI],
+                           double nom[2][N_PHI]) {
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            nom[j][i] = nom_param[j][i] != 0.0 ? nom_param[j][i] : phi0[j][i];
+        }
+    }
+}
+
+int adapt_check_nominal(const double nom[2][N_PHI]) {
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            const int friction = i == I_D || i == I_F;
+            const double v = nom[j][i];
+            if (!(friction ? v >= 0.0 : v > 0.0)) return j * N_PHI + i;
+        }
+    }
+    const double m12 = 0.5 * (nom[0][I_M12] + nom[1][I_M12]);
+    if (!(nom[0][I_MJJ] * nom[1][I_MJJ] > m12 * m12)) return 2 * N_PHI;
+    return -1;
+}
+
+double lowpass_coefficient(double time_constant, double Ts) {
+    return time_constant > 0.0 ? -expm1(-Ts / time_constant) : 1.0;
+}
+
+/* Largest |M12| that keeps the estimated inertia matrix positive definite with the margin. */
+static double m12_limit(const AdaptConfig *a, double m11, double m22) {
+    const double det = m11 * m22;
+    return det > 0.0 ? sqrt((1.0 - a->m_margin) * det) : 0.0;
+}
+
+int adapt_project(const AdaptConfig *a, double phi[2][N_PHI]) {
+    int moved = 0;
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            const double v = fmin(fmax(phi[j][i], a->lo[j][i]), a->hi[j][i]);
+            moved |= v != phi[j][i];
+            phi[j][i] = v;
+        }
+    }
+    const double lim = m12_limit(a, phi[0][I_MJJ], phi[1][I_MJJ]);
+    for (int j = 0; j < 2; j++) {
+        const double v = fmin(fmax(phi[j][I_M12], -lim), lim);
+        moved |= v != phi[j][I_M12];
+        phi[j][I_M12] = v;
+    }
+    return moved;
+}
+
+int adapt_admissible(const AdaptConfig *a, const double phi[2][N_PHI]) {
+    double copy[2][N_PHI];
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) copy[j][i] = phi[j][i];
+    }
+    return !adapt_project(a, copy);
+}
+
+/* Advances the filter of s by one sample (a coefficient of 1 passes the input). */
+static void filter_s(const ControlGains *g, const AdaptConfig *a, AdaptState *st,
+                     const ControlOutput *out) {
+    for (int j = 0; j < 2; j++) {
+        const double s = out->e_dot[j] + g->Lambda[j] * out->e[j];
+        st->s_f[j] += a->s_alpha * (s - st->s_f[j]);
+        if (a->s_alpha >= 1.0) st->s_f[j] = s;
+    }
+}
+
+void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega[2],
+                        double omega_use[2]) {
+    for (int j = 0; j < 2; j++) {
+        st->omega_f[j] += a->rate_alpha * (omega[j] - st->omega_f[j]);
+        if (a->rate_alpha >= 1.0) st->omega_f[j] = omega[j];
+        omega_use[j] = st->omega_f[j];
+    }
+}
+
+/* The torque error that drives the update of joint j: tau_f (Eq. 14), or KD_j times the
+   low-passed s_j with the dead zone taken off (0 inside, continuous at its edges). */
+static double update_signal(const ControlGains *g, const AdaptConfig *a, const AdaptState *st,
+                            const ControlOutput *out, int j) {
+    if (a->s_alpha >= 1.0 && a->dead_zone <= 0.0) return out->tau_f[j];
+    const double s = st->s_f[j];
+    const double d = a->dead_zone;
+    return g->KD[j] * (s - fmin(fmax(s, -d), d));
+}
+
+/* The estimates of sample k from phi(k-1): Eq. 14 with dead zone, normalisation and leakage. */
+static void robust_step(const ControlGains *g, const AdaptConfig *a, const AdaptState *st,
+                        const ControlOutput *out, double zeta[2][N_PHI], double phi[2][N_PHI],
+                        double next[2][N_PHI]) {
+    const double diff = phi[0][I_M12] - phi[1][I_M12];
+    for (int j = 0; j < 2; j++) {
+        const double tau_u = update_signal(g, a, st, out, j);
+        double gain = 0.0;
+        for (int i = 0; i < N_PHI; i++) gain += g->gamma[j][i] * zeta[j][i] * zeta[j][i];
+        const double norm = 1.0 + a->nu * 2.0 * gain;
+        for (int i = 0; i < N_PHI; i++) {
+            const double step = 2.0 * g->gamma[j][i] * zeta[j][i] * tau_u / norm;
+            next[j][i] = phi[j][i] + step - a->leakage * (phi[j][i] - a->phi_nom[j][i]);
+        }
+    }
+    next[0][I_M12] -= g->gamma[0][I_M12] * g->lambda_pen[0] * diff / 2.0;
+    next[1][I_M12] += g->gamma[1][I_M12] * g->lambda_pen[1] * diff / 2.0;
+}
+
+static int all_finite(double phi[2][N_PHI]) {
+    int finite = 1;
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) finite &= isfinite(phi[j][i]) != 0;
+    }
+    return finite;
+}
+
+static void torque(const ControlGains *g, double zeta[2][N_PHI], double phi[2][N_PHI],
+                   ControlOutput *out) {
+    for (int j = 0; j < 2; j++) out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
+    saturate(g, out);
+}
+
+/* zeta on the reference (qd, qd', qd'') or, as Eq. 11-13, on q, q', qr'' = qd'' + Lambda e'. */
+static void robust_regressors(const AdaptConfig *a, const ControlGains *g, const ControlOutput *out,
+                              const double qd[2], const double qd_dot[2], const double qd_ddot[2],
+                              const double q[2], const double q_dot[2], double zeta[2][N_PHI]) {
+    double qr_ddot[2];
+    if (a->desired_regressor) {
+        regressors(qd, qd_dot, qd_ddot, zeta);
+        return;
+    }
+    for (int j = 0; j < 2; j++) qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
+    regressors(q, q_dot, qr_ddot, zeta);
+}
+
+void control_adaptive_robust(const ControlGains *g, const AdaptConfig *a, AdaptState *st,
+                             const double qd[2], const double qd_dot[2], const double qd_ddot[2],
+                             const double q[2], const double q_dot[2], double phi[2][N_PHI],
+                             int estimate, ControlOutput *out) {
+    double zeta[2][N_PHI];
+    double next[2][N_PHI];
+    errors(g, qd, qd_dot, q, q_dot, out);
+    filter_s(g, a, st, out);
+    robust_regressors(a, g, out, qd, qd_dot, qd_ddot, q, q_dot, zeta);
+    out->update_rejected = 0;
+    out->update_skipped = 0;
+    out->projected = 0;
+    if (!estimate) {
+        torque(g, zeta, phi, out);
+        return;
+    }
+    robust_step(g, a, st, out, zeta, phi, next);
+    if (a->projection) out->projected = adapt_project(a, next);
+    if (!all_finite(next)) {
+        out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison phi */
+        torque(g, zeta, phi, out);
+        return;
+    }
+    torque(g, zeta, next, out);
+    if (a->skip_saturated && out->saturated) {
+        out->update_skipped = 1;
+        out->projected = 0;
+        torque(g, zeta, phi, out);
+        return;
+    }
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) phi[j][i] = next[j][i];
+    }
 }
 
 void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[][N_PHI], double tau[2]) {

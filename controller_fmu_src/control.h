@@ -18,7 +18,32 @@ typedef struct {
     int saturated;         /* bit j set: joint j saturated (a NaN demand counts, its output is 0) */
     int nonfinite;         /* bit j set: joint j's torque demand was NaN (absurd inputs); output 0 */
     int update_rejected;   /* the estimate update would have made an estimate non-finite: kept phi(k-1) */
+    int update_skipped;    /* robust law: the torque saturated, so the update was discarded */
+    int projected;         /* robust law: the projection moved at least one estimate */
 } ControlOutput;
+
+/* Robust modifications of the adaptive law (docs/design.md section 3). Each has an "off" value
+   (adapt_config_off); with all of them off, control_adaptive_robust is control_adaptive. */
+typedef struct {
+    int desired_regressor;     /* 1: zeta from the reference (qd, qd', qd''), not the measurement */
+    int projection;            /* 1: every estimate kept in [lo, hi], and M positive definite */
+    double lo[2][N_PHI];       /* bounds of the estimates (adapt_default_bounds gives defaults) */
+    double hi[2][N_PHI];
+    double m_margin;           /* projection keeps phi_j,M12^2 <= (1 - m_margin) M11 M22; [0, 1) */
+    int skip_saturated;        /* 1: a sample whose torque saturates keeps phi(k-1) */
+    double nu;                 /* normalised step: divided by 1 + nu * 2 zeta_j' Gamma_j zeta_j */
+    double dead_zone;          /* rad/s: s_j = e_j' + Lambda_j e_j shrunk by this in the update */
+    double s_alpha;            /* low-pass of s in the update: coefficient in (0, 1], 1 = off */
+    double leakage;            /* per sample: phi -= leakage (phi - phi_nom); [0, 1) */
+    double phi_nom[2][N_PHI];  /* the nominal estimates: target of the leakage */
+    double rate_alpha;         /* low-pass of the measured rates for the predictor; 1 = off */
+} AdaptConfig;
+
+/* State of the robust law kept from sample to sample (zero at the start of a throw). */
+typedef struct {
+    double s_f[2];             /* low-passed s for the update (equals s when s_alpha = 1) */
+    double omega_f[2];         /* low-passed measured rates for the predictor */
+} AdaptState;
 
 double sgn(double x); /* sgn(0) = 0 */
 
@@ -30,6 +55,49 @@ void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2
    An update that would make any estimate non-finite is not applied (out->update_rejected). */
 void control_adaptive(const ControlGains *gains, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
                       const double q[2], const double q_dot[2], double phi[2][N_PHI], int estimate, ControlOutput *out);
+
+/* All modifications off: the paper's law (Eq. 14), which control_adaptive computes. */
+void adapt_config_off(AdaptConfig *a);
+
+/* Coefficient of a first-order low-pass of that time constant sampled at Ts: 1 - exp(-Ts / T);
+   1 (no filtering) for T = 0. */
+double lowpass_coefficient(double time_constant, double Ts);
+
+/* The nominal estimates: each entry of nom_param, or the initial estimate phi0 where it is 0. */
+void adapt_resolve_nominal(const double nom_param[2][N_PHI], const double phi0[2][N_PHI],
+                           double nom[2][N_PHI]);
+
+/* -1 if nom can anchor the bounds: inertias and gravity terms > 0, friction >= 0, and the inertia
+   matrix from it positive definite; else j * N_PHI + i of the first bad entry, or 2 * N_PHI when
+   only M11 M22 > M12^2 fails (M12 the mean of the two M12 entries). */
+int adapt_check_nominal(const double nom[2][N_PHI]);
+
+/* Default bounds from the nominal estimates: inertias and gravity terms in [lo_rel, hi_rel] times
+   their nominal value, friction coefficients in [0, hi_rel] times theirs. */
+void adapt_default_bounds(AdaptConfig *a, const double phi_nom[2][N_PHI], double lo_rel,
+                          double hi_rel);
+
+/* Moves phi onto the admissible set of a: the box [lo, hi], then each M12 estimate into
+   |M12| <= sqrt((1 - m_margin) M11 M22). Returns 1 if any estimate moved. */
+int adapt_project(const AdaptConfig *a, double phi[2][N_PHI]);
+
+/* 1 if phi is inside the admissible set (the projection would not move it). */
+int adapt_admissible(const AdaptConfig *a, const double phi[2][N_PHI]);
+
+/* One sample of the proposed controller with the robust modifications of a (docs/design.md
+   section 3): regressor on the reference or the measurement, a low-passed s with a dead zone as
+   the update's error, a normalised step, leakage, projection; the update is discarded when the
+   torque saturates (out->update_skipped) or an estimate would become non-finite
+   (out->update_rejected). st carries the filter of s from sample to sample. */
+void control_adaptive_robust(const ControlGains *gains, const AdaptConfig *a, AdaptState *st,
+                             const double qd[2], const double qd_dot[2], const double qd_ddot[2],
+                             const double q[2], const double q_dot[2], double phi[2][N_PHI],
+                             int estimate, ControlOutput *out);
+
+/* Advances the rate filter of the predictor by one sample and gives the rates it should use:
+   the measured ones when a->rate_alpha = 1. */
+void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega[2],
+                        double omega_use[2]);
 
 /* Nominal compensator (Eq. 3 + 5): tau = zeta(qd, qd', qd'') . phi_nom + tau_f, saturated. */
 void control_nominal(const ControlGains *gains, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
