@@ -17,6 +17,7 @@ RK4 with a fixed step, MainSolverExplicit initialised once per reset and advance
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Optional
 
@@ -28,8 +29,28 @@ from exudyn.itemInterface import (NodeGenericODE2, ObjectKinematicTree, NodePoin
                                   MarkerNodePosition, LoadForceVector)
 
 from .config import PlantConfig
+from .stepping import Numerics, choose_numerics
 
 _TWO_PI = 2.0 * math.pi
+
+#: Runaway bounds, checked after every chunk. A joint turning more than MAX_ANGLE_PER_STEP rad
+#: per internal step (208 rad/s = 2000 rpm at 1.2 ms; a throw needs ~20 rad/s) is beyond what
+#: the step resolves (its Coriolis terms have rates ~ omega) and beyond any DD motor of this
+#: size; MAX_RATE (m/s for the object, rad/s at most for the joints) and MAX_COORDINATE (rad, m)
+#: bound the rest. A violation is a PlantError, not a result.
+MAX_ANGLE_PER_STEP = 0.25
+MAX_RATE = 1.0e4
+MAX_COORDINATE = 1.0e5
+
+#: step(h) advances at most this much simulated time, and at most MAX_STEPS_PER_CALL internal
+#: steps, in one call, so that one call cannot block its caller for minutes.
+MAX_CHUNK_S = 60.0
+MAX_STEPS_PER_CALL = 100_000
+
+
+class PlantError(RuntimeError):
+    """The plant's state became non-finite or ran away (the torque was beyond what the arm can
+    take); the message names the time, the torque and the state. reset() starts afresh."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +79,8 @@ class PlantState:
     """Time the object left the hand, None while held."""
     flight_status: str
     """See FlightResult.status."""
+    release_command_time: Optional[float] = None
+    """Time the release was commanded (s), None until commanded."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +106,9 @@ class FlightResult:
     release_time: Optional[float] = None
     release_state: Optional[tuple] = None
     """(x, y, xdot, ydot) of the object as it left the hand."""
+    release_command_time: Optional[float] = None
+    """Time the release was commanded (s): the sample time plus the step's release_delay; the
+    object leaves release_latency_s later. None until commanded."""
 
     @property
     def hit(self) -> bool:
@@ -127,10 +153,14 @@ class ArmPlant:
     def __init__(self, config: Optional[PlantConfig] = None):
         self.config = (config if config is not None else PlantConfig()).validate()
         c = self.config
-        self._hi = c.internal_step_s
+        self.numerics: Numerics = choose_numerics(c)
+        """The internal step and friction band this plant integrates with, and why."""
+        self._hi = self.numerics.internal_step_s
+        self._max_arm_rate = min(MAX_RATE, MAX_ANGLE_PER_STEP / self._hi)
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
+        self._mbs = None  # built by the first reset, restarted by the later ones
         self._drag_k = (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
                         * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
         self.reset()
@@ -183,7 +213,7 @@ class ArmPlant:
         mbs.AddObject(CoordinateSpringDamper(markerNumbers=[mq[1], mq[2]],
                                              stiffness=c.belt_stiffness_Nm_per_rad,
                                              damping=c.belt_damping_Nms_per_rad))
-        v_reg = c.friction_regularisation_rad_per_s
+        v_reg = self.numerics.friction_regularisation_rad_per_s
         for marker, D, F in ((mq[0], c.shoulder_viscous_Nms_per_rad, c.shoulder_coulomb_Nm),
                              (mq[1], c.elbow_viscous_Nms_per_rad, c.elbow_coulomb_Nm)):
             if D > 0 or F > 0:
@@ -222,10 +252,31 @@ class ArmPlant:
         solver.InitializeSolver(mbs, ss)
 
         self._SC, self._mbs, self._ss, self._solver = SC, mbs, ss, solver
-        self._tree, self._load, self._pnode = tree, load, pnode
+        self._tree, self._load, self._pnode, self._node = tree, load, pnode, node
         self._sd = mbs.systemData
         self._iq = mbs.GetNodeODE2Index(node)
         self._ip = mbs.GetNodeODE2Index(pnode)
+
+    def _restart(self, q_init) -> None:
+        """Back to the state _build leaves, without rebuilding the system (a rebuild costs ten
+        times as much): held-object link data, zero torque and load, initial coordinates, time
+        settings, then the solver initialised afresh. Gives bit-identical throws to a new plant
+        (tests/test_plant_interface.py)."""
+        mbs, tree = self._mbs, self._tree
+        masses, coms, inertias = self._tree_links(held=True)
+        mbs.SetObjectParameter(tree, "linkMasses", masses)
+        mbs.SetObjectParameter(tree, "linkCOMs", coms)
+        mbs.SetObjectParameter(tree, "linkInertiasCOM", inertias)
+        mbs.SetObjectParameter(tree, "jointForceVector", [0.0, 0.0, 0.0])
+        mbs.SetLoadParameter(self._load, "loadVector", [0.0, 0.0, 0.0])
+        mbs.SetNodeParameter(self._node, "initialCoordinates", list(q_init))
+        mbs.SetNodeParameter(self._node, "initialCoordinates_t", [0.0, 0.0, 0.0])
+        mbs.Assemble()
+        ti = self._ss.timeIntegration
+        ti.startTime = 0.0
+        ti.endTime = self._hi
+        ti.numberOfSteps = 1
+        self._solver.InitializeSolver(mbs, self._ss)
 
     def _drag_load(self, mbs, t, load):
         """Gravity plus quadratic drag on the flying object (user function, only with air_drag)."""
@@ -254,9 +305,13 @@ class ArmPlant:
         twist = (rigid_parameters(c)["Mg2"] * math.cos(th2) / c.belt_stiffness_Nm_per_rad
                  if preload_belt else 0.0)
         self._flying_phys = False
-        self._build([th1, th2 - th1, th2 + twist - th1], [0.0, 0.0, 0.0])
+        q_init = [th1, th2 - th1, th2 + twist - th1]
+        if self._mbs is None:
+            self._build(q_init, [0.0, 0.0, 0.0])
+        else:
+            self._restart(q_init)
         self._n = 0
-        self._n_end = 0
+        self._failed = None
         self._tau = (0.0, 0.0)
         self._release_cmd_t = None
         self._release_grid = None
@@ -269,44 +324,31 @@ class ArmPlant:
         self._rng = np.random.default_rng(c.encoder_noise_seed)
         q = self._sd.GetODE2Coordinates()
         self._q, self._v = q.copy(), np.zeros_like(q)
-        self._prev_motor = (th1, th2 + twist)  # motor angles one internal step ago (at rest)
-        self._update_sensors()
+        self._update_sensors(at_rest=True)
 
     # ------------------------------------------------------------------------------ stepping
     @property
     def t(self) -> float:
-        """Current time (s), n * internal_step_s."""
+        """Current time (s), n * numerics.internal_step_s."""
         return self._n * self._hi
 
-    def step(self, tau, release: bool = False, h: Optional[float] = None) -> None:
-        """Advance exactly h (default sample_period_s; a multiple of internal_step_s) with the
-        torques tau = (tau1, tau2) (N m) held; release=True commands the release at the current
-        time (the object leaves release_latency_s later). Later release commands are ignored."""
-        hi = self._hi
-        if h is None:
-            h = self.config.sample_period_s
-        try:
-            h = float(h)
-        except (TypeError, ValueError):
-            raise ValueError(f"step: h = {h!r} must be a number of seconds") from None
-        n = round(h / hi) if math.isfinite(h) else 0
-        if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
-            raise ValueError(f"step: h = {h!r} s must be a positive multiple of internal_step_s = "
-                             f"{hi} s")
-        t1, t2 = float(tau[0]), float(tau[1])
-        if not (math.isfinite(t1) and math.isfinite(t2)):
-            raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
+    def step(self, tau, release: bool = False, h: Optional[float] = None,
+             release_delay: float = 0.0) -> None:
+        """Advance exactly h (default sample_period_s; a multiple of numerics.internal_step_s) with
+        the torques tau = (tau1, tau2) (N m) held. release=True commands the release at
+        t + release_delay (0 <= release_delay < h; 0: at the current time); the object leaves
+        release_latency_s after the command. Later release commands are ignored."""
+        n = self._chunk_steps(h)
+        if self._failed is not None:
+            raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
+        t1, t2 = self._torques(tau)
+        delay = self._release_delay(release_delay, n * self._hi)
         if release and self._release_cmd_t is None:
-            self._command_release()
+            self._command_release(delay)
         if (t1, t2) != self._tau:
             self._mbs.SetObjectParameter(self._tree, "jointForceVector", [t1 + t2, 0.0, t2])
             self._tau = (t1, t2)
         n_end = self._n + n
-        self._n_end = n_end
-        need_prev = not self._ideal_encoders
-        if need_prev and n == 1:  # the drive's previous reading is the one at the chunk start
-            q = self._q
-            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
         while self._n < n_end:
             seg = n_end - self._n
             if self._status == "held" and self._release_grid is not None:
@@ -316,18 +358,79 @@ class ArmPlant:
                 seg = min(seg, self._release_grid - self._n)
             if self._status == "pending" and self._near_plane(seg):
                 seg = 1
-            if need_prev and self._n < n_end - 1:
-                seg = min(seg, n_end - 1 - self._n)
             self._advance(seg)
+        self._check_state(t1, t2)
         self._update_sensors()
+
+    def _check_state(self, t1: float, t2: float) -> None:
+        """PlantError if the state is non-finite or ran away (after each chunk)."""
+        i = self._iq
+        vl, ql = self._v.tolist(), self._q.tolist()
+        # written so that NaN fails each comparison (plain floats: a numpy reduction per check
+        # cost a sixth of the whole throw)
+        if (all(abs(x) <= self._max_arm_rate for x in vl[i:i + 3])
+                and all(abs(x) <= MAX_RATE for x in vl) and all(abs(x) <= MAX_COORDINATE for x in ql)):
+            return
+        q, v = self._q, self._v
+        what = "ran away" if all(math.isfinite(x) for x in vl + ql) else "became non-finite"
+        self._failed = (
+            f"the state {what} at t = {self.t:.6g} s under tau = ({t1!r}, {t2!r}) N m: "
+            f"theta1 = {q[i]:.6g}, theta2 = {q[i] + q[i + 1]:.6g}, phi_m2 = {q[i] + q[i + 2]:.6g}"
+            f" rad, rates {v[i]:.6g}, {v[i] + v[i + 1]:.6g}, {v[i] + v[i + 2]:.6g} rad/s, object "
+            f"({q[self._ip]:.6g}, {q[self._ip + 1]:.6g}) m; allowed: joint rates <= "
+            f"{self._max_arm_rate:.4g} rad/s ({MAX_ANGLE_PER_STEP} rad per internal step), object "
+            f"speed <= {MAX_RATE:g} m/s, |coordinate| <= {MAX_COORDINATE:g} rad or m")
+        raise PlantError(f"ArmPlant: {self._failed}")
+
+    def _chunk_steps(self, h) -> int:
+        """The number of internal steps in a chunk of h seconds (ValueError naming h)."""
+        hi = self._hi
+        h_max = min(MAX_CHUNK_S, MAX_STEPS_PER_CALL * hi)
+        if h is None:
+            h = self.config.sample_period_s
+        ok = isinstance(h, numbers.Real) and not isinstance(h, bool) and math.isfinite(h)
+        n = round(h / hi) if ok and 0.0 < h <= h_max * (1 + 1e-12) else 0
+        if n < 1 or abs(n * hi - h) > 1e-9 * max(h, hi):
+            raise ValueError(f"step: h = {h!r} s is invalid; allowed: a multiple of the internal "
+                             f"step {hi:.6g} s (plant.numerics) in [{hi:.6g}, {h_max:g}] s")
+        return n
+
+    @staticmethod
+    def _torques(tau) -> tuple:
+        try:
+            t1, t2 = (float(x) for x in tau)
+        except (TypeError, ValueError):
+            raise ValueError(f"step: tau = {tau!r} must be two numbers (N m)") from None
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            raise ValueError(f"step: tau = {tuple(tau)!r} must be finite (N m)")
+        return t1, t2
+
+    @staticmethod
+    def _release_delay(d, h: float) -> float:
+        ok = isinstance(d, numbers.Real) and not isinstance(d, bool) and math.isfinite(d)
+        if not (ok and 0.0 <= d < h):
+            raise ValueError(f"step: release_delay = {d!r} s is invalid; allowed: [0, h = {h:.6g})"
+                             f" s, the time after the current one at which the hand opens")
+        return float(d)
 
     def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
         """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
-        returns flight_result(). Releases the object now if it has not been released."""
+        returns flight_result(). Releases the object now if it has not been released. The flight
+        ends at the latest flight_time_max_s after the release, so the loop is bounded."""
         if self._release_cmd_t is None:
             self._command_release()
-        while self._result.status in ("held", "pending"):
+        h = self.config.sample_period_s if chunk is None else chunk
+        c = self.config
+        bound = c.release_latency_s + c.flight_time_max_s + 2.0 * h
+        n_max = 2 + math.ceil(bound / h) if isinstance(h, (int, float)) and h > 0 else 1
+        for _ in range(n_max):
+            if self._result.status not in ("held", "pending"):
+                return self._result
             self.step((0.0, 0.0), h=chunk)
+        if self._result.status in ("held", "pending"):
+            raise PlantError(f"ArmPlant.finish_flight: no outcome after {n_max} chunks of {h} s "
+                             f"(latency + flight_time_max_s = {bound:g} s); status "
+                             f"{self._result.status!r}")
         return self._result
 
     def _advance(self, seg: int) -> None:
@@ -343,20 +446,20 @@ class ArmPlant:
         self._n += seg
         self._q = self._sd.GetODE2Coordinates()
         self._v = self._sd.GetODE2Coordinates_t()
-        if self._n == self._n_end - 1 and not self._ideal_encoders:
-            q = self._q
-            self._prev_motor = (q[self._iq], q[self._iq] + q[self._iq + 2])
         if self._status == "pending":
             self._check_flight(q_old, v_old, seg * self._hi)
 
     # ------------------------------------------------------------------------------- release
-    def _command_release(self) -> None:
-        L = self.config.release_latency_s
-        self._release_cmd_t = self.t
-        k = math.floor(L / self._hi + 1e-9)
+    def _command_release(self, delay: float = 0.0) -> None:
+        """The release command at t + delay: the object leaves at t + delay + latency, on the
+        internal grid point k steps on plus a fraction of a step."""
+        offset = delay + self.config.release_latency_s
+        self._release_cmd_t = self.t + delay
+        k = math.floor(offset / self._hi + 1e-9)
         self._release_grid = self._n + k
-        frac = L - k * self._hi
+        frac = offset - k * self._hi
         self._release_frac = frac if frac > 1e-12 else 0.0
+        self._result = FlightResult("held", release_command_time=self._release_cmd_t)
 
     def _hand(self, q, v):
         c = self.config
@@ -416,7 +519,8 @@ class ArmPlant:
         self._away = not toward
         self._status = "pending"
         self._result = FlightResult(self._status, release_time=t_rel,
-                                    release_state=self._release_state)
+                                    release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
         # the crossing could already lie between t_rel and the grid point
         if toward and self.t > t_rel and (p_set[0] - c.target_x_m) * (p[0] - c.target_x_m) <= 0.0:
             self._finish_hit(p, v, p_set, v_set, t_rel, self.t - t_rel)
@@ -453,14 +557,16 @@ class ArmPlant:
             self._status = status
             self._result = FlightResult(status, end_x=float(p[0]), end_y=float(p[1]),
                                         end_t=t0 + s * dt, release_time=self._release_time,
-                                        release_state=self._release_state)
+                                        release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
             self._stop_object()
             return
         if self.t - self._release_time > c.flight_time_max_s:
             self._status = "away" if self._away else "timeout"
             self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
                                         end_t=self.t, release_time=self._release_time,
-                                        release_state=self._release_state)
+                                        release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
             self._stop_object()
 
     def _finish_hit(self, p0, v0, p1, v1, t0, dt) -> None:
@@ -472,7 +578,8 @@ class ArmPlant:
         self._result = FlightResult("hit", y_hit=y, target_error=c.target_y_m - y,
                                     t_hit=t0 + s * dt, end_x=c.target_x_m, end_y=y,
                                     end_t=t0 + s * dt, release_time=self._release_time,
-                                    release_state=self._release_state)
+                                    release_state=self._release_state,
+                                        release_command_time=self._release_cmd_t)
         self._stop_object()
 
     def _stop_object(self) -> None:
@@ -493,22 +600,32 @@ class ArmPlant:
             angle = math.floor(angle / self._enc_quantum) * self._enc_quantum
         return angle
 
-    def _update_sensors(self) -> None:
+    def _update_sensors(self, at_rest: bool = False) -> None:
         q, v, i = self._q, self._v, self._iq
         th1, phi = q[i], q[i] + q[i + 2]
         if self._ideal_encoders:
             self._sensors = (float(th1), float(phi), float(v[i]), float(v[i] + v[i + 2]))
+            return
+        # the drive's previous reading, a window w ago: backward Taylor step from the end state
+        # with the accelerations of the last RK4 stage (plant/README.md, "sensors")
+        w = self.config.encoder_rate_window_s
+        if at_rest:
+            p1, p2 = th1, phi
         else:
-            m1, m2 = self._measure(th1), self._measure(phi)
-            p1, p2 = self._measure(self._prev_motor[0]), self._measure(self._prev_motor[1])
-            self._sensors = (m1, m2, (m1 - p1) / self._hi, (m2 - p2) / self._hi)
+            a = self._sd.GetODE2Coordinates_tt()
+            hw = 0.5 * w * w
+            p1 = th1 - v[i] * w + a[i] * hw
+            p2 = phi - (v[i] + v[i + 2]) * w + (a[i] + a[i + 2]) * hw
+        m1, m2 = self._measure(th1), self._measure(phi)
+        p1, p2 = self._measure(p1), self._measure(p2)
+        self._sensors = (m1, m2, (m1 - p1) / w, (m2 - p2) / w)
 
     def sensors(self) -> tuple:
         """(theta1_m, theta2_m, omega1_m, omega2_m) at the current time: the encoder angles of
         motor 1 (= theta1) and motor 2 (= the rotor angle phi_m2, not link 2) in rad and their
         rates in rad/s. Ideal encoders (no resolution, no noise): true angles and rates. Otherwise
         each reading is quantised (floor to a count) after noise, and the rate is the drive's
-        difference of its last two readings, one internal step apart."""
+        difference of its last two readings, config.encoder_rate_window_s apart."""
         return self._sensors
 
     def state(self) -> PlantState:
@@ -527,7 +644,8 @@ class ArmPlant:
             hand_x=float(ph[0]), hand_y=float(ph[1]), hand_xdot=float(vh[0]), hand_ydot=float(vh[1]),
             object_x=float(po[0]), object_y=float(po[1]), object_xdot=float(vo[0]),
             object_ydot=float(vo[1]), released=self._release_time is not None,
-            release_time=self._release_time, flight_status=self._status)
+            release_time=self._release_time, flight_status=self._status,
+            release_command_time=self._release_cmd_t)
 
     def accelerations_at(self, angles, rates, tau) -> np.ndarray:
         """Diagnostic: Exudyn's accelerations (theta1'', theta2'', phi_m2'') in rad/s^2 at the

@@ -12,21 +12,14 @@ import dataclasses
 import json
 import math
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-#: Criterion for the internal step to resolve the fastest mode: f_max * h_int <= this, i.e. at
-#: least 20 RK4 steps per period. At omega*h = 2*pi*0.05 = 0.31 the RK4 amplitude error per step is
-#: (omega h)^6/144 ~ 7e-6 (about 1.4e-4 per period, far below the belt's physical damping) and
-#: the phase error per period is below 1e-4 rad.
-MAX_MODE_FREQ_TIMES_STEP = 0.05
-
-#: Criterion for the regularised Coulomb friction: near zero speed its slope F / v_reg acts like a
-#: viscous damper c on its coordinate that the explicit integrator must resolve:
-#: c * h_int * (M^-1)_ii <= this (RK4's real-axis stability limit is 2.78, so a factor 5 margin).
-MAX_FRICTION_SLOPE_TIMES_STEP = 0.5
+from .checks import ConfigError, Range, check_fields, split_known
+from .stepping import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
+                       NumericsError, belt_mode_hz, choose_numerics, flexible_mass_matrix)
 
 
 @dataclass
@@ -79,9 +72,10 @@ class PlantConfig:
     """Viscous friction in the elbow bearing on theta2' - theta1' (paper's D2)."""
     elbow_coulomb_Nm: float = 0.1
     """Coulomb friction in the elbow bearing on theta2' - theta1' (paper's F2)."""
-    friction_regularisation_rad_per_s: float = 0.025
+    friction_regularisation_rad_per_s: float = 0.0
     """Coulomb friction is F * v / v_reg for |v| <= v_reg and F sgn(v) beyond (Exudyn's
-    CoordinateSpringDamperExt with frictionProportionalZone = v_reg)."""
+    CoordinateSpringDamperExt with frictionProportionalZone = v_reg). 0 = automatic: the narrowest
+    band RK4 resolves at the internal step, at least 0.025 rad/s (plant/stepping.py)."""
 
     # --- environment, object, target -----------------------------------------------------------
     gravity_m_per_s2: float = 9.81
@@ -109,8 +103,9 @@ class PlantConfig:
     """A flight still pending this long after release is reported as 'timeout'."""
 
     # --- integration ---------------------------------------------------------------------------
-    internal_step_s: float = 0.0005
-    """Fixed step of the explicit RK4 integrator."""
+    internal_step_s: float = 0.0
+    """Fixed step of the explicit RK4 integrator, a divisor of sample_period_s. 0 = automatic: the
+    largest divisor that resolves the belt mode and the dampers (plant/stepping.py)."""
     sample_period_s: float = 0.006
     """The master's chunk (paper: Ts = 6 ms); step(h) accepts any multiple of internal_step_s."""
 
@@ -121,72 +116,53 @@ class PlantConfig:
     """Standard deviation of Gaussian noise added to each encoder reading; 0 = none."""
     encoder_noise_seed: int = 0
     """Seed of the encoder-noise generator (reseeded at every reset, so runs repeat)."""
+    encoder_rate_window_s: float = 0.0005
+    """The drive reports as rate the difference of its last two readings, taken this far apart,
+    divided by it (its own sampling period; independent of the integrator's step)."""
 
     # ------------------------------------------------------------------------------------------
-    def validate(self) -> "PlantConfig":
-        """Raise ValueError naming the parameter, its value and the allowed range; return self."""
-        def bad(name, rng):
-            raise ValueError(f"PlantConfig.{name} = {getattr(self, name)!r} is invalid; allowed: {rng}")
+    def problems(self) -> list[str]:
+        """Every problem of this configuration (empty if valid): wrong kinds, values outside
+        PLANT_RANGES, inconsistent pairs (checked where both values are valid on their own) and,
+        if all that is fine, what the numerics refuse."""
+        errors = check_fields(self, "PlantConfig", PLANT_RANGES)
+        bad = {e.split(" = ", 1)[0].removeprefix("PlantConfig.") for e in errors}
 
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.type in ("float", float) and not (isinstance(v, (int, float)) and math.isfinite(v)):
-                bad(f.name, "a finite number")
-        positive = ["link1_length_m", "link2_length_m", "link1_mass_kg", "link2_mass_kg",
-                    "rotor1_inertia_kgm2", "rotor2_inertia_kgm2", "belt_stiffness_Nm_per_rad",
-                    "friction_regularisation_rad_per_s", "object_mass_kg", "internal_step_s",
-                    "sample_period_s", "flight_time_max_s", "gravity_m_per_s2"]
-        for n in positive:
-            if not getattr(self, n) > 0:
-                bad(n, "> 0")
-        nonneg = ["link1_inertia_com_kgm2", "link2_inertia_com_kgm2", "hand_mass_kg",
-                  "belt_damping_Nms_per_rad", "shoulder_viscous_Nms_per_rad", "shoulder_coulomb_Nm",
-                  "elbow_viscous_Nms_per_rad", "elbow_coulomb_Nm", "release_latency_s",
-                  "encoder_noise_rad"]
-        for n in nonneg:
-            if not getattr(self, n) >= 0:
-                bad(n, ">= 0")
-        if not 0 <= self.link1_com_m <= self.link1_length_m:
-            bad("link1_com_m", f"[0, link1_length_m = {self.link1_length_m}]")
-        if not 0 <= self.link2_com_m <= self.link2_length_m:
-            bad("link2_com_m", f"[0, link2_length_m = {self.link2_length_m}]")
-        if self.release_latency_s > 1.0:
-            bad("release_latency_s", "[0, 1] s")
-        if self.air_drag:
-            for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
-                if not getattr(self, n) > 0:
-                    bad(n, "> 0 when air_drag is on")
-        if not self.floor_y_m < self.target_y_m:
-            bad("floor_y_m", f"< target_y_m = {self.target_y_m}")
-        if not (isinstance(self.encoder_counts_per_rev, int) and self.encoder_counts_per_rev >= 0):
-            bad("encoder_counts_per_rev", "an integer >= 0 (0 = ideal)")
-        if not isinstance(self.encoder_noise_seed, int):
-            bad("encoder_noise_seed", "an integer")
-        ratio = self.sample_period_s / self.internal_step_s
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            bad("internal_step_s", f"a divisor of sample_period_s = {self.sample_period_s} s "
-                                   f"(ratio is {ratio:.6g})")
-        f_max = belt_mode_hz(self)
-        if f_max * self.internal_step_s > MAX_MODE_FREQ_TIMES_STEP:
-            raise ValueError(
-                f"PlantConfig.belt_stiffness_Nm_per_rad = {self.belt_stiffness_Nm_per_rad!r} gives a "
-                f"belt mode of {f_max:.1f} Hz that internal_step_s = {self.internal_step_s} s cannot "
-                f"resolve; allowed: f_belt * internal_step_s <= {MAX_MODE_FREQ_TIMES_STEP}, i.e. "
-                f"belt mode <= {MAX_MODE_FREQ_TIMES_STEP / self.internal_step_s:.1f} Hz "
-                f"(lower the stiffness or the step)")
-        minv = _max_inverse_mass_diagonal(self)
-        for i, n, F, D in ((0, "shoulder_coulomb_Nm", self.shoulder_coulomb_Nm,
-                            self.shoulder_viscous_Nms_per_rad),
-                           (1, "elbow_coulomb_Nm", self.elbow_coulomb_Nm,
-                            self.elbow_viscous_Nms_per_rad)):
-            slope = F / self.friction_regularisation_rad_per_s + D
-            if slope * self.internal_step_s * minv[i] > MAX_FRICTION_SLOPE_TIMES_STEP:
-                need = F / (MAX_FRICTION_SLOPE_TIMES_STEP / (self.internal_step_s * minv[i]) - D)
-                raise ValueError(
-                    f"PlantConfig.friction_regularisation_rad_per_s = "
-                    f"{self.friction_regularisation_rad_per_s!r} is too small for {n} = {F} at "
-                    f"internal_step_s = {self.internal_step_s}; allowed: >= {need:.3g} rad/s "
-                    f"(criterion (F/v_reg + D) h (M^-1)_ii <= {MAX_FRICTION_SLOPE_TIMES_STEP})")
+        def pair(names, ok, message):
+            """Append message unless ok() holds; not evaluated if a value involved is bad."""
+            if not bad.intersection(names) and not ok():
+                errors.append(message)
+
+        for com, length in (("link1_com_m", "link1_length_m"), ("link2_com_m", "link2_length_m")):
+            pair((com, length), lambda: getattr(self, com) <= getattr(self, length),
+                 f"PlantConfig.{com} = {getattr(self, com)!r} is out of range; "
+                 f"allowed: [0, {length} = {getattr(self, length)!r}] m")
+        for n in ("drag_coefficient", "object_diameter_m", "air_density_kg_per_m3"):
+            pair((n, "air_drag"), lambda: self.air_drag is not True or getattr(self, n) > 0,
+                 f"PlantConfig.{n} = {getattr(self, n)!r} is out of range; "
+                 f"allowed: > 0 when air_drag is on")
+        pair(("floor_y_m", "target_y_m"), lambda: self.floor_y_m < self.target_y_m,
+             f"PlantConfig.floor_y_m = {self.floor_y_m!r} is out of range; allowed: "
+             f"< target_y_m = {self.target_y_m!r} m")
+        if not bad.intersection(("internal_step_s", "sample_period_s")) and self.internal_step_s > 0:
+            ratio = self.sample_period_s / self.internal_step_s
+            pair((), lambda: abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
+                 and round(ratio) >= 1,
+                 f"PlantConfig.internal_step_s = {self.internal_step_s!r} is invalid; allowed: 0 "
+                 f"(automatic) or a divisor of sample_period_s = {self.sample_period_s} s "
+                 f"(ratio is {ratio:.6g})")
+        if not errors:
+            try:
+                choose_numerics(self)
+            except NumericsError as exc:
+                errors.append(str(exc))
+        return errors
+
+    def validate(self) -> "PlantConfig":
+        """Raise ConfigError (a ValueError) listing every problem; return self if there is none."""
+        errors = self.problems()
+        if errors:
+            raise ConfigError(errors)
         return self
 
     # --- files ---------------------------------------------------------------------------------
@@ -195,29 +171,26 @@ class PlantConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PlantConfig":
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown PlantConfig parameter(s): {sorted(unknown)}")
-        return cls(**d)
+        """A validated PlantConfig from a table of field values (missing ones keep the defaults);
+        ConfigError lists every unknown name and every invalid value at once."""
+        known, errors = split_known(cls, "PlantConfig", d)
+        config = cls(**known)
+        errors += config.problems()
+        if errors:
+            raise ConfigError(errors)
+        return config
 
     def save(self, path: str | Path) -> None:
-        """Write TOML (suffix .toml) or JSON (any other suffix)."""
+        """Write TOML (suffix .toml, a [plant] table) or JSON (any other suffix)."""
         path = Path(path)
         d = self.to_dict()
         if path.suffix == ".toml":
-            lines = ["# PlantConfig (plant/config.py); SI units as in the names", "[plant]"]
-            for k, v in d.items():
-                if isinstance(v, bool):
-                    s = "true" if v else "false"
-                elif isinstance(v, int):
-                    s = str(v)
-                else:
-                    s = repr(float(v))
-                lines.append(f"{k} = {s}")
-            path.write_text("\n".join(lines) + "\n")
+            import tomli_w  # only here: the plant itself (and its FMU) needs numpy and exudyn only
+            text = ("# PlantConfig (plant/config.py); SI units as in the names\n"
+                    + tomli_w.dumps({"plant": d}))
         else:
-            path.write_text(json.dumps(d, indent=2) + "\n")
+            text = json.dumps(d, indent=2) + "\n"
+        path.write_text(text)
 
     @classmethod
     def load(cls, path: str | Path) -> "PlantConfig":
@@ -228,7 +201,52 @@ class PlantConfig:
             d = d.get("plant", d)
         else:
             d = json.loads(path.read_text())
-        return cls.from_dict(d).validate()
+        return cls.from_dict(d)
+
+
+def field_docs() -> dict:
+    """The docstring under each PlantConfig field (read from this file's source), by name."""
+    import ast
+    tree = ast.parse(Path(__file__).read_text())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "PlantConfig")
+    docs, body = {}, cls.body
+    for a, b in zip(body, body[1:]):
+        if (isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str)):
+            docs[a.target.id] = " ".join(b.value.value.split())
+    return docs
+
+
+def _r(lo, hi, unit="", lo_open=False):
+    return Range(lo, hi, unit, lo_open)
+
+
+#: Allowed values of every PlantConfig field. The upper bounds are far beyond any table-top arm,
+#: chosen so that memory and time stay finite: the numerics refuse what would need more than 1000
+#: internal steps per sample, flights end after at most 60 s.
+PLANT_RANGES = {
+    "link1_length_m": _r(0, 10, "m", True), "link2_length_m": _r(0, 10, "m", True),
+    "link1_mass_kg": _r(0, 1000, "kg", True), "link1_com_m": _r(0, 10, "m"),
+    "link1_inertia_com_kgm2": _r(0, 1000, "kg m^2"),
+    "link2_mass_kg": _r(0, 1000, "kg", True), "link2_com_m": _r(0, 10, "m"),
+    "link2_inertia_com_kgm2": _r(0, 1000, "kg m^2"), "hand_mass_kg": _r(0, 1000, "kg"),
+    "rotor1_inertia_kgm2": _r(0, 100, "kg m^2", True),
+    "rotor2_inertia_kgm2": _r(0, 100, "kg m^2", True),
+    "belt_stiffness_Nm_per_rad": _r(0, 1e9, "N m/rad", True),
+    "belt_damping_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
+    "shoulder_viscous_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
+    "shoulder_coulomb_Nm": _r(0, 1e4, "N m"),
+    "elbow_viscous_Nms_per_rad": _r(0, 1e4, "N m s/rad"), "elbow_coulomb_Nm": _r(0, 1e4, "N m"),
+    "friction_regularisation_rad_per_s": _r(0, 10, "rad/s (0 = automatic)"),
+    "gravity_m_per_s2": _r(0, 100, "m/s^2", True), "object_mass_kg": _r(0, 100, "kg", True),
+    "release_latency_s": _r(0, 1, "s"), "drag_coefficient": _r(0, 10),
+    "object_diameter_m": _r(0, 10, "m"), "air_density_kg_per_m3": _r(0, 100, "kg/m^3"),
+    "target_x_m": _r(-1e4, 1e4, "m"), "target_y_m": _r(-1e4, 1e4, "m"),
+    "floor_y_m": _r(-1e4, 1e4, "m"), "flight_time_max_s": _r(0, 60, "s", True),
+    "internal_step_s": _r(0, 1, "s (0 = automatic)"), "sample_period_s": _r(0, 1, "s", True),
+    "encoder_counts_per_rev": _r(0, 2**48, "(0 = ideal)"), "encoder_noise_rad": _r(0, 1, "rad"),
+    "encoder_noise_seed": _r(0, 2**63 - 1), "encoder_rate_window_s": _r(0, 0.002, "s", True),
+}
 
 
 def _hand_load_kg(c: PlantConfig, held: bool = True) -> float:
@@ -236,7 +254,7 @@ def _hand_load_kg(c: PlantConfig, held: bool = True) -> float:
 
 
 def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
-    """The paper's nine rigid-model parameters (Eq. 1, SPEC.md section 2) of this plant.
+    """The paper's nine rigid-model parameters (Eq. 1, docs/design.md section 5) of this plant.
 
     Belt infinitely stiff (phi_m2 = theta2), rotor inertias included (J_r1 in M11, J_r2 in M22),
     the object included at the hand when `held` (the default). Units: M11, M12, M22 in kg m^2,
@@ -266,48 +284,30 @@ def rigid_parameters(config: PlantConfig, held: bool = True) -> dict:
     }
 
 
-def flexible_mass_matrix(config: PlantConfig, elbow_angle: float, held: bool = True) -> np.ndarray:
-    """3x3 mass matrix in the absolute coordinates (theta1, theta2, phi_m2), kg m^2."""
-    p = rigid_parameters(config, held)
-    c = math.cos(elbow_angle)
-    return np.array([[p["M11"], p["M12"] * c, 0.0],
-                     [p["M12"] * c, p["M22"] - config.rotor2_inertia_kgm2, 0.0],
-                     [0.0, 0.0, config.rotor2_inertia_kgm2]])
-
-
-def _elbow_grid():
-    return np.linspace(0.0, math.pi, 13)
-
-
-def belt_mode_hz(config: PlantConfig) -> float:
-    """Highest undamped natural frequency (Hz) of the arm linearised about rest, with the belt as
-    the only spring (gravity and friction neglected), maximised over the elbow angle."""
-    k = config.belt_stiffness_Nm_per_rad
-    K = k * np.array([[0.0, 0.0, 0.0], [0.0, 1.0, -1.0], [0.0, -1.0, 1.0]])
-    f = 0.0
-    for a in _elbow_grid():
-        M = flexible_mass_matrix(config, a)
-        w2 = np.linalg.eigvals(np.linalg.solve(M, K)).real
-        f = max(f, math.sqrt(max(w2.max(), 0.0)) / (2 * math.pi))
-    return f
-
-
-def _max_inverse_mass_diagonal(config: PlantConfig) -> np.ndarray:
-    """Largest diagonal of the inverse mass matrix in the tree's relative coordinates
-    (theta1, theta2 - theta1, phi_m2 - theta1) over the elbow angle, 1/(kg m^2)."""
-    T = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0]])  # abs = T @ rel
-    return np.max([np.diag(np.linalg.inv(T.T @ flexible_mass_matrix(config, a) @ T))
-                   for a in _elbow_grid()], axis=0)
-
-
 def rigid_model_torque(p: dict, q, qd, qdd) -> np.ndarray:
-    """Eq. 1 (SPEC.md section 2): torques (tau1, tau2) from the nine parameters, with sgn(0) = 0."""
-    th1, th2 = q
-    w1, w2 = qd
-    a1, a2 = qdd
-    s, c = math.sin(th2 - th1), math.cos(th2 - th1)
-    t1 = (p["M11"] * a1 + p["M12"] * c * a2 - p["M12"] * s * w2**2 + p["D1"] * w1
-          + p["F1"] * np.sign(w1) + p["Mg1"] * math.cos(th1))
-    t2 = (p["M12"] * c * a1 + p["M22"] * a2 + p["M12"] * s * w1**2 + p["D2"] * (w2 - w1)
-          + p["F2"] * np.sign(w2 - w1) + p["Mg2"] * math.cos(th2))
-    return np.array([t1, t2])
+    """Eq. 1 (docs/design.md section 5): the torques (tau1, tau2) of the rigid model, sgn(0) = 0.
+
+    q, qd, qdd: absolute angles, rates, accelerations with a trailing joint axis of length 2
+    (shape (2,) for one state, (..., 2) for many); p: the nine parameters by name as
+    rigid_parameters() gives them (scalars, or arrays broadcasting against q[..., 0]). Returns
+    shape (..., 2).
+
+        tau1 = M11 a1 + M12 c a2 - M12 s w2^2 + D1 w1 + F1 sgn(w1) + Mg1 cos th1
+        tau2 = M12 c a1 + M22 a2 + M12 s w1^2 + D2 (w2 - w1) + F2 sgn(w2 - w1) + Mg2 cos th2
+    with s, c = sin, cos(th2 - th1).
+    """
+    q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+    for name, x in (("q", q), ("qd", qd), ("qdd", qdd)):
+        if x.ndim == 0 or x.shape[-1] != 2:
+            raise ValueError(f"rigid_model_torque: {name} must have a trailing joint axis of "
+                             f"length 2, got shape {x.shape}")
+    th1, th2 = q[..., 0], q[..., 1]
+    w1, w2 = qd[..., 0], qd[..., 1]
+    a1, a2 = qdd[..., 0], qdd[..., 1]
+    s, c = np.sin(th2 - th1), np.cos(th2 - th1)
+    M11, M12, M22 = p["M11"], p["M12"], p["M22"]
+    t1 = (M11 * a1 + M12 * c * a2 - M12 * s * w2**2 + p["D1"] * w1 + p["F1"] * np.sign(w1)
+          + p["Mg1"] * np.cos(th1))
+    t2 = (M12 * c * a1 + M22 * a2 + M12 * s * w1**2 + p["D2"] * (w2 - w1)
+          + p["F2"] * np.sign(w2 - w1) + p["Mg2"] * np.cos(th2))
+    return np.stack([t1, t2], axis=-1)
