@@ -1,40 +1,25 @@
-/* ThrowController model: instance struct, get/set by value reference, initialisation, sampling.
-   Independent of the FMI version; fmi2Functions.c (and later fmi3Functions.c) are thin shells over it. */
+/* ThrowController model: the instance data, initialisation (validation, plan, checks), one
+   control sample and doStep. Independent of the FMI version: fmi2Functions.c and
+   fmi3Functions.c are thin shells over it and over instance.c. */
 #ifndef THROW_MODEL_H
 #define THROW_MODEL_H
 
 #include <stddef.h>
 
-#include "config.h"
 #include "control.h"
 #include "planner.h"
 #include "predictor.h"
+#include "status.h"
 
-/* Same numeric values as fmi2Status and fmi3Status. */
-typedef enum { StatusOK = 0, StatusWarning = 1, StatusDiscard = 2, StatusError = 3, StatusFatal = 4 } Status;
-
-/* Instance states as bits, so each API function can check an allowed-state mask. */
-typedef enum {
-    StartAndEnd        = 1 << 0,
-    Instantiated       = 1 << 1,
-    InitializationMode = 1 << 2,
-    StepComplete       = 1 << 3,
-    StepFailed         = 1 << 4,
-    Terminated         = 1 << 5,
-    ErrorState         = 1 << 6
-} ModelState;
-
-typedef enum { LOG_EVENTS = 0, LOG_WARNING, LOG_ERROR, LOG_ALL, LOG_N_CATEGORIES } LogCategory;
-extern const char *const log_category_names[LOG_N_CATEGORIES];
-
-typedef void (*LogMessageFn)(void *shell, Status status, const char *category, const char *message);
-
-/* Everything that makes up the FMU state: plain data, no pointers, copied for get/set/serialize FMUstate. */
+/* Everything that makes up the FMU state: plain data, no pointers, copied for get/set/serialize
+   FMU state. Parameters, inputs and outputs are the fields named in variables.py. */
 typedef struct {
     /* parameters */
     int mode, n_est_stop, n_mod_before, n_mod_after;
     double Ts, l1, l2, g, x_e, y_e, t_t, t_c, T_dec, theta0[2], x_r, y_r;
-    double release_latency;       /* s, the object leaves this long after the release sample (predictor) */
+    double release_latency;       /* s, the object leaves this long after the release sample */
+    int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
+    double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
     ControlGains gains;
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
@@ -42,14 +27,16 @@ typedef struct {
     /* plan (calculated parameters) */
     Plan plan;
     int plan_ok, k_r;
+    double t_t_plan, t_c_plan;    /* the t_t and t_c the plan used */
     double tau_plan_max[2];
     /* run state */
     ModelState state;
     double startTime;
-    long n;                       /* samples done; FMU time = startTime + n * Ts */
+    double time;                  /* communication time: the end of the last doStep */
+    long long n;                  /* samples done: the next one is at startTime + n * Ts */
     double phi[2][N_PHI];
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
-    long k_release;
+    long long k_release;
     double t_release, t_R, e_y_pred;
     int sat_count;
     /* outputs of the last sample */
@@ -58,51 +45,35 @@ typedef struct {
     int stage, saturated, estimating;
 } ModelData;
 
-typedef struct {
-    char *instanceName;
-    LogMessageFn logMessage;
-    void *shell;                  /* the shell's callbacks, passed back to logMessage */
-    int logCategories[LOG_N_CATEGORIES];
-    ModelData d;
-} ModelInstance;
+typedef struct ModelInstance ModelInstance;
 
+/* The FMU's sample counter stays below this (startTime + n Ts keeps its precision). */
+#define MODEL_MAX_SAMPLES (1LL << 52)
+
+/* Start values of the table, run state of a fresh instance. */
 void model_set_defaults(ModelData *d);
-void model_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 4, 5)))
-#endif
-    ;
-/* The message of a non-OK status that an API function returns: logged even when its category is off. */
-void model_log_returned(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 4, 5)))
-#endif
-    ;
-
-Status model_get_real(ModelInstance *comp, unsigned int vr, double *value);
-Status model_get_integer(ModelInstance *comp, unsigned int vr, int *value);
-Status model_get_boolean(ModelInstance *comp, unsigned int vr, int *value);
-Status model_set_real(ModelInstance *comp, unsigned int vr, double value);
-Status model_set_integer(ModelInstance *comp, unsigned int vr, int value);
-Status model_set_boolean(ModelInstance *comp, unsigned int vr, int value);
-
-/* Validate parameters, plan the trajectory, compute the preview outputs of sample 0. */
+/* Parameter ranges (as the setters) and the checks that need no plan; logs and returns
+   StatusError naming the parameter, its value and the allowed range. */
+Status model_validate(ModelInstance *comp);
+/* The checks of a plan (sample counts before k_r, at most 1e7 samples of motion, the torque
+   limits): 0 if it passes, else 1 and "Parameter name = value: why" in msg; tau_plan_max gets
+   the plan's max |tau_j|. */
+int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len);
+/* The planner's input from the parameters (t_t and t_c as given). */
+void model_plan_input(const ModelData *d, PlanInput *in);
+/* Validate, plan the trajectory, check it, compute the preview outputs of sample 0. */
 Status model_exit_initialization(ModelInstance *comp);
-/* Check the communication point and step size, then perform h / Ts samples. */
+/* Check the communication point and step size, then perform every sample k with
+   startTime + k Ts in [t, t + h) (an end within a small tolerance of a sample instant counts as
+   reaching it), the inputs held; once the throw is over the samples are fast-forwarded. */
 Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, double h);
-/* One control sample k (plan time k * Ts); preview: no estimate update, no release, no counting. */
-void model_sample(ModelInstance *comp, long k, int preview);
+/* One control sample k (plan time k * Ts); preview: no estimate update, no release, no
+   counting. */
+void model_sample(ModelInstance *comp, long long k, int preview);
+/* The FMU's communication time. */
 double model_time(const ModelData *d);
-
-
-/* FMU state (shared by the FMI 2 and FMI 3 shells): a tagged copy of ModelData; callbacks, names
-   and logging flags stay with the instance. `fn` names the calling API function in messages.
-   Serialized, a state is the same bytes, so it can be restored in another instance of this build. */
-size_t model_state_size(void);
-Status model_state_get(ModelInstance *comp, void **state, const char *fn);
-Status model_state_set(ModelInstance *comp, const void *state, const char *fn);
-void model_state_free(void **state);
-Status model_state_serialize(ModelInstance *comp, const void *state, unsigned char *buf, size_t size, const char *fn);
-Status model_state_deserialize(ModelInstance *comp, const unsigned char *buf, size_t size, void **state, const char *fn);
+/* Where a deserialized or set FMU state contradicts itself or the parameter ranges: 0 if it is
+   consistent; else 1 and a sentence naming the field into msg. */
+int model_state_problem(const ModelData *d, char *msg, size_t len);
 
 #endif

@@ -93,14 +93,12 @@ class ExperimentSettings:
     n_throws: int = 10            # throws per controller
     seed: int = 1                 # seed of the plant's disturbance model
     t_max: float = 2.0            # s, a throw stops at the latest here
-    snap_release_to_grid: bool = True   # choose t_c so that the planned t_r is a multiple of Ts
     out: str = "runs/paper"       # output folder (relative to the working directory)
 
     def errors(self) -> list[str]:
         found = [check_number("experiment.n_throws", self.n_throws, 1, 10000, integer=True),
                  check_number("experiment.seed", self.seed, 0, 2**63 - 1, integer=True),
                  check_number("experiment.t_max", self.t_max, 0.1, 60.0),
-                 check_bool("experiment.snap_release_to_grid", self.snap_release_to_grid),
                  check_string("experiment.out", self.out)]
         return [e for e in found if e]
 
@@ -159,23 +157,12 @@ class Scenario:
     def controller_parameters(self, overrides: dict | int | None = None) -> dict:
         """FMU parameters for a throw: the [scenario] facts, the initial estimates of the nominal
         model, the [controller] table, then `overrides` (a controller preset, carried estimates;
-        an int is shorthand for {"mode": int});
-        t_c moved so that the planned release time is a whole number of samples when
-        [experiment] snap_release_to_grid."""
+        an int is shorthand for {"mode": int}). The FMU itself puts the planned release on the
+        sample grid ([controller] release_on_grid, t_r_target)."""
         params = {ctl: self.facts[key] for key, (ctl, _, _, _) in FACTS.items() if ctl}
         params.update(self.nominal_estimates())
         params.update(self.controller)
         params.update({"mode": overrides} if isinstance(overrides, int) else (overrides or {}))
-        if self.experiment.snap_release_to_grid:
-            from cosim.planner import t_c_for_sample_grid
-            kw = {k: float(params[k]) for k in ("x_e", "y_e", "t_t", "t_c", "l1", "l2", "g", "T_dec", "Ts")
-                  if k in params}
-            theta0 = (float(params["theta1_0"]), float(params["theta2_0"]))
-            try:
-                params["t_c"] = t_c_for_sample_grid(float(params.get("x_r", 0.265)), float(params.get("y_r", 0.54)),
-                                                    theta0=theta0, **kw)
-            except ValueError as exc:
-                raise ValueError(f"[experiment] snap_release_to_grid: {exc}") from None
         return params
 
     def tables(self) -> dict:

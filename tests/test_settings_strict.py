@@ -67,7 +67,6 @@ def test_a_slightly_higher_friction_with_the_disturbance_is_simulated(tmp_path, 
 # --- strict types -------------------------------------------------------------------------------
 @pytest.mark.parametrize("text, words", [
     ('[plant]\nair_drag = "no"\n', ["air_drag", "'no'", "true or false"]),           # turned drag on
-    ('[experiment]\nsnap_release_to_grid = "no"\n', ["snap_release_to_grid", "'no'"]),  # counted as true
     ("[plant]\nencoder_counts_per_rev = true\n", ["encoder_counts_per_rev", "True", "integer"]),  # 1 count
     ("[scenario]\nlink1_length_m = true\n", ["link1_length_m", "True", "number"]),    # became 1.0
     ('[disturbance]\nlatency_sd_s = "0.001"\n', ["latency_sd_s", "'0.001'"]),          # a traceback
