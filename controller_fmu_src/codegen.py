@@ -43,9 +43,19 @@ def ordered(rows) -> list[tuple[int, object]]:
 
 
 def fmt(row, value) -> str:
+    """A value as the model descriptions and the README write it."""
+    if row.type == "Boolean":
+        return "true" if value else "false"
     if row.type == "Integer":
         return str(int(value))
     return repr(float(value))
+
+
+def c_value(row, value) -> str:
+    """A value as C source writes it (a Boolean is the int 1 or 0)."""
+    if row.type == "Boolean":
+        return "1" if value else "0"
+    return fmt(row, value)
 
 
 def short(row, value) -> str:
@@ -186,14 +196,14 @@ def _setter(rows, type_: str) -> str:
     }}
     if (var_check_set(comp, vr, (double)value) != StatusOK)
         return StatusError;
-    *p = value;
+    *p = {"value != 0" if type_ == "Boolean" else "value"};
     return StatusOK;
 }}
 """
 
 
 def _starts(rows) -> str:
-    lines = [f"    d->{r.field} = {fmt(r, r.start)};" for _, r in numbered(rows) if r.start is not None]
+    lines = [f"    d->{r.field} = {c_value(r, r.start)};" for _, r in numbered(rows) if r.start is not None]
     return f"""void var_set_starts(ModelData *d) {{
 {chr(10).join(lines)}
 }}

@@ -2,10 +2,14 @@
 
 #include <math.h>
 
-double sgn(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
+double sgn(double x) {
+    return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
+}
 
-void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2], double zeta[2][N_PHI]) {
-    const double s = sin(q[1] - q[0]), c = cos(q[1] - q[0]);
+void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2],
+                double zeta[2][N_PHI]) {
+    const double s = sin(q[1] - q[0]);
+    const double c = cos(q[1] - q[0]);
     const double rel = q_dot[1] - q_dot[0];
     zeta[0][0] = c * qr_ddot[1] - s * q_dot[1] * q_dot[1];
     zeta[0][1] = qr_ddot[0];
@@ -23,7 +27,8 @@ static double dot5(const double a[N_PHI], const double b[N_PHI]) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4];
 }
 
-static void errors(const ControlGains *g, const double qd[2], const double qd_dot[2], const double q[2], const double q_dot[2], ControlOutput *out) {
+static void errors(const ControlGains *g, const double qd[2], const double qd_dot[2],
+                   const double q[2], const double q_dot[2], ControlOutput *out) {
     for (int j = 0; j < 2; j++) {
         out->e[j] = qd[j] - q[j];
         out->e_dot[j] = qd_dot[j] - q_dot[j];
@@ -31,49 +36,78 @@ static void errors(const ControlGains *g, const double qd[2], const double qd_do
     }
 }
 
-static void saturate(const ControlGains *g, ControlOutput *out) {
-    out->saturated = 0;
-    out->nonfinite = 0;
-    for (int j = 0; j < 2; j++) {
-        const double t = out->tau_unsat[j], m = g->tau_max[j];
-        if (isnan(t)) { out->tau[j] = 0.0; out->saturated |= 1 << j; out->nonfinite |= 1 << j; } /* never output NaN */
-        else if (t > m) { out->tau[j] = m; out->saturated |= 1 << j; }
-        else if (t < -m) { out->tau[j] = -m; out->saturated |= 1 << j; }
-        else out->tau[j] = t;
+/* Joint j's output: the demand clipped to +-tau_max; a NaN demand gives 0 (never output NaN). */
+static void saturate_joint(ControlOutput *out, int j, double m) {
+    const double t = out->tau_unsat[j];
+    if (isnan(t)) {
+        out->tau[j] = 0.0;
+        out->saturated |= 1 << j;
+        out->nonfinite |= 1 << j;
+    } else if (t > m) {
+        out->tau[j] = m;
+        out->saturated |= 1 << j;
+    } else if (t < -m) {
+        out->tau[j] = -m;
+        out->saturated |= 1 << j;
+    } else {
+        out->tau[j] = t;
     }
 }
 
-void control_adaptive(const ControlGains *g, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
-                      const double q[2], const double q_dot[2], double phi[2][N_PHI], int estimate, ControlOutput *out) {
-    double qr_ddot[2], zeta[2][N_PHI];
+static void saturate(const ControlGains *g, ControlOutput *out) {
+    out->saturated = 0;
+    out->nonfinite = 0;
+    for (int j = 0; j < 2; j++)
+        saturate_joint(out, j, g->tau_max[j]);
+}
+
+/* Eq. 14 from phi(k-1) (the penalty too) into next; 0 if an estimate would not be finite. */
+static int paper_step(const ControlGains *g, double zeta[2][N_PHI], const ControlOutput *out,
+                      double phi[2][N_PHI], double next[2][N_PHI]) {
+    const double diff = phi[0][0] - phi[1][0]; /* from phi(k-1) */
+    int finite = 1;
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++)
+            next[j][i] = phi[j][i] + 2.0 * g->gamma[j][i] * zeta[j][i] * out->tau_f[j];
+    }
+    next[0][0] -= g->gamma[0][0] * g->lambda_pen[0] * diff / 2.0;
+    next[1][0] += g->gamma[1][0] * g->lambda_pen[1] * diff / 2.0;
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++)
+            finite &= isfinite(next[j][i]) != 0;
+    }
+    return finite;
+}
+
+void control_adaptive(const ControlGains *g, const double qd[2], const double qd_dot[2],
+                      const double qd_ddot[2], const double q[2], const double q_dot[2],
+                      double phi[2][N_PHI], int estimate, ControlOutput *out) {
+    double qr_ddot[2];
+    double zeta[2][N_PHI];
+    double next[2][N_PHI];
     errors(g, qd, qd_dot, q, q_dot, out);
-    for (int j = 0; j < 2; j++) qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
+    for (int j = 0; j < 2; j++)
+        qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
     regressors(q, q_dot, qr_ddot, zeta);
     out->update_rejected = 0;
     out->update_skipped = 0;
     out->projected = 0;
     if (estimate) {
-        const double diff = phi[0][0] - phi[1][0]; /* from phi(k-1) */
-        double next[2][N_PHI];
-        int finite = 1;
-        for (int j = 0; j < 2; j++)
-            for (int i = 0; i < N_PHI; i++) next[j][i] = phi[j][i] + 2.0 * g->gamma[j][i] * zeta[j][i] * out->tau_f[j];
-        next[0][0] -= g->gamma[0][0] * g->lambda_pen[0] * diff / 2.0;
-        next[1][0] += g->gamma[1][0] * g->lambda_pen[1] * diff / 2.0;
-        for (int j = 0; j < 2; j++)
-            for (int i = 0; i < N_PHI; i++) finite &= isfinite(next[j][i]) != 0;
-        if (finite) {
-            for (int j = 0; j < 2; j++)
-                for (int i = 0; i < N_PHI; i++) phi[j][i] = next[j][i];
+        if (paper_step(g, zeta, out, phi, next)) {
+            for (int j = 0; j < 2; j++) {
+                for (int i = 0; i < N_PHI; i++)
+                    phi[j][i] = next[j][i];
+            }
         } else {
-            out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison the estimates */
+            out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison phi */
         }
     }
-    for (int j = 0; j < 2; j++) out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
+    for (int j = 0; j < 2; j++)
+        out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
     saturate(g, out);
 }
 
-/* ---- robust modifications (docs/design.md section 3) ---------------------------------------- */
+/* ---- robust modifications (docs/design.md section 6) ---------------------------------------- */
 
 enum { I_M12 = 0, I_MJJ = 1, I_MG = 2, I_D = 3, I_F = 4 };
 
@@ -94,6 +128,25 @@ void adapt_config_off(AdaptConfig *a) {
     a->s_alpha = 1.0;
     a->leakage = 0.0;
     a->rate_alpha = 1.0;
+}
+
+static int same_matrix(const double a[2][N_PHI], const double b[2][N_PHI]) {
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < N_PHI; i++) {
+            if (a[j][i] != b[j][i])
+                return 0;
+        }
+    }
+    return 1;
+}
+
+int adapt_config_equal(const AdaptConfig *a, const AdaptConfig *b) {
+    int same = a->desired_regressor == b->desired_regressor && a->projection == b->projection;
+    same = same && a->m_margin == b->m_margin && a->skip_saturated == b->skip_saturated;
+    same = same && a->nu == b->nu && a->dead_zone == b->dead_zone && a->s_alpha == b->s_alpha;
+    same = same && a->leakage == b->leakage && a->rate_alpha == b->rate_alpha;
+    same = same && same_matrix(a->lo, b->lo) && same_matrix(a->hi, b->hi);
+    return same && same_matrix(a->phi_nom, b->phi_nom);
 }
 
 void adapt_default_bounds(AdaptConfig *a, const double phi_nom[2][N_PHI], double lo_rel,
@@ -121,11 +174,13 @@ int adapt_check_nominal(const double nom[2][N_PHI]) {
         for (int i = 0; i < N_PHI; i++) {
             const int friction = i == I_D || i == I_F;
             const double v = nom[j][i];
-            if (!(friction ? v >= 0.0 : v > 0.0)) return j * N_PHI + i;
+            if (!(friction ? v >= 0.0 : v > 0.0))
+                return j * N_PHI + i;
         }
     }
     const double m12 = 0.5 * (nom[0][I_M12] + nom[1][I_M12]);
-    if (!(nom[0][I_MJJ] * nom[1][I_MJJ] > m12 * m12)) return 2 * N_PHI;
+    if (!(nom[0][I_MJJ] * nom[1][I_MJJ] > m12 * m12))
+        return 2 * N_PHI;
     return -1;
 }
 
@@ -160,26 +215,36 @@ int adapt_project(const AdaptConfig *a, double phi[2][N_PHI]) {
 int adapt_admissible(const AdaptConfig *a, const double phi[2][N_PHI]) {
     double copy[2][N_PHI];
     for (int j = 0; j < 2; j++) {
-        for (int i = 0; i < N_PHI; i++) copy[j][i] = phi[j][i];
+        for (int i = 0; i < N_PHI; i++)
+            copy[j][i] = phi[j][i];
     }
     return !adapt_project(a, copy);
 }
 
 /* Advances the filter of s by one sample (a coefficient of 1 passes the input). */
+/* One step of a first-order low-pass (alpha = 1: the input itself). An absurd input whose step
+   overflows is not taken: the filter keeps its value, so its state stays finite. */
+static double lowpass_step(double y, double x, double alpha) {
+    const double next = alpha >= 1.0 ? x : y + alpha * (x - y);
+    return isfinite(next) ? next : y;
+}
+
 static void filter_s(const ControlGains *g, const AdaptConfig *a, AdaptState *st,
                      const ControlOutput *out) {
     for (int j = 0; j < 2; j++) {
         const double s = out->e_dot[j] + g->Lambda[j] * out->e[j];
-        st->s_f[j] += a->s_alpha * (s - st->s_f[j]);
-        if (a->s_alpha >= 1.0) st->s_f[j] = s;
+        st->s_f[j] = lowpass_step(st->s_f[j], s, a->s_alpha);
     }
 }
 
 void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega[2],
                         double omega_use[2]) {
     for (int j = 0; j < 2; j++) {
-        st->omega_f[j] += a->rate_alpha * (omega[j] - st->omega_f[j]);
-        if (a->rate_alpha >= 1.0) st->omega_f[j] = omega[j];
+        if (a->rate_alpha >= 1.0) {
+            omega_use[j] = omega[j]; /* the measured rates, bit for bit */
+            continue;
+        }
+        st->omega_f[j] = lowpass_step(st->omega_f[j], omega[j], a->rate_alpha);
         omega_use[j] = st->omega_f[j];
     }
 }
@@ -188,7 +253,8 @@ void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega
    low-passed s_j with the dead zone taken off (0 inside, continuous at its edges). */
 static double update_signal(const ControlGains *g, const AdaptConfig *a, const AdaptState *st,
                             const ControlOutput *out, int j) {
-    if (a->s_alpha >= 1.0 && a->dead_zone <= 0.0) return out->tau_f[j];
+    if (a->s_alpha >= 1.0 && a->dead_zone <= 0.0)
+        return out->tau_f[j];
     const double s = st->s_f[j];
     const double d = a->dead_zone;
     return g->KD[j] * (s - fmin(fmax(s, -d), d));
@@ -202,7 +268,8 @@ static void robust_step(const ControlGains *g, const AdaptConfig *a, const Adapt
     for (int j = 0; j < 2; j++) {
         const double tau_u = update_signal(g, a, st, out, j);
         double gain = 0.0;
-        for (int i = 0; i < N_PHI; i++) gain += g->gamma[j][i] * zeta[j][i] * zeta[j][i];
+        for (int i = 0; i < N_PHI; i++)
+            gain += g->gamma[j][i] * zeta[j][i] * zeta[j][i];
         const double norm = 1.0 + a->nu * 2.0 * gain;
         for (int i = 0; i < N_PHI; i++) {
             const double step = 2.0 * g->gamma[j][i] * zeta[j][i] * tau_u / norm;
@@ -216,27 +283,31 @@ static void robust_step(const ControlGains *g, const AdaptConfig *a, const Adapt
 static int all_finite(double phi[2][N_PHI]) {
     int finite = 1;
     for (int j = 0; j < 2; j++) {
-        for (int i = 0; i < N_PHI; i++) finite &= isfinite(phi[j][i]) != 0;
+        for (int i = 0; i < N_PHI; i++)
+            finite &= isfinite(phi[j][i]) != 0;
     }
     return finite;
 }
 
 static void torque(const ControlGains *g, double zeta[2][N_PHI], double phi[2][N_PHI],
                    ControlOutput *out) {
-    for (int j = 0; j < 2; j++) out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
+    for (int j = 0; j < 2; j++)
+        out->tau_unsat[j] = dot5(zeta[j], phi[j]) + out->tau_f[j];
     saturate(g, out);
 }
 
 /* zeta on the reference (qd, qd', qd'') or, as Eq. 11-13, on q, q', qr'' = qd'' + Lambda e'. */
-static void robust_regressors(const AdaptConfig *a, const ControlGains *g, const ControlOutput *out,
-                              const double qd[2], const double qd_dot[2], const double qd_ddot[2],
+static void robust_regressors(const AdaptConfig *a, const ControlGains *g,
+                              const ControlOutput *out, const double qd[2],
+                              const double qd_dot[2], const double qd_ddot[2],
                               const double q[2], const double q_dot[2], double zeta[2][N_PHI]) {
     double qr_ddot[2];
     if (a->desired_regressor) {
         regressors(qd, qd_dot, qd_ddot, zeta);
         return;
     }
-    for (int j = 0; j < 2; j++) qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
+    for (int j = 0; j < 2; j++)
+        qr_ddot[j] = qd_ddot[j] + g->Lambda[j] * out->e_dot[j];
     regressors(q, q_dot, qr_ddot, zeta);
 }
 
@@ -257,12 +328,13 @@ void control_adaptive_robust(const ControlGains *g, const AdaptConfig *a, AdaptS
         return;
     }
     robust_step(g, a, st, out, zeta, phi, next);
-    if (a->projection) out->projected = adapt_project(a, next);
-    if (!all_finite(next)) {
+    if (!isfinite(out->tau_f[0]) || !isfinite(out->tau_f[1]) || !all_finite(next)) {
         out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison phi */
         torque(g, zeta, phi, out);
         return;
     }
+    if (a->projection)
+        out->projected = adapt_project(a, next);
     torque(g, zeta, next, out);
     if (a->skip_saturated && out->saturated) {
         out->update_skipped = 1;
@@ -271,22 +343,27 @@ void control_adaptive_robust(const ControlGains *g, const AdaptConfig *a, AdaptS
         return;
     }
     for (int j = 0; j < 2; j++) {
-        for (int i = 0; i < N_PHI; i++) phi[j][i] = next[j][i];
+        for (int i = 0; i < N_PHI; i++)
+            phi[j][i] = next[j][i];
     }
 }
 
-void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[][N_PHI], double tau[2]) {
+void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2],
+                      const double phi[][N_PHI], double tau[2]) {
     double zeta[2][N_PHI];
     regressors(q, q_dot, q_ddot, zeta);
-    for (int j = 0; j < 2; j++) tau[j] = dot5(zeta[j], phi[j]);
+    for (int j = 0; j < 2; j++)
+        tau[j] = dot5(zeta[j], phi[j]);
 }
 
-void control_nominal(const ControlGains *g, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
-                     const double q[2], const double q_dot[2], const double phi_nom[2][N_PHI], ControlOutput *out) {
+void control_nominal(const ControlGains *g, const double qd[2], const double qd_dot[2],
+                     const double qd_ddot[2], const double q[2], const double q_dot[2],
+                     const double phi_nom[2][N_PHI], ControlOutput *out) {
     double tau_id[2];
     errors(g, qd, qd_dot, q, q_dot, out);
     inverse_dynamics(qd, qd_dot, qd_ddot, phi_nom, tau_id);
-    for (int j = 0; j < 2; j++) out->tau_unsat[j] = tau_id[j] + out->tau_f[j];
+    for (int j = 0; j < 2; j++)
+        out->tau_unsat[j] = tau_id[j] + out->tau_f[j];
     saturate(g, out);
 }
 

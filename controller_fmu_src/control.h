@@ -1,4 +1,5 @@
-/* Controller maths (paper Sec. 2, Eq. 3, 5, 10-14; docs/design.md section 3). Plain C on plain structs. */
+/* Controller maths (paper Sec. 2, Eq. 3, 5, 10-14; docs/design.md sections 3 and 6). Plain C on
+   plain structs. */
 #ifndef THROW_CONTROL_H
 #define THROW_CONTROL_H
 
@@ -15,17 +16,17 @@ typedef struct {
     double e[2], e_dot[2];
     double tau_f[2];
     double tau_unsat[2], tau[2];
-    int saturated;         /* bit j set: joint j saturated (a NaN demand counts, its output is 0) */
-    int nonfinite;         /* bit j set: joint j's torque demand was NaN (absurd inputs); output 0 */
-    int update_rejected;   /* the estimate update would have made an estimate non-finite: kept phi(k-1) */
+    int saturated;         /* bit j: joint j saturated (a NaN demand counts, its output is 0) */
+    int nonfinite;         /* bit j: joint j's torque demand was NaN (absurd inputs); output 0 */
+    int update_rejected;   /* the update would have made an estimate non-finite: kept phi(k-1) */
     int update_skipped;    /* robust law: the torque saturated, so the update was discarded */
     int projected;         /* robust law: the projection moved at least one estimate */
 } ControlOutput;
 
-/* Robust modifications of the adaptive law (docs/design.md section 3). Each has an "off" value
+/* Robust modifications of the adaptive law (docs/design.md section 6). Each has an "off" value
    (adapt_config_off); with all of them off, control_adaptive_robust is control_adaptive. */
 typedef struct {
-    int desired_regressor;     /* 1: zeta from the reference (qd, qd', qd''), not the measurement */
+    int desired_regressor;     /* 1: zeta from the reference (qd, qd', qd''), not the measured */
     int projection;            /* 1: every estimate kept in [lo, hi], and M positive definite */
     double lo[2][N_PHI];       /* bounds of the estimates (adapt_default_bounds gives defaults) */
     double hi[2][N_PHI];
@@ -47,17 +48,23 @@ typedef struct {
 
 double sgn(double x); /* sgn(0) = 0 */
 
-/* Per-joint regressors zeta_j(q, q', qr'') of Eq. 10 (SPEC.md section 2). */
-void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2], double zeta[2][N_PHI]);
+/* Per-joint regressors zeta_j(q, q', qr'') of Eq. 10 (docs/paper.md). */
+void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2],
+                double zeta[2][N_PHI]);
 
 /* One sample of the proposed controller (Eq. 11-14). phi is updated in place when `estimate` is
-   nonzero (penalty gradient from the previous estimates), then tau = zeta . phi + tau_f, saturated.
-   An update that would make any estimate non-finite is not applied (out->update_rejected). */
-void control_adaptive(const ControlGains *gains, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
-                      const double q[2], const double q_dot[2], double phi[2][N_PHI], int estimate, ControlOutput *out);
+   nonzero (penalty gradient from the previous estimates), then tau = zeta . phi + tau_f,
+   saturated. An update that would make any estimate non-finite is not applied
+   (out->update_rejected). */
+void control_adaptive(const ControlGains *gains, const double qd[2], const double qd_dot[2],
+                      const double qd_ddot[2], const double q[2], const double q_dot[2],
+                      double phi[2][N_PHI], int estimate, ControlOutput *out);
 
 /* All modifications off: the paper's law (Eq. 14), which control_adaptive computes. */
 void adapt_config_off(AdaptConfig *a);
+
+/* 1 if a and b are the same settings, field by field (not their padding). */
+int adapt_config_equal(const AdaptConfig *a, const AdaptConfig *b);
 
 /* Coefficient of a first-order low-pass of that time constant sampled at Ts: 1 - exp(-Ts / T);
    1 (no filtering) for T = 0. */
@@ -100,13 +107,16 @@ void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega
                         double omega_use[2]);
 
 /* Nominal compensator (Eq. 3 + 5): tau = zeta(qd, qd', qd'') . phi_nom + tau_f, saturated. */
-void control_nominal(const ControlGains *gains, const double qd[2], const double qd_dot[2], const double qd_ddot[2],
-                     const double q[2], const double q_dot[2], const double phi_nom[2][N_PHI], ControlOutput *out);
+void control_nominal(const ControlGains *gains, const double qd[2], const double qd_dot[2],
+                     const double qd_ddot[2], const double q[2], const double q_dot[2],
+                     const double phi_nom[2][N_PHI], ControlOutput *out);
 
 /* Rigid-model torque Y(q, q', q'') phi (Eq. 2/3), used for the torque check of the plan. */
-void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2], const double phi[][N_PHI], double tau[2]);
+void inverse_dynamics(const double q[2], const double q_dot[2], const double q_ddot[2],
+                      const double phi[][N_PHI], double tau[2]);
 
-/* Penalty stability factor (gamma_11 lambda_1 + gamma_21 lambda_2)/2; the M12 difference is scaled by 1 - it per sample. */
+/* Penalty stability factor (gamma_11 lambda_1 + gamma_21 lambda_2)/2; the M12 difference is
+   scaled by 1 - it per sample. */
 double penalty_factor(const ControlGains *gains);
 
 #endif

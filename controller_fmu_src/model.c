@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "adapt_setup.h"
 #include "instance.h"
 #include "plan_check.h"
 #include "plan_grid.h"
@@ -113,18 +114,11 @@ static Status plan(ModelInstance *comp) {
     return StatusOK;
 }
 
-/* What the plan must allow: sample counts before k_r, a bounded motion, the torque limits. */
-static Status check_plan(ModelInstance *comp) {
-    char msg[600];
-    if (!model_plan_problem(&comp->d, comp->d.tau_plan_max, msg, sizeof msg))
-        return StatusOK;
-    instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
-    return StatusError;
-}
-
 /* The run state of a new throw. */
 static void start_throw(ModelData *d) {
-    memcpy(d->phi, d->phi0, sizeof d->phi);
+    memcpy(d->phi, d->phi_start, sizeof d->phi);
+    memset(&d->adapt_state, 0, sizeof d->adapt_state);
+    d->adapt_skipped = 0;
     d->n = 0;
     d->time = d->startTime;
     d->released = 0;
@@ -146,7 +140,9 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     if (plan(comp) != StatusOK)
         return StatusError;
-    if (check_plan(comp) != StatusOK)
+    /* the start estimates and what the plan must allow: sample counts before k_r, a bounded
+       motion, the torque limits */
+    if (adapt_start(comp) != StatusOK)
         return StatusError;
     d->plan_ok = 1;
     start_throw(d);
@@ -197,12 +193,19 @@ static void control(ModelData *d, long long k, int preview) {
         memcpy(d->phi, d->phi0, sizeof d->phi);
         control_nominal(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m,
                         (const double(*)[N_PHI])d->phi0, &d->ctl);
+    } else if (d->adapt_robust) {
+        AdaptState scratch = d->adapt_state; /* the preview leaves the filters alone */
+        control_adaptive_robust(&d->gains, &d->adapt, preview ? &scratch : &d->adapt_state, d->qd,
+                                d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi, d->estimating,
+                                &d->ctl);
     } else {
         control_adaptive(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi,
                          d->estimating, &d->ctl);
     }
-    if (d->ctl.update_rejected)
+    if (d->ctl.update_rejected || d->ctl.update_skipped)
         d->estimating = 0;
+    if (!preview && d->ctl.update_skipped && d->adapt_skipped < INT_MAX)
+        d->adapt_skipped++;
     d->saturated = d->ctl.saturated != 0;
 }
 
@@ -233,7 +236,7 @@ static void count_and_warn(ModelInstance *comp, long long k) {
 
 /* Mode 2 in the window (k <= k_last: the release comes at the latest there, and no sample
    before the release is fast-forwarded): predict, then decide. */
-static void modify_release(ModelInstance *comp, long k) {
+static void modify_release(ModelInstance *comp, long k, const double omega[2]) {
     ModelData *d = &comp->d;
     const long k0 = (long)d->k_r - d->n_mod_before;
     const long k_last = (long)d->k_r + d->n_mod_after;
@@ -247,8 +250,7 @@ static void modify_release(ModelInstance *comp, long k) {
                      "release-time modification window: samples %ld .. %ld", k0, k_last);
     }
     predictor_input(d, &pi);
-    predict_release(&pi, &d->plan, (const double(*)[N_PHI])d->phi, d->q_m, d->omega_m, k, k_last,
-                    &res);
+    predict_release(&pi, &d->plan, (const double(*)[N_PHI])d->phi, d->q_m, omega, k, k_last, &res);
     if (!res.ok && !d->predictor_warned) {
         d->predictor_warned = 1;
         instance_log(comp, StatusWarning, LOG_WARNING,
@@ -261,14 +263,17 @@ static void modify_release(ModelInstance *comp, long k) {
 
 void model_sample(ModelInstance *comp, long long k, int preview) {
     ModelData *d = &comp->d;
+    double omega[2];
     control(d, k, preview);
     if (preview)
         return;
     count_and_warn(comp, k);
+    /* the rates the predictor extrapolates from: measured, low-passed by the robust law */
+    adapt_filter_rates(&d->adapt, &d->adapt_state, d->omega_m, omega);
     if (d->released)
         return;
     if (d->mode == 2) {
-        modify_release(comp, (long)k);
+        modify_release(comp, (long)k, omega);
         return;
     }
     PredictorInput pi;

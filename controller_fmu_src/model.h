@@ -22,6 +22,11 @@ typedef struct {
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
     ControlGains gains;
+    /* robust adaptation (docs/design.md section 6); Booleans are 0 or 1 */
+    int adapt_robust, adapt_regressor, adapt_projection, adapt_skip_saturated, adapt_init_fallback;
+    double adapt_bound_lo, adapt_bound_hi, adapt_M_margin, adapt_nu, adapt_dead_zone;
+    double adapt_s_filter, adapt_leakage, release_rate_filter;
+    double phi_nom_param[2][N_PHI];   /* 0 entries: the initial estimate phi0 */
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
     double q_m[2], omega_m[2];
     /* plan (calculated parameters) */
@@ -29,12 +34,17 @@ typedef struct {
     int plan_ok, k_r;
     double t_t_plan, t_c_plan;    /* the t_t and t_c the plan used */
     double tau_plan_max[2];
+    AdaptConfig adapt;            /* the robust law's settings (all off without adapt_robust) */
+    double phi_start[2][N_PHI];   /* the estimates the throw starts from (phi0, or see below) */
+    int init_estimates;           /* 0 phi0 as given, 1 phi0 projected, 2 the nominal estimates */
     /* run state */
     ModelState state;
     double startTime;
     double time;                  /* communication time: the end of the last doStep */
     long long n;                  /* samples done: the next one is at startTime + n * Ts */
     double phi[2][N_PHI];
+    AdaptState adapt_state;       /* the robust law's filters */
+    int adapt_skipped;            /* samples whose update was discarded (torque saturated) */
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
     long long k_release;
     double t_release, t_R, e_y_pred;

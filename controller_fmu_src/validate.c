@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "adapt_setup.h"
 #include "instance.h"
 #include "plan_check.h"
 #include "plan_grid.h"
@@ -166,7 +167,8 @@ int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, si
         return param_problem(msg, len, d->T_dec > 0.0 ? "T_dec" : "Ts",
                              d->T_dec > 0.0 ? d->T_dec : d->Ts, "the planned motion would last "
                              "more than 1e7 samples; shorten T_dec or increase Ts");
-    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi0, d->gains.tau_max, d->Ts, &torque);
+    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi_start, d->gains.tau_max, d->Ts,
+                      &torque);
     tau_plan_max[0] = torque.tau_max[0];
     tau_plan_max[1] = torque.tau_max[1];
     if (torque.joint < 0)
@@ -392,5 +394,5 @@ int model_state_problem(const ModelData *d, char *msg, size_t len) {
         return 0; /* the run state is set anew at exitInitializationMode */
     if (plan_problem(d, msg, len) || time_problem(d, msg, len))
         return 1;
-    return release_problem(d, msg, len);
+    return release_problem(d, msg, len) || adapt_state_problem(d, msg, len);
 }

@@ -35,7 +35,7 @@ UNITS = {"s": {"s": 1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s
          "rad/s2": {"rad": 1, "s": -2}, "1/s": {"s": -1}, "m/s2": {"m": 1, "s": -2},
          "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
          "kg.m2": {"kg": 1, "m": 2}, "s4/rad2": {"s": 4, "rad": -2}, "1/(N.m)": {"kg": -1, "m": -2, "s": 2},
-         "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}}
+         "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}, "1": {}}
 CAUSALITIES = ("parameter", "input", "output", "calculatedParameter")
 
 
@@ -101,6 +101,10 @@ def _estimate_rows(kind: str) -> list[Var]:
         if kind == "initial":
             rows.append(par(f"{_phi_name(i)}_0", R, unit, PHI0[i], f"phi0[{j}][{m}]",
                             f"Initial estimate of {what}; nominal value in mode 0"))
+        elif kind == "nominal":
+            rows.append(par(f"{_phi_name(i)}_nom", R, unit, 0.0, f"phi_nom_param[{j}][{m}]",
+                            f"Nominal value of {what} for the robust law: anchor of its bounds, target "
+                            f"of the leakage, start of the fallback; 0 = {_phi_name(i)}_0"))
         elif kind == "gain":
             est = EST[i][0]
             rows.append(par(f"gamma{j + 1}_{est}", R, GAMMA_UNIT[est], GAMMA0[m], f"gains.gamma[{j}][{m}]",
@@ -216,6 +220,46 @@ ROWS: list[Var] = [
     calc("t_t_plan", R, "s", "t_t_plan", "Total task time the plan used (t_t, moved with release_on_grid = 2)"),
     calc("t_c_plan", R, "s", "t_c_plan",
          "Half length of the release stage the plan used (t_c, moved with release_on_grid = 1)"),
+    # the robust adaptation (docs/design.md section 6); adapt_robust = false is the paper's law
+    par("adapt_robust", B, "", True, "adapt_robust", "Robust adaptation: true applies the adapt_* "
+        "parameters and release_rate_filter; false is the paper's law exactly (Eq. 11-14, the "
+        "predictor on the measured rates), every adapt_* parameter ignored"),
+    par("adapt_regressor", I, "", 1, "adapt_regressor", "Regressor of the robust law: 0 at the measured "
+        "q, q' with qr'' = qd'' + Lambda e' (Eq. 11-13), 1 at the reference qd, qd', qd'' (the estimates "
+        "only feed forward; the feedback is the nominal compensator's)", min=0, max=1),
+    par("adapt_projection", B, "", True, "adapt_projection", "Keep every estimate within its bounds "
+        "(adapt_bound_lo, adapt_bound_hi times its nominal value) and the estimated inertia matrix "
+        "positive definite with the margin adapt_M_margin"),
+    par("adapt_bound_lo", R, "1", 0.25, "adapt_bound_lo", "Lower bound of the M12, Mjj, Mgj estimates "
+        "as a fraction of their nominal value (friction estimates: 0)", min=0.0, max=1.0),
+    par("adapt_bound_hi", R, "1", 4.0, "adapt_bound_hi", "Upper bound of every estimate as a multiple "
+        "of its nominal value", min=1.0, max=1e6),
+    par("adapt_M_margin", R, "1", 0.1, "adapt_M_margin", "Projection keeps each M12 estimate within "
+        "M12^2 <= (1 - adapt_M_margin) M11 M22", min=0.0, max=0.99),
+    *_estimate_rows("nominal"),
+    par("adapt_skip_saturated", B, "", True, "adapt_skip_saturated", "No estimate update in a sample "
+        "whose torque saturates (the sample keeps the previous estimates, also for its torque)"),
+    par("adapt_nu", R, "1", 1.0, "adapt_nu", "Normalised step: the update is divided by "
+        "1 + adapt_nu 2 zeta' Gamma zeta, so the model torque moves by less than |tau_f| / adapt_nu per "
+        "sample; 0 = the paper's step", min=0.0, max=1e6),
+    par("adapt_dead_zone", R, "rad/s", 0.1, "adapt_dead_zone", "Dead zone of the update: "
+        "s = e' + Lambda e (low-passed) is shrunk by this, no update while |s| is below it", min=0.0,
+        max=1e3),
+    par("adapt_s_filter", R, "s", 0.02, "adapt_s_filter", "Time constant of the first-order low-pass "
+        "of s = e' + Lambda e that drives the update; 0 = none", min=0.0, max=1.0),
+    par("adapt_leakage", R, "1", 0.0, "adapt_leakage", "Leakage per sample: the estimates move by "
+        "-adapt_leakage (phi - phi_nom) towards the nominal ones; 0 = none", min=0.0, max=0.5),
+    par("release_rate_filter", R, "s", 0.01, "release_rate_filter", "Time constant of the first-order "
+        "low-pass of the measured rates the release predictor extrapolates from (mode 2, with "
+        "adapt_robust); 0 = the measured rates", min=0.0, max=1.0),
+    par("adapt_init_fallback", B, "", True, "adapt_init_fallback", "When the plan needs more than "
+        "tau_max with the (projected) initial estimates, start the throw from the nominal ones (one "
+        "warning) instead of refusing it"),
+    out("adapt_skipped", I, "", "adapt_skipped", "Samples of this throw whose estimate update was "
+        "discarded because the torque saturated (adapt_skip_saturated)"),
+    calc("init_estimates", I, "", "init_estimates", "Estimates the throw started from: 0 the initial "
+         "ones as given, 1 those projected onto the bounds, 2 the nominal ones (the plan needed more "
+         "than tau_max)"),
 ]
 
 
@@ -266,8 +310,12 @@ def check_row(row: Var) -> None:
         if (lo is not None and (row.start < lo or (row.min_exclusive and row.start == lo))) or \
                 (hi is not None and row.start > hi):
             raise ValueError(f"variables.py: {row.name}: start {row.start} outside its range")
-    if row.type == "Boolean" and row.causality in ("parameter", "input"):
-        raise ValueError(f"variables.py: {row.name}: a settable Boolean needs support in codegen.py first")
+    if row.type == "Boolean" and row.causality == "input":
+        raise ValueError(f"variables.py: {row.name}: a Boolean input needs support in codegen.py first")
+    if row.type == "Boolean" and row.start is not None and not isinstance(row.start, bool):
+        raise ValueError(f"variables.py: {row.name}: Boolean start {row.start!r} is not true or false")
+    if row.type == "Boolean" and (row.min is not None or row.max is not None):
+        raise ValueError(f"variables.py: {row.name}: a Boolean has no range")
     if row.unit and row.unit not in UNITS:
         raise ValueError(f"variables.py: {row.name}: unit {row.unit!r} is not in UNITS")
     if row.causality in ("output", "calculatedParameter") and (row.min is not None or row.max is not None):

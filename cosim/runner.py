@@ -29,11 +29,14 @@ import numpy as np
 from cosim import master
 from cosim.master import ESTIMATES
 
-# a controller preset: the FMU parameters that make the controller (on top of the scenario)
+# a controller preset: the FMU parameters that make the controller (on top of the scenario).
+# "paper" is the paper's proposed controller exactly (adapt_robust off: Eq. 11-14 and the
+# predictor as published; release_latency keeps its default 0); "proposed" is ours, the FMU's
+# defaults with every extension that is on by default.
 PRESETS = {
     "nominal": {"mode": 0},
     "adaptive": {"mode": 1},
-    "paper": {"mode": 2},
+    "paper": {"mode": 2, "adapt_robust": False},
     "proposed": {"mode": 2},
 }
 

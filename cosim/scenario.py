@@ -158,10 +158,14 @@ class Scenario:
         """FMU parameters for a throw: the [scenario] facts, the initial estimates of the nominal
         model, the [controller] table, then `overrides` (a controller preset, carried estimates;
         an int is shorthand for {"mode": int}). The FMU itself puts the planned release on the
-        sample grid ([controller] release_on_grid, t_r_target)."""
+        sample grid ([controller] release_on_grid, t_r_target). The nominal estimates phi*_nom
+        of the robust law are the initial estimates before `overrides` (unless [controller]
+        gives them), so carried estimates leave its bounds where they are."""
         params = {ctl: self.facts[key] for key, (ctl, _, _, _) in FACTS.items() if ctl}
         params.update(self.nominal_estimates())
         params.update(self.controller)
+        for name in ESTIMATE_OF:
+            params.setdefault(name[:-2] + "_nom", params[name])
         params.update({"mode": overrides} if isinstance(overrides, int) else (overrides or {}))
         return params
 

@@ -73,6 +73,11 @@ def _range(text: str):
     return float(m.group(1)), float(m.group(2))
 
 
+def _number(text: str) -> float:
+    """A start value as a number; a Boolean's is written true or false."""
+    return {"true": 1.0, "false": 0.0}[text] if text in ("true", "false") else float(text)
+
+
 @pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
 def test_readme_tables_equal_the_model_description(fmi3):
     readme, xml = readme_rows(), xml_rows(fmi3)
@@ -84,7 +89,7 @@ def test_readme_tables_equal_the_model_description(fmi3):
         assert r["causality"] == x["causality"], name
         assert r["unit"] == x.get("unit", ""), name
         if "start" in x:
-            assert r["start"] != "" and float(r["start"]) == float(x["start"]), name
+            assert r["start"] != "" and _number(r["start"]) == _number(x["start"]), name
         else:
             assert r["start"] == "", name
         assert r["description"] == x["description"], name

@@ -1,9 +1,9 @@
 """The controller's C follows the project's C rules: lines under 100 characters, functions under
 about 60 lines, one statement per line (controller_fmu_src and the generated variables.c/h).
 
-control.c/h and predictor.c/h are left out: their maths is being changed on other branches
-(the adaptive law, the release predictor), and reformatting them here would make those merges
-conflict line by line; they get the same treatment once merged. The generated accessors are one
+predictor.c/h are left out: their maths is being changed on another branch (the release
+predictor), and reformatting them here would make that merge conflict line by line; they get the
+same treatment once merged. The generated accessors are one
 `switch (vr)` per type over all variables, so their length grows with the table and is exempt
 from the function-length rule only."""
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
-OTHER_BRANCHES = {"control.c", "control.h", "predictor.c", "predictor.h"}
+OTHER_BRANCHES = {"predictor.c", "predictor.h"}
 MAX_LINE = 99
 MAX_FUNCTION = 60
 

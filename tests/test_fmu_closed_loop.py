@@ -8,7 +8,10 @@ import pytest
 
 from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
+# the paper's law (Eq. 11-14 and the predictor as published): these tests state its equations;
+# the robust law (adapt_robust, on by default) has its own in test_fmu_adaptation.py
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}  # every parameter 20 % low
+WRONG["adapt_robust"] = False
 
 
 @pytest.fixture(scope="module")

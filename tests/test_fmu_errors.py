@@ -238,7 +238,8 @@ def test_reset_restores_start_values(fmu_file):
         c.slave.enterInitializationMode()
         for v in params:
             val = c.get(v.name)
-            assert float(val) == float(v.start), v.name
+            start = {"true": 1.0, "false": 0.0}.get(v.start) if v.type == "Boolean" else float(v.start)
+            assert float(val) == start, v.name
         c.slave.exitInitializationMode()
         assert c.get("release") is False or c.get("release") == 0
         assert c.get("t_release") == -1.0 and c.get("sat_count") == 0

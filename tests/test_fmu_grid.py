@@ -24,12 +24,14 @@ PAPER_54 = {"release_on_grid": 2, "t_r_target": 0.324}
 def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k):
     """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters),
     every log category on: no message of status Warning or worse, the planned and the actual
-    release at k Ts exactly; the log says where the release was put."""
+    release at k Ts exactly; the log says where the release was put. The paper's law keeps the
+    planned sample in this undisturbed throw (the robust law's tracking differs, so may its
+    release sample: test_fmu_adaptation.py)."""
     from cosim.master import ControllerFMU, run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
     scenario = load_scenario()
-    params = {**scenario.controller_parameters(2), **extra}
+    params = {**scenario.controller_parameters({"mode": 2, "adapt_robust": False}), **extra}
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
         ctl.slave.setDebugLogging(True, [])
         result = run_throw(ctl, ArmPlant(scenario.plant), params)

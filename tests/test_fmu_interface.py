@@ -24,17 +24,22 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    "Lambda1", "Lambda2", "KD1", "KD2",
                    "gamma1_M12", "gamma1_M11", "gamma1_Mg1", "gamma1_D1", "gamma1_F1",
                    "gamma2_M12", "gamma2_M22", "gamma2_Mg2", "gamma2_D2", "gamma2_F2",
-                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency", "t_r_target"]
-PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid"]
+                   "lambda_pen1", "lambda_pen2", "tau_max1", "tau_max2", "release_latency", "t_r_target",
+                   "adapt_bound_lo", "adapt_bound_hi", "adapt_M_margin",
+                   *[f"{n}_nom" for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
+                                          "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")],
+                   "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter"]
+PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "adapt_regressor"]
+PARAMETERS_BOOL = ["adapt_robust", "adapt_projection", "adapt_skip_saturated", "adapt_init_fallback"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
                     "e1", "e2", "e1_dot", "e2_dot", "tau_f1", "tau_f2",
                     "phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                     "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release"],
-           "Integer": ["stage", "sat_count"], "Boolean": ["release", "saturated", "estimating"]}
+           "Integer": ["stage", "sat_count", "adapt_skipped"], "Boolean": ["release", "saturated", "estimating"]}
 CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
                        "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"],
-              "Integer": ["k_r_plan", "n_solutions"]}
+              "Integer": ["k_r_plan", "n_solutions", "init_estimates"]}
 DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": -2.0, "y_e": 0.5, "t_t": 0.8,
             "t_c": 0.025, "T_dec": 0.0, "theta1_0": 0.0, "theta2_0": 0.0, "x_r": 0.265, "y_r": 0.54,
             # the paper scenario's nominal model, 0.8 x plant.rigid_parameters(PlantConfig())
@@ -44,7 +49,15 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "Lambda1": 20.0, "Lambda2": 20.0, "KD1": 2.0, "KD2": 1.0, "tau_max1": 40.0, "tau_max2": 20.0,
             "n_est_stop": 5, "n_mod_before": 4, "n_mod_after": 4, "release_latency": 0.0,
             # the paper scenario's release on the grid: t_c moved onto the nearest sample (51 Ts)
-            "release_on_grid": 1, "t_r_target": 0.0}
+            "release_on_grid": 1, "t_r_target": 0.0,
+            # the robust adaptation (docs/design.md section 6): on, with its defaults
+            "adapt_regressor": 1, "adapt_bound_lo": 0.25, "adapt_bound_hi": 4.0, "adapt_M_margin": 0.1,
+            **{f"{n}_nom": 0.0 for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
+                                         "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")},
+            "adapt_nu": 1.0, "adapt_dead_zone": 0.1, "adapt_s_filter": 0.02, "adapt_leakage": 0.0,
+            "release_rate_filter": 0.01}
+BOOL_DEFAULTS = {"adapt_robust": True, "adapt_projection": True, "adapt_skip_saturated": True,
+                 "adapt_init_fallback": True}
 
 
 def test_fmpy_validate_reports_no_problem(fmu_file):
@@ -78,6 +91,8 @@ def test_variable_list_names_types_causalities_and_defaults(fmu_file):
         assert (v[n].type, v[n].causality, v[n].variability) == ("Real", "parameter", "fixed"), n
     for n in PARAMETERS_INT:
         assert (v[n].type, v[n].causality) == ("Integer", "parameter"), n
+    for n in PARAMETERS_BOOL:
+        assert (v[n].type, v[n].causality, v[n].variability) == ("Boolean", "parameter", "fixed"), n
     for n in INPUTS:
         assert (v[n].type, v[n].causality) == ("Real", "input"), n
     for t, names in OUTPUTS.items():
@@ -86,11 +101,13 @@ def test_variable_list_names_types_causalities_and_defaults(fmu_file):
     for t, names in CALCULATED.items():
         for n in names:
             assert (v[n].type, v[n].causality, v[n].variability) == (t, "calculatedParameter", "fixed"), n
-    n_expected = len(PARAMETERS_REAL) + len(PARAMETERS_INT) + len(INPUTS) + sum(map(len, OUTPUTS.values())) \
+    n_expected = len(PARAMETERS_REAL) + len(PARAMETERS_INT) + len(PARAMETERS_BOOL) + len(INPUTS) + sum(map(len, OUTPUTS.values())) \
         + sum(map(len, CALCULATED.values()))
     assert len(v) == n_expected
     for n, d in DEFAULTS.items():
         assert float(v[n].start) == d, n
+    for n, d in BOOL_DEFAULTS.items():
+        assert v[n].start == ("true" if d else "false"), n
     units = {u.name for u in md.unitDefinitions}
     for x in md.modelVariables:
         assert x.description, x.name

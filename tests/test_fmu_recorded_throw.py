@@ -23,7 +23,7 @@ from fmpy.fmi3 import FMU3Slave
 DATA = Path(__file__).resolve().parent / "data"
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 # parameters added after the recording, at the value that reproduces the recorded behaviour
-FEATURES_OFF = {"release_on_grid": 0}
+FEATURES_OFF = {"release_on_grid": 0, "adapt_robust": False}
 
 
 def recording(mode: int) -> tuple[dict, list[str], np.ndarray]:

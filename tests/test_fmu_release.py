@@ -14,7 +14,10 @@ from scipy.linalg import expm
 
 from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
+# the paper's law (Eq. 11-14 and the predictor as published): these tests state its equations;
+# the robust law (adapt_robust, on by default) has its own in test_fmu_adaptation.py
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}
+WRONG["adapt_robust"] = False
 L1 = L2 = 0.304
 G, XE, YE = 9.81, -2.0, 0.5
 LAM = np.array([20.0, 20.0])

@@ -57,7 +57,7 @@ def test_nan_and_inf_are_refused_for_every_real_parameter_and_input(version):
         _in_init(ctl)
         names = [v.name for v in ctl.model_description.modelVariables
                  if v.causality in ("parameter", "input") and v.type in ("Real", "Float64")]
-        assert len(names) == 47
+        assert len(names) == 65
         for name in names:
             before = _get(ctl, name)
             for bad in (math.nan, math.inf, -math.inf):
@@ -138,7 +138,9 @@ def test_both_descriptions_declare_the_same_ranges():
     assert r2["mode"] == ("0", "2", "2") and float(r2["Ts"][0]) == 0 and r2["n_mod_after"][0] == "0"
     assert set(r2) == STRICT | {"g", "T_dec", "lambda_pen1", "lambda_pen2", "mode", "n_est_stop",
                                 "n_mod_before", "n_mod_after", "release_latency", "release_on_grid",
-                                "t_r_target"}
+                                "t_r_target", "adapt_regressor", "adapt_bound_lo", "adapt_bound_hi",
+                                "adapt_M_margin", "adapt_nu", "adapt_dead_zone", "adapt_s_filter",
+                                "adapt_leakage", "release_rate_filter"}
 
 
 @pytest.mark.parametrize("version", [2, 3])
