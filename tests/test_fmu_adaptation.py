@@ -25,8 +25,7 @@ from cosim import master
 from cosim.master import ESTIMATES, INPUTS, ControllerError, ControllerFMU
 from cosim.runner import make_plant
 from cosim.scenario import load_scenario
-from test_fmu_harness import TRUE_PHI, Controller, closed_loop, scenario_on_grid
-from test_fmu_release import predict, rises_once
+from fmu_helpers import TRUE_PHI, Controller, closed_loop, predict, rises_once, scenario_on_grid
 
 DATA = Path(__file__).resolve().parent / "data"
 FRICTION = {3, 4}        # D, F in each joint's [M12, Mjj, Mg, D, F]

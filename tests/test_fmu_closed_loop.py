@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
 
 # the paper's law (Eq. 11-14 and the predictor as published): these tests state its equations;
 # the robust law (adapt_robust, on by default) has its own in test_fmu_adaptation.py

@@ -1,4 +1,4 @@
-"""Release decision (paper Sec. 4, SPEC.md section 5, docs/design.md section 4) on closed-loop
+"""Release decision (paper Sec. 4, docs/paper.md section 5, docs/design.md section 4) on closed-loop
 traces: the release output rises exactly once; in modes 0/1 at k_r_plan; in mode 2 at the sample
 that a numpy re-implementation of the predictor (scipy.linalg.expm) chooses, with the same
 predicted target error.
@@ -10,76 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
-from test_fmu_harness import ESTIMATES, TRUE_PHI, closed_loop, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, closed_loop, predict, rises_once, scenario_on_grid, target_error
 
 # the paper's law (Eq. 11-14 and the predictor as published): these tests state its equations;
 # the robust law (adapt_robust, on by default) has its own in test_fmu_adaptation.py
 WRONG = {n + "_0": v for n, v in zip(ESTIMATES, (0.8 * TRUE_PHI).ravel())}
 WRONG["adapt_robust"] = False
-L1 = L2 = 0.304
-G, XE, YE = 9.81, -2.0, 0.5
-LAM = np.array([20.0, 20.0])
-KD = np.array([2.0, 1.0])
 DEFAULT_GAMMA = {"M12": 1e-4, "M11": 1e-4, "M22": 1e-4, "Mg1": 1e-2, "Mg2": 1e-2}
 
 
 @pytest.fixture(scope="module")
 def t_c_grid(fmu_file):
     return scenario_on_grid(fmu_file, k=51)
-
-
-def target_error(q, qdot):
-    """Eq. 15 hand state, t_f = (x_e - x)/x' (Eq. 21 with 1/x' for the typo), e_y; None if t_f <= 0."""
-    x = L1 * np.cos(q[0]) + L2 * np.cos(q[1])
-    y = L1 * np.sin(q[0]) + L2 * np.sin(q[1])
-    xd = -L1 * np.sin(q[0]) * qdot[0] - L2 * np.sin(q[1]) * qdot[1]
-    yd = L1 * np.cos(q[0]) * qdot[0] + L2 * np.cos(q[1]) * qdot[1]
-    if xd == 0:
-        return None
-    tf = (XE - x) / xd
-    if tf <= 0:
-        return None
-    return YE - (y + yd * tf - 0.5 * G * tf ** 2)
-
-
-def predict(r, k, k_last, latency=0.0, plan=None):
-    """Eq. 20 with M_hat from the estimates at sample k (M12 = mean of the two), constant; exact
-    one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties.
-    latency > 0 (with the `plan` for the reference between samples): the object leaves `latency`
-    after the candidate sample, so the error state is propagated by expm(A latency) beyond t_n and
-    the reference is taken at t_n + latency."""
-    from cosim.planner import reference
-    q, qdot = r["x"][k, :2], r["x"][k, 2:]
-    phi = r["phi"][k]
-    m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
-    M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
-    MK = np.linalg.solve(M, np.diag(KD))
-    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
-    Phi, PhiL = expm(A * r["Ts"]), expm(A * latency)
-    qd = np.stack([r["qd1"], r["qd2"]], axis=1)
-    qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)
-    x = np.concatenate([qd[k] - q, qd_dot[k] - qdot])
-    best, best_e = None, None
-    for n in range(k, k_last + 1):
-        if n > k:
-            x = Phi @ x
-        if latency > 0.0:
-            xl = PhiL @ x
-            ql, ql_dot, _ = reference(plan, n * r["Ts"] + latency)
-            e_y = target_error(ql - xl[:2], ql_dot - xl[2:])
-        else:
-            e_y = target_error(qd[n] - x[:2], qd_dot[n] - x[2:])
-        if e_y is not None and (best is None or abs(e_y) < abs(best_e)):
-            best, best_e = n, e_y
-    return best, best_e
-
-
-def rises_once(release):
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], release.astype(int)])) == 1)
-    assert len(edges) == 1 and np.all(release[edges[0]:])
-    return int(edges[0])
 
 
 @pytest.mark.parametrize("mode", [0, 1])
@@ -135,7 +78,7 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     """release_latency = 3 ms: each candidate's hand state is the one predicted 3 ms after its
     sample (error dynamics propagated, reference taken then). The FMU's t_R and e_y_pred in the
     window equal the numpy predictor's. At the release sample the 3 ms move the predicted hit by
-    2-4 cm, the 9 mm per ms of release timing of SPEC.md section 4."""
+    2-4 cm, about 9 mm per ms of release timing (README)."""
     from cosim.planner import plan_throw
     latency = 0.003
     params = dict(WRONG, mode=2, t_c=t_c_grid, release_latency=latency)
