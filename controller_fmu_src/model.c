@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "adapt_setup.h"
 #include "instance.h"
 #include "plan_check.h"
 #include "plan_grid.h"
@@ -114,18 +115,11 @@ static Status plan(ModelInstance *comp) {
     return StatusOK;
 }
 
-/* What the plan must allow: sample counts before k_r, a bounded motion, the torque limits. */
-static Status check_plan(ModelInstance *comp) {
-    char msg[600];
-    if (!model_plan_problem(&comp->d, comp->d.tau_plan_max, msg, sizeof msg))
-        return StatusOK;
-    instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
-    return StatusError;
-}
-
 /* The run state of a new throw. */
 static void start_throw(ModelData *d) {
-    memcpy(d->phi, d->phi0, sizeof d->phi);
+    memcpy(d->phi, d->phi_start, sizeof d->phi);
+    memset(&d->adapt_state, 0, sizeof d->adapt_state);
+    d->adapt_skipped = 0;
     d->n = 0;
     d->time = d->startTime;
     d->released = 0;
@@ -155,38 +149,11 @@ static void observer_measurement(const ModelData *d, double y[OBS_MAX_MEAS]) {
 }
 
 /* The link state the predictions use: the observer's, or the motor encoders. */
-static void link_state(ModelData *d) {
+static void link_state(ModelData *d, const double omega_m[2]) {
     d->q_obs[0] = d->obs_on ? d->obs_x[FX_TH1] : d->q_m[0];
     d->q_obs[1] = d->obs_on ? d->obs_x[FX_TH2] : d->q_m[1];
-    d->omega_obs[0] = d->obs_on ? d->obs_x[FX_W1] : d->omega_m[0];
-    d->omega_obs[1] = d->obs_on ? d->obs_x[FX_W2] : d->omega_m[1];
-}
-
-/* The belt observer's gain (the initial estimates at the planned release configuration) and its
-   start at the measurement of exitInitializationMode. */
-static Status observer_init(ModelInstance *comp) {
-    ModelData *d = &comp->d;
-    char msg[400];
-    FlexModel m;
-    double y[OBS_MAX_MEAS];
-    d->obs_on = 0;
-    d->obs_warned = 0;
-    d->obs_traj.n = 0;
-    if (d->link_state_source == 0)
-        return StatusOK;
-    flex_model(d, (const double(*)[N_PHI])d->phi0, &m);
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    if (!observer_gain(&m, c, d->Ts, n_meas, &d->obs_gain, msg, sizeof msg))
-        return fail(comp, "rotor2_inertia", d->rotor2_inertia, msg);
-    if (flex_substeps(&m, d->Ts) == 0)
-        return fail(comp, "belt_stiffness", d->belt_stiffness,
-                    "the belt observer needs more than 32 RK4 substeps per sample for this belt "
-                    "mode; lower belt_stiffness or Ts, or set link_state_source = 0");
-    observer_measurement(d, y);
-    observer_start(&m, n_meas, y, d->omega_m, d->obs_x);
-    d->obs_on = 1;
-    return StatusOK;
+    d->omega_obs[0] = d->obs_on ? d->obs_x[FX_W1] : omega_m[0];
+    d->omega_obs[1] = d->obs_on ? d->obs_x[FX_W2] : omega_m[1];
 }
 
 /* Stop the observer for the rest of the throw: the predictions use the motor encoders. */
@@ -202,6 +169,49 @@ static void observer_stop(ModelInstance *comp, long long k, const char *why) {
                  "sample %lld: the belt observer stops (%s; M22 estimate %.6g, rotor2_inertia "
                  "%.6g kg m^2): the predictions use the motor encoders from now on", k, why,
                  d->phi[1][1], d->rotor2_inertia);
+}
+
+/* Can the nominal model carry the observer? If not, its parameters are wrong (refused); if only
+   the estimates a throw starts from (carried from earlier throws) cannot, it is switched off. */
+static int nominal_observer_valid(const ModelData *d, double cos_elbow, int n_meas) {
+    FlexModel nominal;
+    ObserverGain g;
+    char msg[400];
+    const double(*phi)[N_PHI] = adapt_in_use(d) ? (const double(*)[N_PHI])d->adapt.phi_nom
+                                                : (const double(*)[N_PHI])d->phi0;
+    flex_model(d, phi, &nominal);
+    return observer_gain(&nominal, cos_elbow, d->Ts, n_meas, &g, msg, sizeof msg);
+}
+
+/* The belt observer's gain (the initial estimates at the planned release configuration) and its
+   start at the measurement of exitInitializationMode. */
+static Status observer_init(ModelInstance *comp) {
+    ModelData *d = &comp->d;
+    char msg[400];
+    FlexModel m;
+    double y[OBS_MAX_MEAS];
+    d->obs_on = 0;
+    d->obs_warned = 0;
+    d->obs_traj.n = 0;
+    if (d->link_state_source == 0)
+        return StatusOK;
+    flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
+    const int n_meas = d->link_state_source == 2 ? 3 : 2;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    if (!observer_gain(&m, c, d->Ts, n_meas, &d->obs_gain, msg, sizeof msg)) {
+        if (!nominal_observer_valid(d, c, n_meas))
+            return fail(comp, "rotor2_inertia", d->rotor2_inertia, msg);
+        observer_stop(comp, 0, "its model is not valid with the estimates this throw starts from");
+        return StatusOK;
+    }
+    if (flex_substeps(&m, d->Ts) == 0)
+        return fail(comp, "belt_stiffness", d->belt_stiffness,
+                    "the belt observer needs more than 32 RK4 substeps per sample for this belt "
+                    "mode; lower belt_stiffness or Ts, or set link_state_source = 0");
+    observer_measurement(d, y);
+    observer_start(&m, n_meas, y, d->omega_m, d->obs_x);
+    d->obs_on = 1;
+    return StatusOK;
 }
 
 /* This sample's measurement into the observer; an overflow (absurd measurements) stops it. */
@@ -238,7 +248,9 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     if (plan(comp) != StatusOK)
         return StatusError;
-    if (check_plan(comp) != StatusOK)
+    /* the start estimates and what the plan must allow: sample counts before k_r, a bounded
+       motion, the torque limits */
+    if (adapt_start(comp) != StatusOK)
         return StatusError;
     d->plan_ok = 1;
     start_throw(d);
@@ -294,12 +306,19 @@ static void control(ModelData *d, long long k, int preview) {
         memcpy(d->phi, d->phi0, sizeof d->phi);
         control_nominal(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m,
                         (const double(*)[N_PHI])d->phi0, &d->ctl);
+    } else if (d->adapt_robust) {
+        AdaptState scratch = d->adapt_state; /* the preview leaves the filters alone */
+        control_adaptive_robust(&d->gains, &d->adapt, preview ? &scratch : &d->adapt_state, d->qd,
+                                d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi, d->estimating,
+                                &d->ctl);
     } else {
         control_adaptive(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi,
                          d->estimating, &d->ctl);
     }
-    if (d->ctl.update_rejected)
+    if (d->ctl.update_rejected || d->ctl.update_skipped)
         d->estimating = 0;
+    if (!preview && d->ctl.update_skipped && d->adapt_skipped < INT_MAX)
+        d->adapt_skipped++;
     d->saturated = d->ctl.saturated != 0;
 }
 
@@ -401,14 +420,20 @@ void model_sample(ModelInstance *comp, long long k, int preview) {
     ModelData *d = &comp->d;
     if (!preview && d->obs_on && !d->released)
         observer_update(comp, k);
-    if (!d->released)
-        link_state(d);
     control(d, k, preview);
-    if (preview)
+    if (preview) {
+        if (!d->released)
+            link_state(d, d->omega_m);
         return;
+    }
     count_and_warn(comp, k);
+    /* the rates the predictor extrapolates from without the observer: measured, low-passed by
+       the robust law (release_rate_filter) */
+    double omega[2];
+    adapt_filter_rates(&d->adapt, &d->adapt_state, d->omega_m, omega);
     if (d->released)
         return;
+    link_state(d, omega);
     observer_propagate(comp, k);
     if (d->mode == 2) {
         modify_release(comp, (long)k);

@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "adapt_setup.h"
 #include "instance.h"
 #include "plan_check.h"
 #include "plan_grid.h"
@@ -166,7 +167,8 @@ int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, si
         return param_problem(msg, len, d->T_dec > 0.0 ? "T_dec" : "Ts",
                              d->T_dec > 0.0 ? d->T_dec : d->Ts, "the planned motion would last "
                              "more than 1e7 samples; shorten T_dec or increase Ts");
-    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi0, d->gains.tau_max, d->Ts, &torque);
+    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi_start, d->gains.tau_max, d->Ts,
+                      &torque);
     tau_plan_max[0] = torque.tau_max[0];
     tau_plan_max[1] = torque.tau_max[1];
     if (torque.joint < 0)
@@ -394,9 +396,9 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
-    if (d->link_state_source == 0)
-        return 0;
-    memcpy(m.phi, d->phi0, sizeof m.phi);
+    if (d->link_state_source == 0 || !d->obs_on)
+        return 0;      /* off, or stopped (then its state is not used again in this throw) */
+    memcpy(m.phi, d->phi_start, sizeof m.phi);
     m.k_belt = d->belt_stiffness;
     m.d_belt = d->belt_damping;
     m.J_rotor = d->rotor2_inertia;
@@ -467,5 +469,5 @@ int model_state_problem(const ModelData *d, char *msg, size_t len) {
         return 0; /* the run state is set anew at exitInitializationMode */
     if (plan_problem(d, msg, len) || time_problem(d, msg, len))
         return 1;
-    return release_problem(d, msg, len);
+    return release_problem(d, msg, len) || adapt_state_problem(d, msg, len);
 }

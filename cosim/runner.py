@@ -29,11 +29,15 @@ import numpy as np
 from cosim import master
 from cosim.master import ESTIMATES
 
-# a controller preset: the FMU parameters that make the controller (on top of the scenario)
+# a controller preset: the FMU parameters that make the controller (on top of the scenario).
+# "paper" is the paper's proposed controller exactly (adapt_robust off: Eq. 11-14 and the
+# predictor as published; release_latency keeps its default 0); "proposed" is ours, the FMU's
+# defaults with every extension that is on by default.
 PRESETS = {
     "nominal": {"mode": 0},
     "adaptive": {"mode": 1},
-    "paper": {"mode": 2, "release_subsample": 0, "release_latency": 0.0, "link_state_source": 0},
+    "paper": {"mode": 2, "adapt_robust": False, "release_subsample": 0, "release_latency": 0.0,
+              "link_state_source": 0},
     "proposed": {"mode": 2},
 }
 

@@ -1,7 +1,8 @@
 """Helpers for the FMU's tests: a raw fmpy harness around the controller FMU (Controller), the
 FMU's own files (fmu_xml, fmu_source), a rigid arm simulated here for closed loops (closed_loop,
-TRUE_PHI) and the t_c that puts the plan on the sample grid. Imported by the test files; not a
-test file itself."""
+TRUE_PHI), the t_c that puts the plan on the sample grid, and a numpy re-implementation of the
+release predictor (predict, target_error, rises_once). Imported by the test files; not a test
+file itself."""
 from __future__ import annotations
 
 import shutil
@@ -11,6 +12,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg import expm
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -212,3 +214,61 @@ def closed_loop(fmu_file, params: dict, *, n_samples: int, a=TRUE_PHI, substeps:
     return out
 
 
+# --- the release predictor in numpy (Eq. 20-21, docs/design.md section 4) --------------------------
+
+L1 = L2 = 0.304         # the paper scenario the predictor tests use
+G, XE, YE = 9.81, -2.0, 0.5
+LAM = np.array([20.0, 20.0])
+KD = np.array([2.0, 1.0])
+
+
+def target_error(q, qdot):
+    """Eq. 15 hand state, t_f = (x_e - x)/x' (Eq. 21 with 1/x' for the typo), e_y; None if t_f <= 0."""
+    x = L1 * np.cos(q[0]) + L2 * np.cos(q[1])
+    y = L1 * np.sin(q[0]) + L2 * np.sin(q[1])
+    xd = -L1 * np.sin(q[0]) * qdot[0] - L2 * np.sin(q[1]) * qdot[1]
+    yd = L1 * np.cos(q[0]) * qdot[0] + L2 * np.cos(q[1]) * qdot[1]
+    if xd == 0:
+        return None
+    tf = (XE - x) / xd
+    if tf <= 0:
+        return None
+    return YE - (y + yd * tf - 0.5 * G * tf ** 2)
+
+
+def predict(r, k, k_last, latency=0.0, plan=None):
+    """Eq. 20 with M_hat from the estimates at sample k (M12 = mean of the two), constant; exact
+    one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties.
+    latency > 0 (with the `plan` for the reference between samples): the object leaves `latency`
+    after the candidate sample, so the error state is propagated by expm(A latency) beyond t_n and
+    the reference is taken at t_n + latency."""
+    from cosim.planner import reference
+    q, qdot = r["x"][k, :2], r["x"][k, 2:]
+    phi = r["phi"][k]
+    m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
+    M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
+    MK = np.linalg.solve(M, np.diag(KD))
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
+    Phi, PhiL = expm(A * r["Ts"]), expm(A * latency)
+    qd = np.stack([r["qd1"], r["qd2"]], axis=1)
+    qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)
+    x = np.concatenate([qd[k] - q, qd_dot[k] - qdot])
+    best, best_e = None, None
+    for n in range(k, k_last + 1):
+        if n > k:
+            x = Phi @ x
+        if latency > 0.0:
+            xl = PhiL @ x
+            ql, ql_dot, _ = reference(plan, n * r["Ts"] + latency)
+            e_y = target_error(ql - xl[:2], ql_dot - xl[2:])
+        else:
+            e_y = target_error(qd[n] - x[:2], qd_dot[n] - x[2:])
+        if e_y is not None and (best is None or abs(e_y) < abs(best_e)):
+            best, best_e = n, e_y
+    return best, best_e
+
+
+def rises_once(release):
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], release.astype(int)])) == 1)
+    assert len(edges) == 1 and np.all(release[edges[0]:])
+    return int(edges[0])

@@ -1,9 +1,7 @@
 """The controller's C follows the project's C rules: lines under 100 characters, functions under
 about 60 lines, one statement per line (controller_fmu_src and the generated variables.c/h).
 
-control.c/h are left out: the adaptive law is being changed on another branch, and reformatting
-it here would make that merge conflict line by line; it gets the same treatment once merged. The generated accessors are one
-`switch (vr)` per type over all variables, so their length grows with the table and is exempt
+The generated accessors are one `switch (vr)` per type over all variables, so their length grows with the table and is exempt
 from the function-length rule only."""
 from __future__ import annotations
 
@@ -13,13 +11,12 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
-OTHER_BRANCHES = {"control.c", "control.h"}
 MAX_LINE = 99
 MAX_FUNCTION = 60
 
 
 def c_files() -> list[Path]:
-    return sorted(p for p in SRC.iterdir() if p.suffix in (".c", ".h") and p.name not in OTHER_BRANCHES)
+    return sorted(p for p in SRC.iterdir() if p.suffix in (".c", ".h"))
 
 
 @pytest.fixture(scope="module")

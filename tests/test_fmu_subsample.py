@@ -77,8 +77,10 @@ def test_sub_sample_release_hits_the_mark_within_1_mm_on_a_rigid_arm(fmu_file, t
     mark (the prediction's only error is Eq. 20 against the sampled closed loop over < 6 ms).
     Released at the planned sample instead (the paper's predictor) it misses by several mm,
     and a whole sample earlier or later by about 5 cm."""
+    # exact rates: no low-pass on them (release_rate_filter, the robust law's guard against a
+    # ringing rotor, lags exact rates by 10 ms)
     r = rigid_throw(fmu_file, dict(TRUE, mode=2, t_c=t_c_grid, release_subsample=1, release_latency=0.0,
-                                   link_state_source=0))
+                                   link_state_source=0, release_rate_filter=0.0))
     k = r["k_release"]
     assert 0.0 < r["release_delay"][k] < r["Ts"]
     assert abs(r["hit_error"]) < 1e-3, r["hit_error"]

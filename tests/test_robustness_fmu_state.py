@@ -21,6 +21,17 @@ def recorded(recorded_throw):
     return recorded_throw.params, recorded_throw.inputs
 
 
+def recorded_release(recorded):
+    """The release output of the recorded throw, per sample."""
+    params, inputs = recorded
+    with ControllerFMU(build_fmu()) as ctl:
+        ctl.start_throw(params, inputs[0])
+        out = []
+        for k in range(len(inputs)):
+            out.append(ctl.sample(k * ctl.Ts, inputs[k])[2])
+    return out
+
+
 class States:
     """get/set/free/serialize/deserialize with the FMI 2 or FMI 3 spelling of fmpy."""
 
@@ -195,24 +206,28 @@ def _edited(blob: bytes, layout: dict, field: str, fmt: str, value) -> bytes:
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_edited_fields_of_a_serialized_state_are_refused_naming_the_field(recorded, layout, version):
-    """Single fields of a serialized state (mid-window before the release, and after it) edited
+    """Single fields of a serialized state (in the window, before the release sample, and after
+    the release) edited
     with size and magic intact: deserialization refuses each with a message naming the field; the
     instance is unchanged and the unedited state restores and replays bit for bit."""
     params, inputs = recorded
+    released = np.asarray(recorded_release(recorded))
+    k_pre = int(np.flatnonzero(released)[0])     # the state before the release sample runs
+    assert k_pre > 40
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
         st = States(ctl)
         ctl.start_throw(params, inputs[0])
         blobs, reference = {}, np.empty((len(inputs), len(ctl.output_names)))
         for k in range(len(inputs)):
-            if k in (50, 100):
+            if k in (k_pre, 100):
                 s = st.get()
                 blobs[k] = bytes(st.serialize(s))
                 st.free(s)
             ctl.sample(k * ctl.Ts, inputs[k])
             ctl.outputs(into=reference[k])
-        assert len(blobs[50]) == HEADER + layout["sizeof"][0]
+        assert len(blobs[k_pre]) == HEADER + layout["sizeof"][0]
         assert reference[:, ctl.output_names.index("release")][100]  # released by sample 100
-        for k, edits in ((50, EDITS), (100, AFTER_RELEASE)):
+        for k, edits in ((k_pre, EDITS), (100, AFTER_RELEASE)):
             for field, fmt, value, words in edits:
                 n0 = len(ctl.messages)
                 with pytest.raises(FMICallException):
