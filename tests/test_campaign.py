@@ -181,3 +181,10 @@ def test_monte_carlo_points_are_drawn_from_the_campaign_seed():
     other = campaign.parse_campaign({**table, "seed": 4}, errors)
     assert other.points != a.points
     assert campaign.point_seed(3, 0) != campaign.point_seed(3, 1) == campaign.point_seed(3, 1)
+
+
+def test_the_example_campaign_file_of_the_readme_is_valid(fmu_file):
+    """examples/campaign_belt_payload.toml loads with every point checked (not run here)."""
+    spec, base, per_point = campaign.load_campaign(ROOT / "examples" / "campaign_belt_payload.toml", fmu_file)
+    assert len(spec.points) == 15 and spec.controllers == ["nominal", "proposed"] and spec.n_throws == 150
+    assert {p["plant.object_mass_kg"] for p in spec.points} == {0.01, 0.03, 0.06}
