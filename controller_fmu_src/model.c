@@ -7,6 +7,7 @@
 
 #include "adapt_setup.h"
 #include "instance.h"
+#include "observer_setup.h"
 #include "plan_check.h"
 #include "plan_grid.h"
 #include "release.h"
@@ -41,6 +42,9 @@ static void predictor_input(const ModelData *d, PredictorInput *pi) {
     pi->Ts = d->Ts;
     pi->latency = d->release_latency;
     pi->subsample = d->release_subsample;
+    /* the loop of the law in use: a model torque on the reference, or the paper's law (Eq. 20) */
+    pi->reference_loop = d->release_error_dynamics == 1
+                         && (d->mode == 0 || d->adapt.desired_regressor);
     for (int j = 0; j < 2; j++) {
         pi->Lambda[j] = d->gains.Lambda[j];
         pi->KD[j] = d->gains.KD[j];
@@ -135,13 +139,6 @@ static void start_throw(ModelData *d) {
     d->t_R = d->startTime + d->k_r * d->Ts;
 }
 
-static void flex_model(const ModelData *d, const double phi[2][N_PHI], FlexModel *m) {
-    memcpy(m->phi, phi, sizeof m->phi);
-    m->k_belt = d->belt_stiffness;
-    m->d_belt = d->belt_damping;
-    m->J_rotor = d->rotor2_inertia;
-}
-
 static void observer_measurement(const ModelData *d, double y[OBS_MAX_MEAS]) {
     y[0] = d->q_m[0];
     y[1] = d->q_m[1];
@@ -171,45 +168,32 @@ static void observer_stop(ModelInstance *comp, long long k, const char *why) {
                  d->phi[1][1], d->rotor2_inertia);
 }
 
-/* Can the nominal model carry the observer? If not, its parameters are wrong (refused); if only
-   the estimates a throw starts from (carried from earlier throws) cannot, it is switched off. */
-static int nominal_observer_valid(const ModelData *d, double cos_elbow, int n_meas) {
-    FlexModel nominal;
-    ObserverGain g;
-    char msg[400];
-    const double(*phi)[N_PHI] = adapt_in_use(d) ? (const double(*)[N_PHI])d->adapt.phi_nom
-                                                : (const double(*)[N_PHI])d->phi0;
-    flex_model(d, phi, &nominal);
-    return observer_gain(&nominal, cos_elbow, d->Ts, n_meas, &g, msg, sizeof msg);
-}
-
-/* The belt observer's gain (the initial estimates at the planned release configuration) and its
-   start at the measurement of exitInitializationMode. */
+/* The belt observer's rigid model and gain (observer_setup.c) and its start at the measurement
+   of exitInitializationMode. */
 static Status observer_init(ModelInstance *comp) {
     ModelData *d = &comp->d;
-    char msg[400];
+    char msg[600];
     FlexModel m;
     double y[OBS_MAX_MEAS];
     d->obs_on = 0;
     d->obs_warned = 0;
+    d->obs_fallback = 0;
     d->obs_traj.n = 0;
+    memset(d->obs_phi, 0, sizeof d->obs_phi);
     if (d->link_state_source == 0)
         return StatusOK;
-    flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    if (!observer_gain(&m, c, d->Ts, n_meas, &d->obs_gain, msg, sizeof msg)) {
-        if (!nominal_observer_valid(d, c, n_meas))
-            return fail(comp, "rotor2_inertia", d->rotor2_inertia, msg);
-        observer_stop(comp, 0, "its model is not valid with the estimates this throw starts from");
-        return StatusOK;
+    if (!observer_design(d, d->obs_phi, &d->obs_gain, &d->obs_fallback, msg, sizeof msg)) {
+        instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
+        return StatusError;
     }
-    if (flex_substeps(&m, d->Ts) == 0)
-        return fail(comp, "belt_stiffness", d->belt_stiffness,
-                    "the belt observer needs more than 32 RK4 substeps per sample for this belt "
-                    "mode; lower belt_stiffness or Ts, or set link_state_source = 0");
+    if (d->obs_fallback)
+        instance_log(comp, StatusWarning, LOG_WARNING,
+                     "the belt observer's model is not valid with the estimates this throw starts "
+                     "from (M22 estimate %.6g, rotor2_inertia %.6g kg m^2): it uses the nominal "
+                     "model for this throw", d->phi_start[1][1], d->rotor2_inertia);
+    observer_flex_model(d, (const double(*)[N_PHI])d->obs_phi, &m);
     observer_measurement(d, y);
-    observer_start(&m, n_meas, y, d->omega_m, d->obs_x);
+    observer_start(&m, d->obs_gain.n_meas, y, d->omega_m, d->obs_x);
     d->obs_on = 1;
     return StatusOK;
 }
@@ -235,7 +219,7 @@ static void observer_propagate(ModelInstance *comp, long long k) {
     FlexModel m;
     if (!d->obs_on)
         return;
-    flex_model(d, (const double(*)[N_PHI])d->phi, &m);
+    observer_propagation_model(d, &m);
     if (!flex_propagate(&m, d->obs_x, d->ctl.tau, d->Ts, &d->obs_traj))
         observer_stop(comp, k, "its model is not valid with the current estimates, or its "
                       "state overflowed");

@@ -22,6 +22,8 @@ typedef struct {
     int release_subsample;        /* 1: the release command between samples (release_delay) */
     int link_state_source;        /* 0 motor encoders, 1 belt observer, 2 + link encoder */
     double belt_stiffness, belt_damping, rotor2_inertia;  /* the observer's belt model */
+    int observer_model;           /* ObserverModel: its rigid model (observer_setup.h) */
+    int release_error_dynamics;   /* 0 Eq. 20; 1 the loop of the law in use (predictor.h) */
     int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
@@ -65,6 +67,8 @@ typedef struct {
     ObserverGain obs_gain;
     FlexTrajectory obs_traj;
     int obs_on, obs_warned;
+    double obs_phi[2][N_PHI];     /* its rigid model at the start (observer_setup.c) */
+    int obs_fallback;             /* 1: the start estimates could not carry it: nominal */
 } ModelData;
 
 typedef struct ModelInstance ModelInstance;

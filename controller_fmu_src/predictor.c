@@ -99,11 +99,12 @@ int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const d
         A[i] = 0.0;
     A[2] = 1.0;
     A[7] = 1.0;
-    /* e'' = -Lambda e' - Minv KD (e' + Lambda e) */
+    /* e'' = -Lambda e' - Minv KD (e' + Lambda e); the reference loop without -Lambda e' */
     for (int i = 0; i < 2; i++) {
         for (int j = 0; j < 2; j++) {
+            const double own = (i == j && !in->reference_loop) ? in->Lambda[i] : 0.0;
             A[4 * (2 + i) + j] = -MK[2 * i + j] * in->Lambda[j];
-            A[4 * (2 + i) + 2 + j] = -MK[2 * i + j] - (i == j ? in->Lambda[i] : 0.0);
+            A[4 * (2 + i) + 2 + j] = -MK[2 * i + j] - own;
         }
     }
     return 1;

@@ -21,6 +21,7 @@ typedef struct {
     double Ts;
     double latency;   /* s: the object leaves this long after the release command (0: the paper) */
     int subsample;    /* 0: release instants at samples only (the paper); 1: any in the window */
+    int reference_loop; /* error dynamics: 0 Eq. 20; 1 e'' = -M^-1 KD (e' + Lambda e) */
 } PredictorInput;
 
 /* Where a prediction at sample k starts. */
@@ -51,8 +52,11 @@ void expm4(const double A[16], double E[16]);
    when t_f <= 0, x' = 0 or e_y overflows. */
 int target_error(const PredictorInput *in, const double q[2], const double q_dot[2], double *e_y);
 
-/* Error-dynamics matrix A (Eq. 20, x = [e1, e2, e1', e2']) with M_hat from phi at the measured q.
-   Returns 0 when M_hat is not positive definite. */
+/* Error-dynamics matrix A (x = [e1, e2, e1', e2']) with M_hat from phi at the measured q: Eq. 20,
+   e'' = -Lambda e' - M_hat^-1 KD (e' + Lambda e), the loop of the paper's law; with
+   in->reference_loop e'' = -M_hat^-1 KD (e' + Lambda e), the loop of a model torque on the
+   reference (the nominal compensator, the robust law's reference regressor; docs/design.md
+   section 6.5). Returns 0 when M_hat is not positive definite. */
 int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const double q[2],
                    double A[16]);
 

@@ -6,6 +6,7 @@
 
 #include "adapt_setup.h"
 #include "instance.h"
+#include "observer_setup.h"
 #include "plan_check.h"
 #include "plan_grid.h"
 #include "variables.h"
@@ -384,29 +385,28 @@ static int gains_equal(const ObserverGain *a, const ObserverGain *b) {
     return same;
 }
 
-/* The observer's state, gain and dense output: finite, sized as link_state_source says, the gain
-   the one exitInitializationMode computes. */
+/* The observer's state, gain and dense output: finite, sized as link_state_source says, its
+   rigid model and gain the ones exitInitializationMode designs. */
 static int observer_problem(const ModelData *d, char *msg, size_t len) {
     ObserverGain g;
-    FlexModel m;
-    char why[400];
+    double phi[2][N_PHI];
+    int fallback;
+    char why[600];
     const FlexTrajectory *t = &d->obs_traj;
     if (flag_problem("obs_on", d->obs_on, 1, msg, len) ||
-        flag_problem("obs_warned", d->obs_warned, 1, msg, len))
+        flag_problem("obs_warned", d->obs_warned, 1, msg, len) ||
+        flag_problem("obs_fallback", d->obs_fallback, 1, msg, len))
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
     if (d->link_state_source == 0 || !d->obs_on)
         return 0;      /* off, or stopped (then its state is not used again in this throw) */
-    memcpy(m.phi, d->phi_start, sizeof m.phi);
-    m.k_belt = d->belt_stiffness;
-    m.d_belt = d->belt_damping;
-    m.J_rotor = d->rotor2_inertia;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const int gain_ok = observer_gain(&m, c, d->Ts, n_meas, &g, why, sizeof why);
-    if (!gain_ok || !gains_equal(&g, &d->obs_gain))
+    const int design_ok = observer_design(d, phi, &g, &fallback, why, sizeof why);
+    if (!design_ok || !gains_equal(&g, &d->obs_gain))
         PROBLEM("field obs_gain is not the observer gain of the parameters");
+    if (fallback != d->obs_fallback || memcmp(phi, d->obs_phi, sizeof phi) != 0)
+        PROBLEM("field obs_phi (obs_fallback = %d) is not the observer's model of the parameters",
+                d->obs_fallback);
     for (int i = 0; i < OBS_NX; i++) {
         if (!isfinite(d->obs_x[i]))
             PROBLEM("field obs_x[%d] = %g is not finite", i, d->obs_x[i]);

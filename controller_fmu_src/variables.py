@@ -264,7 +264,7 @@ ROWS: list[Var] = [
     *_estimate_rows("nominal"),
     par("adapt_skip_saturated", B, "", True, "adapt_skip_saturated", "No estimate update in a sample "
         "whose torque saturates (the sample keeps the previous estimates, also for its torque)"),
-    par("adapt_nu", R, "1", 1.0, "adapt_nu", "Normalised step: the update is divided by "
+    par("adapt_nu", R, "1", 16.0, "adapt_nu", "Normalised step: the update is divided by "
         "1 + adapt_nu 2 zeta' Gamma zeta, so the model torque moves by less than |tau_f| / adapt_nu per "
         "sample; 0 = the paper's step", min=0.0, max=1e6),
     par("adapt_dead_zone", R, "rad/s", 0.1, "adapt_dead_zone", "Dead zone of the update: "
@@ -285,6 +285,14 @@ ROWS: list[Var] = [
     calc("init_estimates", I, "", "init_estimates", "Estimates the throw started from: 0 the initial "
          "ones as given, 1 those projected onto the bounds, 2 the nominal ones (the plan needed more "
          "than tau_max)"),
+    # the robust law and the belt observer together (docs/design.md sections 6.3 and 7.4)
+    par("observer_model", I, "", 0, "observer_model", "Rigid model of the belt observer: 0 the current "
+        "estimates, 1 the estimates the throw starts from (held over the throw), 2 the nominal model "
+        "(phi*_nom, 0 entries phi*_0)", min=0, max=2),
+    par("release_error_dynamics", I, "", 1, "release_error_dynamics", "Error dynamics of the release "
+        "predictor: 0 Eq. 20 in every mode (the loop of the paper's law); 1 the loop of the law in use: "
+        "Eq. 20 for the paper's law, e'' = -M^-1 KD (e' + Lambda e) for the nominal compensator and "
+        "the robust law's reference regressor (adapt_regressor = 1)", min=0, max=1),
 ]
 
 

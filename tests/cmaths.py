@@ -45,7 +45,8 @@ class ObserverGain(ctypes.Structure):
 
 class PredictorInput(ctypes.Structure):
     _fields_ = [(n, D) for n in ("l1", "l2", "g", "x_e", "y_e")] + [("Lambda", D2), ("KD", D2), ("Ts", D),
-                                                                   ("latency", D), ("subsample", ctypes.c_int)]
+                                                                   ("latency", D), ("subsample", ctypes.c_int),
+                                                                   ("reference_loop", ctypes.c_int)]
 
 
 class PredictorStart(ctypes.Structure):

@@ -141,6 +141,17 @@ class Controller:
         self.close()
 
 
+def init_error(fmu_file, params: dict) -> str:
+    """The error exitInitializationMode logs for these parameters ('' if it accepts them)."""
+    from fmpy.fmi1 import FMICallException
+    with Controller(fmu_file, initialize=False, plan_as_given=False) as c:
+        try:
+            c.initialize(params)
+        except FMICallException:
+            return c.log_text(min_status=3)
+    return ""
+
+
 def scenario_on_grid(fmu_file, k: int = 51, lo: float = 0.002, hi: float = 0.05) -> float:
     """t_c for which the FMU plans t_r = k Ts (bisection on the FMU's own t_r_plan, monotone here)."""
     def t_r(t_c):
@@ -236,19 +247,22 @@ def target_error(q, qdot):
     return YE - (y + yd * tf - 0.5 * G * tf ** 2)
 
 
-def predict(r, k, k_last, latency=0.0, plan=None):
+def predict(r, k, k_last, latency=0.0, plan=None, reference_loop=False):
     """Eq. 20 with M_hat from the estimates at sample k (M12 = mean of the two), constant; exact
     one-sample propagation with expm; candidates n = k .. k_last; smallest |e_y|, first on ties.
     latency > 0 (with the `plan` for the reference between samples): the object leaves `latency`
     after the candidate sample, so the error state is propagated by expm(A latency) beyond t_n and
-    the reference is taken at t_n + latency."""
+    the reference is taken at t_n + latency. reference_loop: the error dynamics of a model torque
+    on the reference, e'' = -M^-1 KD (e' + Lambda e), instead of Eq. 20 (the FMU's
+    release_error_dynamics = 1 with the nominal compensator or the robust law's regressor)."""
     from cosim.planner import reference
     q, qdot = r["x"][k, :2], r["x"][k, 2:]
     phi = r["phi"][k]
     m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
     M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
     MK = np.linalg.solve(M, np.diag(KD))
-    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
+    own = np.zeros((2, 2)) if reference_loop else np.diag(LAM)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -own - MK]])
     Phi, PhiL = expm(A * r["Ts"]), expm(A * latency)
     qd = np.stack([r["qd1"], r["qd2"]], axis=1)
     qd_dot = np.stack([r["qd1_dot"], r["qd2_dot"]], axis=1)

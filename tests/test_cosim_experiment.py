@@ -29,6 +29,21 @@ def paper_run(fmu_file, tmp_path_factory):
     return cosim.run_experiment(out=out, fmu=fmu_file, progress=False)
 
 
+@pytest.fixture(scope="module")
+def run_51(fmu_file, tmp_path_factory):
+    """The experiment with the release on the sample nearest the plan (51 samples, t_c moved):
+    there the paper's law completes its ten throws."""
+    out = tmp_path_factory.mktemp("paper51")
+    config = out / "grid51.toml"
+    config.write_text("[controller]\nrelease_on_grid = 1\nt_r_target = 0.0\n")
+    return cosim.run_experiment(config, out=out / "run", fmu=fmu_file, progress=False)
+
+
+def _ran(rows):
+    """The rows of throws that ran (a refused throw has no flight)."""
+    return [r for r in rows if r["flight_status"] != "refused"]
+
+
 def _undisturbed(scenario, controller, name):
     params = scenario.controller_parameters(runner.PRESETS[name])
     return master.run_throw(controller, runner.make_plant(scenario, None, None), params, t_max=2.0), params
@@ -95,12 +110,35 @@ def test_proposed_controller_beats_nominal_over_the_experiment(paper_run):
     assert np.mean(np.abs(proposed)) < 0.5 * np.mean(np.abs(nominal))
 
 
-def test_predicted_error_at_release_is_close_to_the_measured_one(paper_run):
+def test_predicted_error_at_release_is_close_to_the_measured_one(paper_run, run_51):
     # The paper's predicted and measured errors differ by up to 0.22 m (throw 1) and 0.04 m on
-    # average. We ask for 5 cm on average.
-    for name in ("paper", "proposed"):
-        diff = [abs(r["predicted_error_m"] - r["target_error_m"]) for r in paper_run.series(name)]
+    # average. We ask for 5 cm on average: for our controller over the ten throws of the paper
+    # scenario (its 54 samples), and for the paper's law where it completes them (51 samples).
+    # On the 54 samples the paper's law runs away in throw 6 (the joint-2 loop chatters at its
+    # torque limits, docs/design.md section 7) and its carried estimates are refused from throw 7;
+    # before that it is held to the same 5 cm.
+    for run, name in ((paper_run, "proposed"), (run_51, "proposed"), (run_51, "paper")):
+        rows = run.series(name)
+        assert len(_ran(rows)) == 10, name
+        diff = [abs(r["predicted_error_m"] - r["target_error_m"]) for r in rows]
         assert np.mean(diff) < 0.05, name
+    paper = paper_run.series("paper")
+    ran = _ran(paper)
+    assert 5 <= len(ran) < 10 and all(r["flight_status"] == "refused" for r in paper[len(ran):])
+    calm = [r for r in ran if r["saturated_samples"] == 0]
+    assert len(calm) >= 5
+    assert np.mean([abs(r["predicted_error_m"] - r["target_error_m"]) for r in calm]) < 0.05
+
+
+def test_the_papers_54_samples_refuse_the_papers_law_and_not_ours(paper_run):
+    """The paper's planned release time (54 samples, t_t moved to 0.822 s): the paper's law drifts
+    until a throw saturates for dozens of samples and the next throws are refused (recorded as
+    "refused" rows, the series goes on); our controller throws all ten within 2 cm."""
+    paper = paper_run.series("paper")
+    assert [r["flight_status"] for r in paper].count("refused") >= 1
+    assert max(r["saturated_samples"] for r in _ran(paper)) > 20
+    ours = np.array([r["target_error_m"] for r in paper_run.series("proposed")])
+    assert np.all(np.isfinite(ours)) and np.max(np.abs(ours)) < 0.02
 
 
 def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenario):
@@ -132,7 +170,10 @@ def test_reports_are_written(paper_run, scenario):
     for name in ("table1.md", "table1.csv", "summary.json", "settings.toml", "fig9.png", "results.parquet"):
         assert (out / name).stat().st_size > 0, name
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
-    assert len(list((out / "traces").glob("*.csv"))) == 3 * scenario.experiment.n_throws
+    # one trace per throw that ran (none for a refused throw)
+    n_ran = sum(len(_ran(paper_run.series(c))) for c in ("nominal", "paper", "proposed"))
+    assert n_ran > 2 * scenario.experiment.n_throws
+    assert len(list((out / "traces").glob("*.csv"))) == n_ran
     # the trace follows fmpy's CSV convention (quoted names, `time` first) and reads back with
     # fmpy.util.read_csv to the same numbers; its units are in the sidecar
     from fmpy.util import read_csv
@@ -159,7 +200,10 @@ def test_results_parquet_has_one_row_per_throw(paper_run):
     assert {r["controller"] for r in rows} == {"nominal", "paper", "proposed"}
     by = {(r["controller"], r["throw"]): r for r in rows}
     for r in paper_run.rows:
-        assert by[(r["controller"], r["throw"])]["target_error_m"] == r["target_error_m"]
+        stored = by[(r["controller"], r["throw"])]
+        assert stored["flight_status"] == r["flight_status"]
+        # a refused throw's error is NaN in both
+        assert np.array_equal(stored["target_error_m"], r["target_error_m"], equal_nan=True)
 
 
 @pytest.mark.parametrize("text, words", [
@@ -231,7 +275,7 @@ def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys
     trace = tmp_path / "t.csv"
     assert main(["throw", "--controller", "nominal", "--trace", str(trace)]) == 0
     out = capsys.readouterr().out
-    assert "planned release 0.306 s, actual 0.3060 s" in out and "measured" in out
+    assert "planned release 0.324 s, actual 0.3240 s" in out and "measured" in out
     assert trace.stat().st_size > 0 and master.units_path(trace).is_file()
 
 

@@ -25,7 +25,7 @@ from cosim import master
 from cosim.master import ESTIMATES, INPUTS, ControllerError, ControllerFMU
 from cosim.runner import make_plant
 from cosim.scenario import load_scenario
-from fmu_helpers import TRUE_PHI, Controller, closed_loop, predict, rises_once, scenario_on_grid
+from fmu_helpers import TRUE_PHI, Controller, closed_loop, init_error, predict, rises_once, scenario_on_grid
 
 DATA = Path(__file__).resolve().parent / "data"
 FRICTION = {3, 4}        # D, F in each joint's [M12, Mjj, Mg, D, F]
@@ -153,17 +153,6 @@ def test_paper_law_is_bit_identical_to_the_fmu_before_the_robust_law(fmu_file, c
     assert differ == []
 
 
-def init_error(fmu_file, params: dict) -> str:
-    """The error exitInitializationMode logs for these parameters ('' if it accepts them)."""
-    from fmpy.fmi1 import FMICallException
-    with Controller(fmu_file, initialize=False, plan_as_given=False) as c:
-        try:
-            c.initialize(params)
-        except FMICallException:
-            return c.log_text(min_status=3)
-    return ""
-
-
 def test_carried_estimates_above_the_torque_limit_start_from_the_nominal_ones(fmu_file):
     """Estimates like those the paper's law carries out of a runaway (M22 10x, D2 -0.6): the paper's
     law refuses the throw naming tau_max2; the robust law projects them (init_estimates 1) and,
@@ -229,7 +218,7 @@ def test_mode_2_predicts_from_low_passed_rates(fmu_file):
     k_rel = rises_once(r["release"])
     expected = None
     for k in range(k0, k_rel + 1):
-        best, e_y = predict(rf, k, k_last)
+        best, e_y = predict(rf, k, k_last, reference_loop=True)
         assert r["t_R"][k] == pytest.approx(best * r["Ts"], abs=1e-12), k
         assert abs(r["e_y_pred"][k] - e_y) < 1e-9, k
         if expected is None and (best == k or k == k_last):
@@ -238,12 +227,15 @@ def test_mode_2_predicts_from_low_passed_rates(fmu_file):
 
 
 def test_paper_scenario_proposed_not_worse_than_the_paper_law(fmu_file):
-    """The paper experiment's 10 proposed throws (seed 1, estimates carried): the paper's law
+    """The paper experiment's 10 proposed throws (seed 1, estimates carried) with the release on
+    the sample nearest the plan (51 samples; release_on_grid = 1, t_r_target = 0): the paper's law
     (the paper's controller: its law and its predictor) gives mean |e| = 0.024 m (the figure
     before the extensions, 0.0238 with today's plant); ours with its defaults (the robust law and
-    the release extensions) is not worse (measured 0.003 m)."""
+    the release extensions) is not worse (measured 0.0049 m). On the paper scenario's own 54
+    samples the paper's law runs away in throw 6 (96 saturated samples) and throw 7 is refused;
+    ours throws all ten, mean |e| 0.0049 m (below 0.01 m: the ablation's goal)."""
     from cosim.runner import PRESETS
-    sc = load_scenario()
+    sc = load_scenario(overrides={"controller": {"release_on_grid": 1, "t_r_target": 0.0}})
     paper, _ = carried_series(fmu_file, sc, PRESETS["paper"], 10)
     robust, _ = carried_series(fmu_file, sc, {"mode": 2}, 10)
     e_paper = np.mean([abs(r.target_error) for r in paper])
@@ -251,3 +243,8 @@ def test_paper_scenario_proposed_not_worse_than_the_paper_law(fmu_file):
     assert len(paper) == len(robust) == 10
     assert abs(e_paper - 0.0238) < 0.0005
     assert e_robust <= e_paper
+    sc54 = load_scenario()
+    paper, refusal = carried_series(fmu_file, sc54, PRESETS["paper"], 10)
+    robust, _ = carried_series(fmu_file, sc54, {"mode": 2}, 10)
+    assert 5 <= len(paper) < 10 and "tau_max" in refusal
+    assert len(robust) == 10 and np.mean([abs(r.target_error) for r in robust]) < 0.01

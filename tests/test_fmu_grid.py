@@ -1,8 +1,8 @@
 """The FMU puts the planned release on the sample grid itself (release_on_grid, t_r_target), so
-no master has to plan a throw a second time: the paper scenario's defaults (release_on_grid = 1,
-t_r_target = 0) move t_c onto the nearest sample (51, as cosim.planner does), the paper's own
-54 samples (release_on_grid = 2, t_r_target = 0.324 s) move t_t to about 0.822 s, both without a
-warning; mode 2 moves t_t to the root nearest the given one; an unreachable release time is
+no master has to plan a throw a second time: the paper scenario's defaults, the paper's own 54
+samples (release_on_grid = 2, t_r_target = 0.324 s), move t_t to about 0.822 s, and
+release_on_grid = 1, t_r_target = 0 moves t_c onto the nearest sample (51, as cosim.planner
+does), both without a warning; mode 2 moves t_t to the root nearest the given one; an unreachable release time is
 refused naming t_r_target, with the range the plans reach."""
 from __future__ import annotations
 
@@ -17,10 +17,11 @@ from fmu_helpers import Controller
 
 TS = 0.006
 PAPER_54 = {"release_on_grid": 2, "t_r_target": 0.324}
+NEAREST_51 = {"release_on_grid": 1, "t_r_target": 0.0}
 
 
 @pytest.mark.parametrize("version", [2, 3])
-@pytest.mark.parametrize("extra,k", [({}, 51), (PAPER_54, 54)], ids=["defaults", "paper_54"])
+@pytest.mark.parametrize("extra,k", [({}, 54), (NEAREST_51, 51)], ids=["defaults", "nearest_51"])
 def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k):
     """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters),
     every log category on: no message of status Warning or worse, the planned and the actual
@@ -43,10 +44,18 @@ def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k)
     assert result.release_time == pytest.approx(k * TS, abs=1e-12)
 
 
-def test_default_plan_moves_t_c_onto_51_samples_as_the_python_planner(fmu_file):
+def test_default_plan_moves_t_t_onto_the_papers_54_samples(fmu_file):
+    """The FMU's defaults are the paper scenario's: release_on_grid = 2, t_r_target = 0.324 s,
+    t_c = 0.025 s kept, t_t moved from 0.8 s to the one that gives t_r = 54 Ts."""
     with Controller(fmu_file, plan_as_given=False) as c:
         t_t, t_c, t_r, k_r = c.get("t_t_plan", "t_c_plan", "t_r_plan", "k_r_plan")
-        assert (c.get("release_on_grid"), c.get("t_r_target"), c.get("t_c")) == (1, 0.0, 0.025)
+        assert (c.get("release_on_grid"), c.get("t_r_target"), c.get("t_c")) == (2, 0.324, 0.025)
+    assert k_r == 54 and abs(t_r - 54 * TS) < 1e-12 and t_c == 0.025 and 0.82 < t_t < 0.823
+
+
+def test_nearest_sample_moves_t_c_onto_51_samples_as_the_python_planner(fmu_file):
+    with Controller(fmu_file, NEAREST_51, plan_as_given=False) as c:
+        t_t, t_c, t_r, k_r = c.get("t_t_plan", "t_c_plan", "t_r_plan", "k_r_plan")
     assert k_r == 51 and abs(t_r - 51 * TS) < 1e-12 and t_t == 0.8
     assert t_c == pytest.approx(P.t_c_for_sample_grid(0.265, 0.54, Ts=TS, t_t=0.8, t_c=0.025), abs=1e-12)
 

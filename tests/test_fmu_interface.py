@@ -31,7 +31,7 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                                           "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")],
                    "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter"]
 PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "release_subsample",
-                  "link_state_source", "adapt_regressor"]
+                  "link_state_source", "adapt_regressor", "observer_model", "release_error_dynamics"]
 PARAMETERS_BOOL = ["adapt_robust", "adapt_projection", "adapt_skip_saturated", "adapt_init_fallback"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m", "theta2_l"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
@@ -55,14 +55,17 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             # between samples, the belt observer with the plant's nominal belt
             "release_latency": 0.002, "release_subsample": 1, "link_state_source": 1,
             "belt_stiffness": 400.0, "belt_damping": 0.1, "rotor2_inertia": 0.01,
-            # the paper scenario's release on the grid: t_c moved onto the nearest sample (51 Ts)
-            "release_on_grid": 1, "t_r_target": 0.0,
+            # the paper scenario's release on the grid: t_t moved so that t_r is the paper's 54 Ts
+            "release_on_grid": 2, "t_r_target": 0.324,
             # the robust adaptation (docs/design.md section 7): on, with its defaults
             "adapt_regressor": 1, "adapt_bound_lo": 0.25, "adapt_bound_hi": 4.0, "adapt_M_margin": 0.1,
             **{f"{n}_nom": 0.0 for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                                          "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")},
-            "adapt_nu": 1.0, "adapt_dead_zone": 0.1, "adapt_s_filter": 0.02, "adapt_leakage": 0.0,
-            "release_rate_filter": 0.01}
+            "adapt_nu": 16.0, "adapt_dead_zone": 0.1, "adapt_s_filter": 0.02, "adapt_leakage": 0.0,
+            "release_rate_filter": 0.01,
+            # the belt observer's rigid model: the current estimates; the predictor's error
+            # dynamics: the loop of the law in use
+            "observer_model": 0, "release_error_dynamics": 1}
 BOOL_DEFAULTS = {"adapt_robust": True, "adapt_projection": True, "adapt_skip_saturated": True,
                  "adapt_init_fallback": True}
 

@@ -233,14 +233,15 @@ def test_after_the_throw_a_long_step_is_fast_forwarded_exactly(version):
 @pytest.mark.parametrize("version", [2, 3])
 def test_simulate_fmu_with_a_3ms_output_interval_runs_the_default_experiment(version):
     """fmpy's simulate_fmu steps the co-simulation FMU at its output interval: 3 ms and 0.5 ms
-    work; the release edge is the sample of 0.306 s (the default plan, 51 samples) in both."""
+    work; the release edge is the sample of 0.324 s (the default plan, the paper's 54 samples) in
+    both."""
     for interval in (0.003, 0.0005):
         res = simulate_fmu(str(build_fmu(fmi_version=version)), output_interval=interval,
                            start_values={"mode": 0}, output=["release", "t_release"])
         assert res["time"][-1] == pytest.approx(1.2)
         k = int(np.argmax(res["release"]))
-        assert res["t_release"][k] == pytest.approx(0.306, abs=1e-12)
-        assert 0.306 < res["time"][k] <= 0.306 + interval + 1e-9
+        assert res["t_release"][k] == pytest.approx(0.324, abs=1e-12)
+        assert 0.324 < res["time"][k] <= 0.324 + interval + 1e-9
 
 
 def test_model_descriptions_say_the_controller_samples_at_its_own_ts(fmu_file):

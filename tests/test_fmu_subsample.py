@@ -71,31 +71,52 @@ def rigid_throw(fmu_file, params, latency=0.0, n_samples=70, substeps=24):
     return out
 
 
-def test_sub_sample_release_hits_the_mark_within_1_mm_on_a_rigid_arm(fmu_file, t_c_grid):
+# exact rates: no low-pass on them (release_rate_filter, the robust law's guard against a ringing
+# rotor, lags exact rates by 10 ms, docs/design.md section 7)
+EXACT_RATES = {"release_rate_filter": 0.0}
+PAPER_LAW = {"adapt_robust": False}
+
+
+@pytest.mark.parametrize("law", [PAPER_LAW, EXACT_RATES], ids=["paper's law", "robust law"])
+def test_sub_sample_release_hits_the_mark_within_1_mm_on_a_rigid_arm(fmu_file, t_c_grid, law):
     """A rigid arm, no latency, exact measurements, the true model as the initial estimates: the
     object leaves at the instant the FMU chose between two samples and hits within 1 mm of the
-    mark (the prediction's only error is Eq. 20 against the sampled closed loop over < 6 ms).
-    Released at the planned sample instead (the paper's predictor) it misses by several mm,
-    and a whole sample earlier or later by about 5 cm."""
-    # exact rates: no low-pass on them (release_rate_filter, the robust law's guard against a
-    # ringing rotor, lags exact rates by 10 ms)
+    mark (the prediction's only error is the error dynamics against the sampled closed loop over
+    < 6 ms: Eq. 20 for the paper's law, the reference loop for the robust law's regressor on the
+    reference). Released at the planned sample instead (the paper's predictor) it misses by
+    several mm, and a whole sample earlier or later by about 5 cm."""
     r = rigid_throw(fmu_file, dict(TRUE, mode=2, t_c=t_c_grid, release_subsample=1, release_latency=0.0,
-                                   link_state_source=0, release_rate_filter=0.0))
+                                   link_state_source=0, **law))
     k = r["k_release"]
     assert 0.0 < r["release_delay"][k] < r["Ts"]
     assert abs(r["hit_error"]) < 1e-3, r["hit_error"]
-    paper = rigid_throw(fmu_file, dict(TRUE, mode=2, t_c=t_c_grid, **PAPER))
+    paper = rigid_throw(fmu_file, dict(TRUE, mode=2, t_c=t_c_grid, **PAPER, **law))
     assert paper["release_delay"][paper["k_release"]] == 0.0
     assert abs(paper["hit_error"]) > 2e-3
+
+
+def test_the_robust_law_predicts_with_its_own_loop_not_eq_20(fmu_file, t_c_grid):
+    """The robust law's regressor on the reference closes the loop M e'' = -KD (e' + Lambda e),
+    not Eq. 20's M (e'' + Lambda e') = -KD (e' + Lambda e): predicting with Eq. 20
+    (release_error_dynamics = 0) on the rigid arm with the true model and a 2 ms latency misses
+    by 4.4 mm; with its own loop (the default) by 0.2 mm (both well above the 1e-6 m the chosen
+    instant's predicted error is, so the difference is the model's)."""
+    base = dict(TRUE, mode=2, t_c=t_c_grid, release_subsample=1, release_latency=0.002, link_state_source=0,
+                **EXACT_RATES)
+    own = rigid_throw(fmu_file, base, latency=0.002)
+    eq20 = rigid_throw(fmu_file, dict(base, release_error_dynamics=0), latency=0.002)
+    assert abs(own["hit_error"]) < 1e-3
+    assert abs(eq20["hit_error"]) > 3e-3
 
 
 @pytest.mark.parametrize("start", [TRUE, WRONG], ids=["true model", "20% light model"])
 def test_release_delay_contract(fmu_file, t_c_grid, start):
     """release rises once; release_delay is 0 before, in [0, Ts) at the release sample and frozen
     after; t_release is the sample's time and t_R = t_release + release_delay after release; the
-    predicted error of the chosen instant is 0 (a zero of e_y was found in the window)."""
+    predicted error of the chosen instant is 0 (a zero of e_y was found in the window), and the
+    object hits within 5 mm (the robust law, exact rates: release_rate_filter = 0)."""
     r = rigid_throw(fmu_file, dict(start, mode=2, t_c=t_c_grid, release_subsample=1, release_latency=0.002,
-                                   link_state_source=0), latency=0.002)
+                                   link_state_source=0, **EXACT_RATES), latency=0.002)
     k, Ts = r["k_release"], r["Ts"]
     assert np.all(r["release"][k:]) and not np.any(r["release"][:k])
     assert np.all(r["release_delay"][:k] == 0.0)
@@ -112,25 +133,29 @@ def test_release_delay_contract(fmu_file, t_c_grid, start):
 def test_modes_0_and_1_release_at_the_planned_instant_with_the_latency_in_the_prediction(fmu_file, mode):
     """Modes 0/1 with release_subsample: the hand opens at t_r_plan itself (off the sample grid
     here: sample floor(t_r / Ts) plus the rest as release_delay), and e_y_pred is the error
-    predicted for the object leaving release_latency = 3 ms later, the same way as in mode 2
-    (Eq. 20 from the measured state; numpy's predict with the latency, to 1e-9 m); without
-    release_subsample they release at the sample round(t_r / Ts) with delay 0."""
+    predicted for the object leaving release_latency = 3 ms later, the same way as in mode 2 (from
+    the measured state with the loop of the law: the reference loop for the nominal compensator
+    and the robust law, Eq. 20 with release_error_dynamics = 0; numpy's predict with the latency,
+    to 1e-9 m; exact rates, release_rate_filter = 0); without release_subsample they release at
+    the sample round(t_r / Ts) with delay 0."""
     from cosim.planner import plan_throw
     t_c, L = 0.03, 0.003
-    base = dict(WRONG, mode=mode, t_c=t_c, release_latency=L, link_state_source=0)
+    base = dict(WRONG, mode=mode, t_c=t_c, release_latency=L, link_state_source=0, **EXACT_RATES)
     r = rigid_throw(fmu_file, dict(base, release_subsample=1), latency=L)
     Ts, t_r, k = r["Ts"], r["t_r"], r["k_release"]
     assert k == math.floor(t_r / Ts) and 1e-6 < r["release_delay"][k] < Ts
     assert k * Ts + r["release_delay"][k] == pytest.approx(t_r, abs=1e-12)
     samples = rigid_throw(fmu_file, dict(base, release_subsample=0), latency=L)
     assert samples["k_release"] == round(t_r / Ts) and samples["release_delay"][samples["k_release"]] == 0.0
-    # e_y_pred of the sample-grid release: Eq. 20 over the latency from the measured state
-    c = closed_loop(fmu_file, dict(base, release_subsample=0), n_samples=60)
+    # e_y_pred of the sample-grid release: the error dynamics over the latency from the measured state
     kk = round(t_r / Ts)
-    if mode == 0:
-        c["phi"] = np.broadcast_to((0.8 * TRUE_PHI), c["phi"].shape)
-    _, e = predict(c, kk, kk, L, plan_throw(0.265, 0.54, t_t=0.8, t_c=t_c))
-    assert c["e_y_pred"][kk] == pytest.approx(e, abs=1e-9)
+    plan = plan_throw(0.265, 0.54, t_t=0.8, t_c=t_c)
+    for dynamics, reference_loop in ((1, True), (0, False)):
+        c = closed_loop(fmu_file, dict(base, release_subsample=0, release_error_dynamics=dynamics), n_samples=60)
+        if mode == 0:
+            c["phi"] = np.broadcast_to((0.8 * TRUE_PHI), c["phi"].shape)
+        _, e = predict(c, kk, kk, L, plan, reference_loop=reference_loop)
+        assert c["e_y_pred"][kk] == pytest.approx(e, abs=1e-9)
 
 
 def cosim_throw(fmu_file, controller: dict, plant: dict | None = None, throw_index=None):
@@ -170,16 +195,20 @@ def test_with_the_plant_latency_in_the_prediction_predicted_and_measured_agree_w
     assert abs(off.predicted_error - off.target_error) > 1.5e-2
 
 
+@pytest.mark.parametrize("law", [{}, PAPER_LAW], ids=["robust law", "paper's law"])
 @pytest.mark.parametrize("throw", [0, 1])
-def test_belt_observer_tracks_the_true_link_2_state_on_the_default_belt(fmu_file, throw):
+def test_belt_observer_tracks_the_true_link_2_state_on_the_default_belt(fmu_file, throw, law):
     """Throws 0 and 1 of the paper experiment's disturbed plant (2^17-count encoders with noise,
     friction and payload spread), the FMU's defaults: from sample 10 to the release the
     observer's link-2 angle is within 0.6 mrad of the plant's true theta2, while the motor encoder
     differs by the belt twist (up to 17 mrad); its link-2 rate is within 0.06 rad/s rms (0.15 at
     most, in the acceleration stage) and within 0.03 rad/s rms over the last 5 samples before the
     release, where the prediction starts; the motor encoder's rate is 4x worse there (twist rate
-    and encoder noise, 0.2-0.3 rad/s rms)."""
-    result, _ = cosim_throw(fmu_file, {}, throw_index=throw)
+    and encoder noise, 0.2-0.3 rad/s rms). The observer's rigid model is the current estimates
+    (observer_model = 0), with the robust law (its normalised step keeps the inertia estimates
+    near the physical ones within the throw, docs/design.md section 7.4) and with the paper's
+    law."""
+    result, _ = cosim_throw(fmu_file, law, throw_index=throw)
     c = result.column
     k = int(np.flatnonzero(c("release"))[0])
     s, w = slice(10, k + 1), slice(k - 4, k + 1)

@@ -276,12 +276,20 @@ def test_observer_start_puts_the_belt_at_its_static_twist(so):
 
 # --- the predictor ------------------------------------------------------------------------------
 
-def numpy_curve(plan, phi, q, qdot, t_k, latency):
-    """e_y of the command at t_k + tau (the object leaving at + latency), Eq. 20 with scipy's expm."""
+def error_matrix(phi, q, reference_loop=0):
+    """Eq. 20, e'' = -Lambda e' - M^-1 KD (e' + Lambda e); with reference_loop the loop of a model
+    torque on the reference, e'' = -M^-1 KD (e' + Lambda e)."""
     m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])
     M = np.array([[phi[0, 1], m12], [m12, phi[1, 1]]])
     MK = np.linalg.solve(M, np.diag(KD))
-    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -np.diag(LAM) - MK]])
+    own = np.zeros((2, 2)) if reference_loop else np.diag(LAM)
+    return np.block([[np.zeros((2, 2)), np.eye(2)], [-MK @ np.diag(LAM), -own - MK]])
+
+
+def numpy_curve(plan, phi, q, qdot, t_k, latency, reference_loop=0):
+    """e_y of the command at t_k + tau (the object leaving at + latency), the error dynamics
+    (error_matrix) with scipy's expm."""
+    A = error_matrix(phi, q, reference_loop)
     qd, qdd, _ = reference(plan, t_k)
     x0 = np.concatenate([qd - q, qdd - qdot])
 
@@ -302,15 +310,15 @@ def target_error_np(q, qd):
     return YE - (y + yd * tf - 0.5 * G * tf * tf)
 
 
-def predictor_input(latency, subsample):
+def predictor_input(latency, subsample, reference_loop=0):
     return cm.PredictorInput(l1=L1, l2=L2, g=G, x_e=XE, y_e=YE, Lambda=cm.D2(*LAM), KD=cm.D2(*KD), Ts=TS,
-                             latency=latency, subsample=subsample)
+                             latency=latency, subsample=subsample, reference_loop=reference_loop)
 
 
-def c_choose(so, plans, q, qdot, k, k_last, latency, subsample, flex=None):
+def c_choose(so, plans, q, qdot, k, k_last, latency, subsample, flex=None, reference_loop=0):
     st = cm.PredictorStart(q=cm.D2(*q), q_dot=cm.D2(*qdot), flex=ctypes.pointer(flex) if flex else None)
     res = cm.PredictorResult()
-    so.predict_release_time(ctypes.byref(predictor_input(latency, subsample)), ctypes.byref(plans[0]),
+    so.predict_release_time(ctypes.byref(predictor_input(latency, subsample, reference_loop)), ctypes.byref(plans[0]),
                             ctypes.byref(cm.phi_array(PHI)), ctypes.byref(st), k, k_last, ctypes.byref(res))
     return res
 
@@ -324,10 +332,12 @@ def offset_state(plan, k, de, dw):
 OFFSETS = [((-1e-3, 2e-3), (-0.02, 0.03)), ((4e-3, -3e-3), (0.1, -0.2)), ((0.0, 0.0), (0.0, 0.0))]
 
 
+@pytest.mark.parametrize("reference_loop", [0, 1], ids=["eq20", "reference_loop"])
 @pytest.mark.parametrize("latency", [0.0, 0.002, 0.009])
 @pytest.mark.parametrize("de,dw", OFFSETS)
-def test_sub_sample_instant_is_the_first_zero_of_the_predicted_error(so, plans, latency, de, dw):
+def test_sub_sample_instant_is_the_first_zero_of_the_predicted_error(so, plans, latency, de, dw, reference_loop):
     """At every window sample k = 47 .. 55 against the numpy curve e_y(tau) on [0, (55 - k) Ts]
+    (with Eq. 20, and with the reference loop's error dynamics)
     (brentq on the first sign change of a 0.25 ms scan): when its first zero lies in this sample
     (tau < Ts) the C releases there (best = k, delay = tau to 1e-8 s, |e_y| < 1e-6 m); when it lies
     later the C waits and reports the zero of the chord between the two samples around it, within
@@ -337,8 +347,8 @@ def test_sub_sample_instant_is_the_first_zero_of_the_predicted_error(so, plans, 
     plan = plans[1]
     for k in range(47, 56):
         q, qdot = offset_state(plan, k, de, dw)
-        res = c_choose(so, plans, q, qdot, k, 55, latency, 1)
-        f = numpy_curve(plan, PHI, q, qdot, k * TS, latency)
+        res = c_choose(so, plans, q, qdot, k, 55, latency, 1, reference_loop=reference_loop)
+        f = numpy_curve(plan, PHI, q, qdot, k * TS, latency, reference_loop)
         grid = np.linspace(0, (55 - k) * TS, 24 * (55 - k) + 1) if k < 55 else np.array([0.0])
         vals = np.array([f(t) for t in grid])
         tau_c = (res.best - k) * TS + res.delay

@@ -1,0 +1,38 @@
+/* The belt observer's rigid model for a throw (docs/design.md section 6.3): which estimates the
+   observer is designed and propagated with (observer_model), and the nominal model as the
+   fallback when the estimates a throw starts from cannot carry it. */
+#ifndef THROW_OBSERVER_SETUP_H
+#define THROW_OBSERVER_SETUP_H
+
+#include <stddef.h>
+
+#include "model.h"
+
+/* observer_model: the rigid model of the observer. */
+typedef enum {
+    OBS_MODEL_CURRENT = 0,    /* the current estimates, sample by sample */
+    OBS_MODEL_START = 1,      /* the estimates the throw starts from, held over the throw */
+    OBS_MODEL_NOMINAL = 2     /* the nominal model phi*_nom (0 entries: phi*_0), held */
+} ObserverModel;
+
+/* The nominal model: phi*_nom, each entry 0 taking phi*_0. */
+void observer_nominal(const ModelData *d, double phi[2][N_PHI]);
+
+/* The flexible model of the observer with the rigid parameters phi and the belt parameters. */
+void observer_flex_model(const ModelData *d, const double phi[2][N_PHI], FlexModel *m);
+
+/* The observer's design for this throw: its rigid model at the start into phi (the start
+   estimates for observer_model 0 and 1, the nominal model for 2; the nominal model, with
+   *fallback = 1, when the other cannot carry the observer: link inertia M22 - rotor2_inertia
+   not positive, the link mass matrix not positive definite, or more than FLEX_MAX_SUBSTEPS RK4
+   substeps per sample) and its gain at the planned release configuration. Returns 1; or 0 with
+   "Parameter name = value: why" in msg when the nominal model cannot carry it either (the
+   belt parameters are wrong). */
+int observer_design(const ModelData *d, double phi[2][N_PHI], ObserverGain *g, int *fallback,
+                    char *msg, size_t len);
+
+/* The flexible model of this sample's propagation: the current estimates with
+   observer_model = 0 (and no fallback), else the rigid model the throw started with. */
+void observer_propagation_model(const ModelData *d, FlexModel *m);
+
+#endif
