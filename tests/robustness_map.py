@@ -74,22 +74,56 @@ QUICK = Grid(belts_Nm_per_rad=(200.0, 1000.0), object_masses_kg=(0.01, 0.1), mod
              marks=("paper",))
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
+
+
+def parse_setting(text: str) -> tuple[str, object]:
+    """NAME=VALUE of --controller: VALUE as a TOML boolean, an integer or a float."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"--controller {text!r}: expected NAME=VALUE, e.g. adapt_nu=4")
+    value = value.strip()
+    if value in ("true", "false"):
+        return name.strip(), value == "true"
+    try:
+        return name.strip(), int(value)
+    except ValueError:
+        pass
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--controller {text!r}: VALUE must be true, false or a number") from None
+
+
 def _toml_list(values) -> str:
     return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 
 
-def campaign_toml(grid: Grid, gain: float, mark: str) -> str:
-    """One campaign file: the paper scenario with this gain factor and mark, the 3-key grid."""
+def campaign_toml(grid: Grid, gain: float, mark: str, controller: dict | None = None,
+                  belt: float | None = None) -> str:
+    """One campaign file: the paper scenario with this gain factor and mark, the 3-key grid;
+    `controller` adds FMU parameters (by name) for every point and controller. With `belt`, the
+    campaign is that one belt, known to the controller's belt observer (its belt_stiffness), and
+    the grid has the two other keys."""
     (x_e, y_e), (x_r, y_r) = MARKS[mark]["mark"], MARKS[mark]["release"]
+    settings = dict(controller or {})
+    if belt is not None:
+        settings["belt_stiffness"] = float(belt)
+    extra = [f"{k} = {_toml_value(v)}" for k, v in settings.items()]
+    plant = [] if belt is None else ["[plant]", f"belt_stiffness_Nm_per_rad = {float(belt)!r}"]
+    belts = [] if belt is not None else [
+        f'"plant.belt_stiffness_Nm_per_rad" = {_toml_list(grid.belts_Nm_per_rad)}']
     return "\n".join([
         "# written by tests/robustness_map.py",
         "[scenario]", f"mark_x_m = {x_e!r}", f"mark_y_m = {y_e!r}",
         "[controller]", f"x_r = {x_r!r}", f"y_r = {y_r!r}",
-        f"KD1 = {PAPER_KD[0] * gain!r}", f"KD2 = {PAPER_KD[1] * gain!r}",
+        f"KD1 = {PAPER_KD[0] * gain!r}", f"KD2 = {PAPER_KD[1] * gain!r}", *extra, *plant,
         "[campaign]", "controllers = [" + ", ".join(f'"{c}"' for c in grid.controllers) + "]",
         f"throws_per_point = {grid.throws}", f"seed = {grid.seed}",
-        "[campaign.grid]",
-        f'"plant.belt_stiffness_Nm_per_rad" = {_toml_list(grid.belts_Nm_per_rad)}',
+        "[campaign.grid]", *belts,
         f'"plant.object_mass_kg" = {_toml_list(grid.object_masses_kg)}',
         f'"nominal_model.scale" = {_toml_list(grid.model_scales)}',
     ]) + "\n"
@@ -106,27 +140,32 @@ class PointResult:
 
 
 def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool = False,
-            force: bool = False, progress: bool = True) -> list[PointResult]:
+            force: bool = False, progress: bool = True, controller: dict | None = None,
+            belt_known: bool = False) -> list[PointResult]:
+    """Runs the campaigns of the map: one per (gains, mark), or with belt_known one per
+    (gains, mark, belt) with the controller's belt_stiffness set to the plant's belt."""
     from cosim.api import run_campaign
     from cosim.results import read_parquet
     points: dict = {}
     for gain in grid.gain_factors:
         for mark in grid.marks:
-            name = f"kd{gain:g}_{mark}"
-            folder = out / "campaigns" / name
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            toml = out / "campaigns" / f"{name}.toml"
-            toml.write_text(campaign_toml(grid, gain, mark))
-            res = run_campaign(toml, out=folder, workers=workers, resume=resume, force=force, progress=progress)
-            sat = {}
-            for r in read_parquet(folder / "results.parquet"):
-                key = (r["point"], r["controller"])
-                sat[key] = max(sat.get(key, 0), int(r.get("saturated_samples") or 0))
-            for s in res.summary:
-                key = (s["plant.belt_stiffness_Nm_per_rad"], s["plant.object_mass_kg"], s["nominal_model.scale"],
-                       gain, mark)
-                p = points.setdefault(key, PointResult(*key))
-                p.by_controller[s["controller"]] = dict(s, max_saturated=sat.get((s["point"], s["controller"]), 0))
+            for belt in (grid.belts_Nm_per_rad if belt_known else (None,)):
+                name = f"kd{gain:g}_{mark}" + ("" if belt is None else f"_belt{belt:g}")
+                folder = out / "campaigns" / name
+                folder.parent.mkdir(parents=True, exist_ok=True)
+                toml = out / "campaigns" / f"{name}.toml"
+                toml.write_text(campaign_toml(grid, gain, mark, controller, belt))
+                res = run_campaign(toml, out=folder, workers=workers, resume=resume, force=force,
+                                   progress=progress)
+                sat = {}
+                for r in read_parquet(folder / "results.parquet"):
+                    key = (r["point"], r["controller"])
+                    sat[key] = max(sat.get(key, 0), int(r.get("saturated_samples") or 0))
+                for s in res.summary:
+                    b = s["plant.belt_stiffness_Nm_per_rad"] if belt is None else float(belt)
+                    key = (b, s["plant.object_mass_kg"], s["nominal_model.scale"], gain, mark)
+                    p = points.setdefault(key, PointResult(*key))
+                    p.by_controller[s["controller"]] = dict(s, max_saturated=sat.get((s["point"], s["controller"]), 0))
     return list(points.values())
 
 
@@ -241,6 +280,10 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="complete interrupted campaigns")
     ap.add_argument("--force", action="store_true", help="overwrite earlier results in --out")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("--controller", type=parse_setting, action="append", default=[], metavar="NAME=VALUE",
+                    help="an FMU parameter for every point and controller (repeatable), e.g. adapt_nu=4")
+    ap.add_argument("--belt-known", action="store_true",
+                    help="the controller's belt observer is given the plant's belt (belt_stiffness) at every point")
     args = ap.parse_args(argv)
     grid = QUICK if args.quick else Grid()
     if args.throws is not None:
@@ -248,7 +291,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
     points = run_map(grid, out, workers=args.workers, resume=args.resume, force=args.force,
-                     progress=not args.no_progress)
+                     progress=not args.no_progress, controller=dict(args.controller),
+                     belt_known=args.belt_known)
     write_csv(points, out / "robustness.csv")
     md = markdown(points, grid)
     (out / "robustness.md").write_text(md)
