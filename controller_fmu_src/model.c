@@ -178,6 +178,8 @@ static Status observer_init(ModelInstance *comp) {
     d->obs_on = 0;
     d->obs_warned = 0;
     d->obs_fallback = 0;
+    d->obs_nis = 0.0;
+    d->obs_innovation = 0.0;
     d->obs_traj.n = 0;
     memset(d->obs_phi, 0, sizeof d->obs_phi);
     if (d->link_state_source == 0)
@@ -203,13 +205,15 @@ static void observer_update(ModelInstance *comp, long long k) {
     ModelData *d = &comp->d;
     double y[OBS_MAX_MEAS];
     observer_measurement(d, y);
-    observer_correct(&d->obs_gain, y, d->obs_x);
+    const double nis = observer_correct(&d->obs_gain, y, d->obs_x);
     for (int i = 0; i < OBS_NX; i++) {
-        if (!isfinite(d->obs_x[i])) {
+        if (!isfinite(d->obs_x[i]) || !isfinite(nis)) {
             observer_stop(comp, k, "its state overflowed with the measurements");
             return;
         }
     }
+    d->obs_nis += OBS_INNOVATION_ALPHA * (nis - d->obs_nis);
+    d->obs_innovation = sqrt(d->obs_nis);
 }
 
 /* The observer over this sample with the torque just computed: its dense output is the

@@ -69,6 +69,8 @@ typedef struct {
     int obs_on, obs_warned;
     double obs_phi[2][N_PHI];     /* its rigid model at the start (observer_setup.c) */
     int obs_fallback;             /* 1: the start estimates could not carry it: nominal */
+    double obs_nis;               /* its normalised innovation squared, low-passed */
+    double obs_innovation;        /* output: sqrt(obs_nis), the innovations' rms per design sd */
 } ModelData;
 
 typedef struct ModelInstance ModelInstance;

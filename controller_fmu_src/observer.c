@@ -232,12 +232,14 @@ static int discretise(const double A[OBS_NX * OBS_NX], const double Minv[9], dou
 static const int MEAS_INDEX[OBS_MAX_MEAS] = { FX_TH1, FX_PHI, FX_TH2 };
 
 /* One step of the Riccati recursion P <- Phi (P - K H P) Phi^T + Qd; returns 0 if S is singular,
-   writes K = P H^T S^-1 (of the P passed in). */
+   writes K = P H^T S^-1 and the innovations' standard deviations sqrt(S_aa) (of the P passed
+   in). */
 static int riccati_step(int nm, const double Phi[OBS_NX * OBS_NX],
                         const double Qd[OBS_NX * OBS_NX], double P[OBS_NX * OBS_NX],
-                        double K[OBS_NX][OBS_MAX_MEAS]) {
+                        double K[OBS_NX][OBS_MAX_MEAS], double sd[OBS_MAX_MEAS]) {
     enum { N = OBS_NX };
-    double S[9], Si[9], Pp[N * N], T[N * N];
+    double S[9] = { 0 };
+    double Si[9], Pp[N * N], T[N * N];
     const double r = OBS_ENCODER_SD * OBS_ENCODER_SD;
     for (int a = 0; a < nm; a++) {
         for (int b = 0; b < nm; b++) {
@@ -246,6 +248,9 @@ static int riccati_step(int nm, const double Phi[OBS_NX * OBS_NX],
     }
     if (!spd_inverse(nm, S, Si)) {
         return 0;
+    }
+    for (int a = 0; a < nm; a++) {
+        sd[a] = sqrt(S[a * nm + a]);
     }
     for (int i = 0; i < N; i++) {
         for (int b = 0; b < nm; b++) {
@@ -312,7 +317,7 @@ int observer_gain(const FlexModel *m, double cos_elbow, double Ts, int n_meas, O
     memcpy(P, Qd, sizeof P);
     for (int it = 1; it <= OBS_MAX_ITER; it++) {
         memcpy(P_old, P, sizeof P);
-        if (!riccati_step(n_meas, Phi, Qd, P, g->K)) {
+        if (!riccati_step(n_meas, Phi, Qd, P, g->K, g->innov_sd)) {
             break;
         }
         double diff[N * N];
@@ -322,7 +327,7 @@ int observer_gain(const FlexModel *m, double cos_elbow, double Ts, int n_meas, O
         if (max_abs(diff, N * N) <= OBS_RICCATI_TOL * max_abs(P, N * N)) {
             g->n_meas = n_meas;
             g->iterations = it;
-            return riccati_step(n_meas, Phi, Qd, P, g->K);
+            return riccati_step(n_meas, Phi, Qd, P, g->K, g->innov_sd);
         }
     }
     snprintf(msg, msg_len, "the belt observer's gain did not converge in %d iterations "
@@ -348,14 +353,18 @@ void observer_start(const FlexModel *m, int n_meas, const double y[OBS_MAX_MEAS]
     x[FX_WPHI] = rates[1];
 }
 
-void observer_correct(const ObserverGain *g, const double y[OBS_MAX_MEAS], double x[OBS_NX]) {
+double observer_correct(const ObserverGain *g, const double y[OBS_MAX_MEAS], double x[OBS_NX]) {
     double nu[OBS_MAX_MEAS];
+    double nis = 0.0;
     for (int a = 0; a < g->n_meas; a++) {
         nu[a] = y[a] - x[MEAS_INDEX[a]];
+        const double r = nu[a] / g->innov_sd[a];
+        nis += r * r;
     }
     for (int i = 0; i < OBS_NX; i++) {
         for (int a = 0; a < g->n_meas; a++) {
             x[i] += g->K[i][a] * nu[a];
         }
     }
+    return nis / g->n_meas;
 }

@@ -15,6 +15,7 @@
 #define FLEX_MAX_SUBSTEPS 32  /* RK4 substeps per propagation; more means the belt is too stiff */
 #define FLEX_STEP_RHO 1.0     /* substep h chosen so that the belt mode's |lambda| h <= this */
 #define OBS_MAX_ITER 10000    /* Riccati iterations for the steady-state gain */
+#define OBS_INNOVATION_ALPHA 0.1 /* low-pass of obs_innovation: about 10 samples */
 
 enum { FX_TH1 = 0, FX_TH2, FX_PHI, FX_W1, FX_W2, FX_WPHI, FX_F1, FX_F2 };
 
@@ -37,6 +38,7 @@ typedef struct {
     int n_meas;               /* 2: motor encoders; 3: plus the link-2 encoder */
     double K[OBS_NX][OBS_MAX_MEAS];
     int iterations;           /* Riccati iterations used */
+    double innov_sd[OBS_MAX_MEAS]; /* rad, the design's standard deviation of each innovation */
 } ObserverGain;
 
 /* Time derivative of the flexible state x (OBS_NX values; the bias torques are held) with the
@@ -72,7 +74,9 @@ int observer_gain(const FlexModel *m, double cos_elbow, double Ts, int n_meas, O
 void observer_start(const FlexModel *m, int n_meas, const double y[OBS_MAX_MEAS],
                     const double rates[2], double x[OBS_NX]);
 
-/* Measurement update of the prior x with the measurement y (n_meas values). */
-void observer_correct(const ObserverGain *g, const double y[OBS_MAX_MEAS], double x[OBS_NX]);
+/* Measurement update of the prior x with the measurement y (n_meas values). Returns the mean of
+   the squared innovations, each divided by its design standard deviation (1 on average when the
+   model and its noise are right). */
+double observer_correct(const ObserverGain *g, const double y[OBS_MAX_MEAS], double x[OBS_NX]);
 
 #endif

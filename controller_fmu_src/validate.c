@@ -382,6 +382,9 @@ static int gains_equal(const ObserverGain *a, const ObserverGain *b) {
             same = same && a->K[i][j] == b->K[i][j];
         }
     }
+    for (int j = 0; j < OBS_MAX_MEAS; j++) {
+        same = same && a->innov_sd[j] == b->innov_sd[j];
+    }
     return same;
 }
 
@@ -399,6 +402,9 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
+    if (!(d->obs_nis >= 0.0 && d->obs_nis < HUGE_VAL) || d->obs_innovation != sqrt(d->obs_nis))
+        PROBLEM("field obs_nis = %g is not a finite value >= 0 with obs_innovation its root",
+                d->obs_nis);
     if (d->link_state_source == 0 || !d->obs_on)
         return 0;      /* off, or stopped (then its state is not used again in this throw) */
     const int design_ok = observer_design(d, phi, &g, &fallback, why, sizeof why);

@@ -293,6 +293,9 @@ ROWS: list[Var] = [
         "predictor: 0 Eq. 20 in every mode (the loop of the paper's law); 1 the loop of the law in use: "
         "Eq. 20 for the paper's law, e'' = -M^-1 KD (e' + Lambda e) for the nominal compensator and "
         "the robust law's reference regressor (adapt_regressor = 1)", min=0, max=1),
+    out("obs_innovation", R, "1", "obs_innovation", "RMS of the belt observer's innovations over about "
+        "the last 10 samples, in units of the standard deviation its design predicts (0 without the "
+        "observer; frozen at the release or when it stops); smallest with the right belt_stiffness"),
 ]
 
 

@@ -40,7 +40,8 @@ class FlexTrajectory(ctypes.Structure):
 
 
 class ObserverGain(ctypes.Structure):
-    _fields_ = [("n_meas", ctypes.c_int), ("K", (D * OBS_MAX_MEAS) * OBS_NX), ("iterations", ctypes.c_int)]
+    _fields_ = [("n_meas", ctypes.c_int), ("K", (D * OBS_MAX_MEAS) * OBS_NX), ("iterations", ctypes.c_int),
+                ("innov_sd", D * OBS_MAX_MEAS)]
 
 
 class PredictorInput(ctypes.Structure):
@@ -80,7 +81,7 @@ def build(out_dir: str | Path | None = None) -> ctypes.CDLL:
         "observer_gain": (ctypes.c_int, [P(FlexModel), D, D, ctypes.c_int, P(ObserverGain), ctypes.c_char_p,
                                          ctypes.c_size_t]),
         "observer_start": (None, [P(FlexModel), ctypes.c_int, P(D), P(D), P(D)]),
-        "observer_correct": (None, [P(ObserverGain), P(D), P(D)]),
+        "observer_correct": (ctypes.c_double, [P(ObserverGain), P(D), P(D)]),
         "predict_release_time": (None, [P(PredictorInput), P(Plan), P(D5 * 2), P(PredictorStart), ctypes.c_long,
                                         ctypes.c_long, P(PredictorResult)]),
         "predict_target_error": (ctypes.c_int, [P(PredictorInput), P(Plan), P(D5 * 2), P(PredictorStart),

@@ -107,3 +107,30 @@ def test_observer_model_selects_the_rigid_model_of_the_propagation(fmu_file):
     assert np.max(np.abs(runs[0][:, 0] - runs[1][:, 0])) > 1e-6
     other = dict(start, observer_model=2, phi2_M22_nom=1.2 * TRUE_PHI[1, 1])
     assert np.max(np.abs(observer_trace(fmu_file, other)[:, 0] - runs[1][:, 0])) > 1e-6
+
+
+def innovation_rms(fmu, belt: float, model_belt: float, throws: int = 3) -> float:
+    """RMS of obs_innovation from sample 10 to the release over `throws` nominal throws (mode 0:
+    the control does not depend on the observer) of a plant with `belt`, observer with model_belt."""
+    sc = load_scenario(overrides={"plant": {"belt_stiffness_Nm_per_rad": belt},
+                                  "controller": {"belt_stiffness": model_belt}})
+    params = sc.controller_parameters({"mode": 0})
+    values = []
+    with master.ControllerFMU(fmu) as c:
+        for i in range(throws):
+            r = master.run_throw(c, runner.make_plant(sc, 1, i), params)
+            k = int(np.flatnonzero(r.column("release"))[0])
+            values.append(r.column("obs_innovation")[10:k + 1])
+    return float(np.sqrt(np.mean(np.concatenate(values) ** 2)))
+
+
+@pytest.mark.parametrize("belt", [80.0, 400.0])
+def test_the_observer_innovation_is_smallest_with_the_plants_belt(fmu_file, belt):
+    """obs_innovation measures how well the observer's model explains the motor encoders: over
+    three nominal throws it is smallest when belt_stiffness is the plant's belt, at least 20 %
+    below its value with half or twice the stiffness (measured 0.0146 against 0.0269 and 0.0223
+    on 80 N m/rad, 0.0124 against 0.0234 and 0.0183 on 400), so a user can find the belt by a
+    scan of belt_stiffness (docs/design.md section 6.3)."""
+    right = innovation_rms(fmu_file, belt, belt)
+    assert right < 0.8 * min(innovation_rms(fmu_file, belt, 0.5 * belt), innovation_rms(fmu_file, belt, 2.0 * belt))
+    assert 0.0 < right < 0.05

@@ -38,7 +38,7 @@ OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddo
                     "e1", "e2", "e1_dot", "e2_dot", "tau_f1", "tau_f2",
                     "phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                     "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release",
-                    "release_delay", "theta1_obs", "theta2_obs", "omega1_obs", "omega2_obs"],
+                    "release_delay", "theta1_obs", "theta2_obs", "omega1_obs", "omega2_obs", "obs_innovation"],
            "Integer": ["stage", "sat_count", "adapt_skipped"], "Boolean": ["release", "saturated", "estimating"]}
 CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
                        "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"],

@@ -136,6 +136,7 @@ int main(void) {
     F("release_delay", release_delay) F("obs_on", obs_on) F("obs_x", obs_x[4])
     F("obs_gain", obs_gain.K[1][1]) F("obs_traj.n", obs_traj.n) F("obs_traj.x", obs_traj.x[1][4])
     F("q_obs", q_obs[1]) F("obs_phi", obs_phi[1][1]) F("obs_fallback", obs_fallback)
+    F("obs_nis", obs_nis)
     return 0;
 }
 """
@@ -193,6 +194,8 @@ EDITS = [
     ("obs_phi", "d", 0.5, "obs_phi"),                          # not the observer's rigid model
     ("obs_fallback", "i", 1, "obs_phi"),                       # a fallback the parameters do not give
     ("obs_fallback", "i", 2, "obs_fallback"),
+    ("obs_nis", "d", -1.0, "obs_nis"),
+    ("obs_nis", "d", math.nan, "obs_nis"),
 ]
 AFTER_RELEASE = [("k_release", "q", 3, "k_release"), ("t_release", "d", 0.25, "t_release"),
                  ("released", "i", 0, "released"), ("release_delay", "d", 0.0065, "release_delay")]
