@@ -21,8 +21,9 @@ EXIT_ERROR, EXIT_SIGINT, EXIT_SIGTERM = 2, 130, 143
 def add_build(p):
     p.add_argument("--force", action="store_true", help="rebuild even when the FMU is up to date")
     p.add_argument("--fmi", choices=("2", "3", "both"), default="both", help="FMI version(s) to build (default: both)")
-    p.add_argument("--out", type=Path, default=None, help="FMU file to write, with --fmi 2 or 3 "
-                   "(default: fmus/ThrowController.fmu and fmus/ThrowController3.fmu)")
+    p.add_argument("--out", type=Path, default=None, help="FMU file to write, with --fmi 2 or 3; only that "
+                   "controller FMU is built (default: fmus/ThrowController.fmu and fmus/ThrowController3.fmu, "
+                   "then fmus/ThrowingArm.fmu and fmus/ThrowingRobot.ssp)")
     p.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
     p.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
 
@@ -36,6 +37,11 @@ def cmd_build(args) -> int:
         _writable_file(args.out, "--out")
     for v in versions:
         print(build_fmu(force=args.force, out=args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
+    if args.out is None:
+        from cosim.ssp import build_plant, build_ssp
+        plant = build_plant(force=args.force)
+        print(plant)
+        print(build_ssp(controller_fmu=build_fmu(cc=args.cc, fmi_version=2), plant_fmu=plant))
     return 0
 
 
@@ -155,7 +161,8 @@ def cmd_plan(args) -> int:
 
 # subcommand -> (add its arguments, run it, one-line help)
 SUBCOMMANDS = {
-    "build": (add_build, cmd_build, "build fmus/ThrowController.fmu (FMI 2) and ThrowController3.fmu (FMI 3)"),
+    "build": (add_build, cmd_build, "build fmus/ThrowController.fmu (FMI 2), ThrowController3.fmu (FMI 3), "
+              "the plant ThrowingArm.fmu and the system ThrowingRobot.ssp"),
     "throw": (add_throw, cmd_throw, "co-simulate one throw and print its target error"),
     "experiment": (add_experiment, cmd_experiment,
                    "run the paper experiment: nominal, the paper's and our proposed controller; Table 1, Fig. 9"),

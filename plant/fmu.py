@@ -24,7 +24,16 @@ def build_plant_fmu(out: Path) -> Path:
     """Build ThrowingArm.fmu and move it to `out` (a .fmu path) atomically: the FMU is written in
     a temporary folder next to `out`, renamed into place, and the folder is removed on every
     path (also when the build fails). Returns `out`."""
+    from pythonfmu import builder
     from pythonfmu.builder import FmuBuilder
+    binaries = Path(builder.__file__).parent / "resources" / "binaries"
+    if not binaries.is_dir():
+        # a host that ran ThrowingArm.fmu before importing pythonfmu got the FMU's copy of
+        # pythonfmu (resources/, without the wrapper binaries) on import
+        raise RuntimeError(f"build_plant_fmu: the pythonfmu imported in this process "
+                           f"({Path(builder.__file__).parent}) has no wrapper binaries: it is the "
+                           f"copy from a loaded FMU's resources; build in a fresh process, or "
+                           f"import pythonfmu.builder before loading ThrowingArm.fmu")
     out = Path(out)
     if out.suffix != ".fmu":
         raise ValueError(f"build_plant_fmu: out = {str(out)!r} must be a path ending in .fmu")

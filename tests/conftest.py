@@ -4,6 +4,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+# the installed pythonfmu, before any test loads the plant FMU: pythonfmu's wrapper puts the
+# FMU's resources first on sys.path, and a later `import pythonfmu` would get the FMU's copy,
+# which cannot build FMUs (plant/README.md, "The plant as an FMU")
+import pythonfmu.builder  # noqa: F401
+import plant  # noqa: F401  (likewise: the project's package, not the FMU's copy)
 
 
 @pytest.fixture(scope="session")

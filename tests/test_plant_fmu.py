@@ -238,3 +238,29 @@ def test_build_leaves_only_the_fmu(tmp_path):
     assert out.is_file() and sorted(p.name for p in out.parent.iterdir()) == ["ThrowingArm.fmu"]
     with pytest.raises(ValueError, match="must be a path ending in .fmu"):
         build_plant_fmu(tmp_path / "b" / "ThrowingArm.zip")
+
+
+def test_building_after_running_the_fmu_in_the_same_process_is_refused_with_the_reason(
+        plant_fmu, tmp_path):
+    """pythonfmu's wrapper puts the FMU's resources first on sys.path, so a host that loads the
+    FMU before importing pythonfmu gets the FMU's copy of pythonfmu, which has no wrapper
+    binaries; a build then would give an FMU without binaries. It is refused, naming the cause;
+    importing pythonfmu.builder first (as tests/conftest.py does) avoids it."""
+    code = f"""
+import sys
+from pathlib import Path
+from fmpy import simulate_fmu
+from plant.fmu import build_plant_fmu        # the project's plant; pythonfmu not imported yet
+simulate_fmu({str(plant_fmu)!r}, stop_time=0.012, step_size=0.006, output_interval=0.006)
+try:
+    build_plant_fmu(Path({str(tmp_path / 'again.fmu')!r}))
+except RuntimeError as exc:
+    print(exc)
+"""
+    root = Path(__file__).resolve().parent.parent
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    res = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True,
+                         text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "has no wrapper binaries: it is the copy from a loaded FMU's resources" in res.stdout
+    assert not (tmp_path / "again.fmu").exists()
