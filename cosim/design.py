@@ -547,7 +547,8 @@ def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
                 "theta2_0_rad": plan.theta0[1]}
     if Ts is not None:
         scenario["sample_period_s"] = float(Ts)
-    controller = {"x_r": plan.x_r, "y_r": plan.y_r, "t_t": plan.t_t, "t_c": plan.t_c}
+    # release_on_grid = 0: the FMU plans with this t_t, t_c (not moved onto the paper's t_r_target)
+    controller = {"x_r": plan.x_r, "y_r": plan.y_r, "t_t": plan.t_t, "t_c": plan.t_c, "release_on_grid": 0}
     text = (f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s\n"
             + tomli_w.dumps({"scenario": scenario, "controller": controller}))
     atomic_write(Path(path), lambda f: f.write(text.encode()))
