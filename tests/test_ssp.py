@@ -14,6 +14,18 @@ from cosim.ssp import (CONTROLLER, PARAMETER_SET, PLANT, build_plant, build_ssp,
                        fmpy_parameter_set, paper_parameters)
 
 STEPS = 200          # the SSP's default experiment: 1.2 s at 6 ms
+# a parameter whose value in the set differs from the FMU's start value (the nominal model's
+# estimate 0.8 M11 as a double, against the start value written with 15 digits): reading it back
+# shows that an importer applied the set
+PROBE = "phi1_M11_0"
+
+
+def _probe_values(fmu):
+    from fmpy import read_model_description
+    start = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}[PROBE]
+    want = paper_parameters()[0][PROBE]
+    assert float(start) != want
+    return want
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +52,7 @@ def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
 def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
     """Each component's bound set is named 'paper' and holds, value for value (17 digits: the
     same doubles), what cosim.ssp.paper_parameters gives: the controller's parameters of the
-    proposed preset (t_c on the sample grid) and every plant parameter."""
+    proposed preset and every plant parameter."""
     ctl, arm = paper_parameters()
     got = {}
     for comp in find_components(read_ssd(str(ssp), validate=True).system):
@@ -53,7 +65,7 @@ def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
         assert set(got[name]) == set(want)
         for key, value in want.items():
             assert convert[type(value)](got[name][key]) == value, (name, key)
-    assert abs(ctl["t_c"] - 0.0246848578390) < 1e-12 and ctl["mode"] == 2
+    assert ctl["mode"] == 2
 
 
 def test_build_refuses_a_parameter_the_fmu_does_not_have(fmu_file, tmp_path):
@@ -74,29 +86,30 @@ def _libcosim_run(ssp, steps=STEPS):
     assert ex.add_observer(observer)
     idx = {s.name.decode(): s.index for s in ex.slave_infos()}
     ref = {k: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for k, i in idx.items()}
-    sat, t_c = [], None
+    sat, probe = [], None
     for _ in range(steps):
         assert ex.step()
         sat.append(observer.last_boolean_values(idx[CONTROLLER], [ref[CONTROLLER]["saturated"]])[0])
-        if t_c is None:
-            t_c = observer.last_real_values(idx[CONTROLLER], [ref[CONTROLLER]["t_c"]])[0]
+        if probe is None:
+            probe = observer.last_real_values(idx[CONTROLLER], [ref[CONTROLLER][PROBE]])[0]
     c, p = (idx[CONTROLLER], ref[CONTROLLER]), (idx[PLANT], ref[PLANT])
-    return dict(time_ns=ex.status().current_time, t_c=t_c, saturated=int(np.sum(sat)),
+    return dict(time_ns=ex.status().current_time, probe=probe, saturated=int(np.sum(sat)),
                 sat_count=observer.last_integer_values(c[0], [c[1]["sat_count"]])[0],
                 hit=observer.last_boolean_values(p[0], [p[1]["hit"]])[0],
                 status=observer.last_integer_values(p[0], [p[1]["flight_status"]])[0],
                 belt=observer.last_real_values(p[0], [p[1]["belt_stiffness_Nm_per_rad"]])[0])
 
 
-def test_libcosim_runs_the_ssp_with_its_parameter_sets_and_shows_the_jacobi_failure(ssp):
+def test_libcosim_runs_the_ssp_with_its_parameter_sets_and_shows_the_jacobi_failure(
+        ssp, fmu_file):
     """libcosim 0.11.2 loads the SSP (default parameter set: the first bound set of each
     component), steps it at the default experiment's 6 ms for 1.2 s, and applies the paper set
-    (t_c on the grid, not the FMU's 0.05 s). Measured: 182 of 200 samples saturated, the object
+    (PROBE reads back as the set's value). Measured: 182 of 200 samples saturated, the object
     flies away; bounds: at least 100 saturated, no hit."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp)
     assert r["time_ns"] == STEPS * 6_000_000
-    assert r["t_c"] == paper_parameters()[0]["t_c"] and r["belt"] == 400.0
+    assert r["probe"] == _probe_values(fmu_file) and r["belt"] == 400.0
     assert r["saturated"] == r["sat_count"] >= 100
     assert not r["hit"] and r["status"] in (3, 4)
 
@@ -111,15 +124,16 @@ def _ecos():
     return ecospy
 
 
-def test_ecos_runs_the_ssp_with_the_named_parameter_set_and_shows_the_jacobi_failure(ssp):
+def test_ecos_runs_the_ssp_with_the_named_parameter_set_and_shows_the_jacobi_failure(
+        ssp, fmu_file):
     """Ecos (ecospy 0.7.2) loads the SSP; the set is applied only when named at init
-    (`init(parameter_set="paper")`: without it t_c stays the FMU's 0.05 s). Measured: 182 of 200
+    (`init(parameter_set="paper")`; without it PROBE keeps the FMU's start value). Measured: 182 of 200
     saturated, the object flies away; bounds as for libcosim."""
     ecospy = _ecos()
     sim = ecospy.EcosSimulation(ssp_path=str(ssp), step_size=0.006)
     try:
         assert sim.init(parameter_set=PARAMETER_SET)
-        assert sim.get_real(f"{CONTROLLER}::t_c") == paper_parameters()[0]["t_c"]
+        assert sim.get_real(f"{CONTROLLER}::{PROBE}") == _probe_values(fmu_file)
         sat = 0
         for _ in range(STEPS):
             sim.step()
@@ -139,7 +153,7 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_shows_the_jaco
     step differs from libcosim's. Measured: 191 of 200 saturated, the object flies away."""
     from fmpy.ssp.simulation import simulate_ssp
     ps = fmpy_parameter_set(ssp)
-    assert {"controller.t_c", "plant.air_drag", "plant.encoder_counts_per_rev"} <= {
+    assert {f"controller.{PROBE}", "plant.air_drag", "plant.encoder_counts_per_rev"} <= {
         p.name for p in ps.parameters}
     assert [p.value for p in ps.parameters if p.name == "plant.air_drag"] == [False]
     r = simulate_ssp(str(ssp), stop_time=1.2, step_size=0.006, parameter_set=ps)
