@@ -34,8 +34,9 @@ TYPES = ("Real", "Integer", "Boolean")
 UNITS = {"s": {"s": 1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
          "rad/s2": {"rad": 1, "s": -2}, "1/s": {"s": -1}, "m/s2": {"m": 1, "s": -2},
          "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+         "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
          "kg.m2": {"kg": 1, "m": 2}, "s4/rad2": {"s": 4, "rad": -2}, "1/(N.m)": {"kg": -1, "m": -2, "s": 2},
-         "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}}
+         "s2/rad2": {"s": 2, "rad": -2}, "rad2/s4": {"rad": 2, "s": -4}, "1": {}}
 CAUSALITIES = ("parameter", "input", "output", "calculatedParameter")
 
 
@@ -101,6 +102,10 @@ def _estimate_rows(kind: str) -> list[Var]:
         if kind == "initial":
             rows.append(par(f"{_phi_name(i)}_0", R, unit, PHI0[i], f"phi0[{j}][{m}]",
                             f"Initial estimate of {what}; nominal value in mode 0"))
+        elif kind == "nominal":
+            rows.append(par(f"{_phi_name(i)}_nom", R, unit, 0.0, f"phi_nom_param[{j}][{m}]",
+                            f"Nominal value of {what} for the robust law: anchor of its bounds, target "
+                            f"of the leakage, start of the fallback; 0 = {_phi_name(i)}_0"))
         elif kind == "gain":
             est = EST[i][0]
             rows.append(par(f"gamma{j + 1}_{est}", R, GAMMA_UNIT[est], GAMMA0[m], f"gains.gamma[{j}][{m}]",
@@ -204,9 +209,9 @@ ROWS: list[Var] = [
     calc("tau_plan_max2", R, "N.m", "tau_plan_max[1]",
          "Max |tau2| of the planned trajectory with the initial estimates (Eq. 3)"),
     # appended after the first release (value references are never reused or moved)
-    par("release_latency", R, "s", 0.0, "release_latency", "Release latency the predictor allows for: "
-        "the object leaves this long after the release sample (0: the paper's predictor, Eq. 20-21)",
-        min=0.0, max=0.05),
+    par("release_latency", R, "s", 0.002, "release_latency", "Latency of the hand: the object leaves "
+        "this long after the release command; every prediction, in every mode, takes the hand state "
+        "then (0: the paper's predictor, Eq. 20-21)", min=0.0, max=0.05),
     par("release_on_grid", I, "", PAPER, "release_on_grid", "Release on the sample grid: 0 plan with t_t "
         "and t_c as given (a warning when t_r is not a multiple of Ts), 1 move t_c, 2 move t_t so that "
         "t_r lands on the sample of t_r_target", min=0, max=2),
@@ -216,6 +221,70 @@ ROWS: list[Var] = [
     calc("t_t_plan", R, "s", "t_t_plan", "Total task time the plan used (t_t, moved with release_on_grid = 2)"),
     calc("t_c_plan", R, "s", "t_c_plan",
          "Half length of the release stage the plan used (t_c, moved with release_on_grid = 1)"),
+    # the release between samples and the belt observer (docs/design.md section 6)
+    par("release_subsample", I, "", 1, "release_subsample", "1: the release command is an instant "
+        "between samples, release_delay after the sample at which release rises (mode 2: chosen in "
+        "the window; modes 0, 1: the planned t_r itself); 0: at samples only (the paper)",
+        min=0, max=1),
+    par("link_state_source", I, "", 1, "link_state_source", "Link state of the predictions: 0 the "
+        "motor encoders (the paper), 1 the belt observer (motor encoders, torques, belt model), 2 the "
+        "belt observer that also reads the link-side encoder theta2_l", min=0, max=2),
+    par("belt_stiffness", R, "N.m/rad", 400.0, "belt_stiffness", "Belt model of the observer: "
+        "torsional stiffness between motor 2 and link 2", min=0.0, max=1e6, gt=True),
+    par("belt_damping", R, "N.m.s/rad", 0.1, "belt_damping", "Belt model of the observer: damping "
+        "on the twist rate", min=0.0, max=1e3),
+    par("rotor2_inertia", R, "kg.m2", 0.01, "rotor2_inertia", "Belt model of the observer: inertia "
+        "of the rotor of motor 2 behind the belt (a part of M22; below phi2_M22_0)", min=0.0,
+        max=10.0, gt=True),
+    inp("theta2_l", "rad", "theta2_l", "Link-side encoder angle of link 2 (absolute theta2), read "
+        "with link_state_source = 2"),
+    out("release_delay", R, "s", "release_delay", "The hand is commanded open this long after the "
+        "sample at which release rose (t_release), 0 <= release_delay < Ts; 0 before release"),
+    out("theta1_obs", R, "rad", "q_obs[0]", "Link angle 1 the predictions use (the observer's, or "
+        "the motor encoder's); frozen at release"),
+    out("theta2_obs", R, "rad", "q_obs[1]", "Link angle 2 the predictions use; frozen at release"),
+    out("omega1_obs", R, "rad/s", "omega_obs[0]", "Link rate 1 the predictions use; frozen at release"),
+    out("omega2_obs", R, "rad/s", "omega_obs[1]", "Link rate 2 the predictions use; frozen at release"),
+    # the robust adaptation (docs/design.md section 7); adapt_robust = false is the paper's law
+    par("adapt_robust", B, "", True, "adapt_robust", "Robust adaptation: true applies the adapt_* "
+        "parameters and release_rate_filter; false is the paper's law exactly (Eq. 11-14, the "
+        "predictor on the measured rates), every adapt_* parameter ignored"),
+    par("adapt_regressor", I, "", 1, "adapt_regressor", "Regressor of the robust law: 0 at the measured "
+        "q, q' with qr'' = qd'' + Lambda e' (Eq. 11-13), 1 at the reference qd, qd', qd'' (the estimates "
+        "only feed forward; the feedback is the nominal compensator's)", min=0, max=1),
+    par("adapt_projection", B, "", True, "adapt_projection", "Keep every estimate within its bounds "
+        "(adapt_bound_lo, adapt_bound_hi times its nominal value) and the estimated inertia matrix "
+        "positive definite with the margin adapt_M_margin"),
+    par("adapt_bound_lo", R, "1", 0.25, "adapt_bound_lo", "Lower bound of the M12, Mjj, Mgj estimates "
+        "as a fraction of their nominal value (friction estimates: 0)", min=0.0, max=1.0),
+    par("adapt_bound_hi", R, "1", 4.0, "adapt_bound_hi", "Upper bound of every estimate as a multiple "
+        "of its nominal value", min=1.0, max=1e6),
+    par("adapt_M_margin", R, "1", 0.1, "adapt_M_margin", "Projection keeps each M12 estimate within "
+        "M12^2 <= (1 - adapt_M_margin) M11 M22", min=0.0, max=0.99),
+    *_estimate_rows("nominal"),
+    par("adapt_skip_saturated", B, "", True, "adapt_skip_saturated", "No estimate update in a sample "
+        "whose torque saturates (the sample keeps the previous estimates, also for its torque)"),
+    par("adapt_nu", R, "1", 1.0, "adapt_nu", "Normalised step: the update is divided by "
+        "1 + adapt_nu 2 zeta' Gamma zeta, so the model torque moves by less than |tau_f| / adapt_nu per "
+        "sample; 0 = the paper's step", min=0.0, max=1e6),
+    par("adapt_dead_zone", R, "rad/s", 0.1, "adapt_dead_zone", "Dead zone of the update: "
+        "s = e' + Lambda e (low-passed) is shrunk by this, no update while |s| is below it", min=0.0,
+        max=1e3),
+    par("adapt_s_filter", R, "s", 0.02, "adapt_s_filter", "Time constant of the first-order low-pass "
+        "of s = e' + Lambda e that drives the update; 0 = none", min=0.0, max=1.0),
+    par("adapt_leakage", R, "1", 0.0, "adapt_leakage", "Leakage per sample: the estimates move by "
+        "-adapt_leakage (phi - phi_nom) towards the nominal ones; 0 = none", min=0.0, max=0.5),
+    par("release_rate_filter", R, "s", 0.01, "release_rate_filter", "Time constant of the first-order "
+        "low-pass of the measured rates the release predictor extrapolates from (mode 2, with "
+        "adapt_robust); 0 = the measured rates", min=0.0, max=1.0),
+    par("adapt_init_fallback", B, "", True, "adapt_init_fallback", "When the plan needs more than "
+        "tau_max with the (projected) initial estimates, start the throw from the nominal ones (one "
+        "warning) instead of refusing it"),
+    out("adapt_skipped", I, "", "adapt_skipped", "Samples of this throw whose estimate update was "
+        "discarded because the torque saturated (adapt_skip_saturated)"),
+    calc("init_estimates", I, "", "init_estimates", "Estimates the throw started from: 0 the initial "
+         "ones as given, 1 those projected onto the bounds, 2 the nominal ones (the plan needed more "
+         "than tau_max)"),
 ]
 
 
@@ -266,8 +335,12 @@ def check_row(row: Var) -> None:
         if (lo is not None and (row.start < lo or (row.min_exclusive and row.start == lo))) or \
                 (hi is not None and row.start > hi):
             raise ValueError(f"variables.py: {row.name}: start {row.start} outside its range")
-    if row.type == "Boolean" and row.causality in ("parameter", "input"):
-        raise ValueError(f"variables.py: {row.name}: a settable Boolean needs support in codegen.py first")
+    if row.type == "Boolean" and row.causality == "input":
+        raise ValueError(f"variables.py: {row.name}: a Boolean input needs support in codegen.py first")
+    if row.type == "Boolean" and row.start is not None and not isinstance(row.start, bool):
+        raise ValueError(f"variables.py: {row.name}: Boolean start {row.start!r} is not true or false")
+    if row.type == "Boolean" and (row.min is not None or row.max is not None):
+        raise ValueError(f"variables.py: {row.name}: a Boolean has no range")
     if row.unit and row.unit not in UNITS:
         raise ValueError(f"variables.py: {row.name}: unit {row.unit!r} is not in UNITS")
     if row.causality in ("output", "calculatedParameter") and (row.min is not None or row.max is not None):

@@ -121,7 +121,9 @@ def test_an_interrupted_campaign_resumes_to_the_rows_of_an_uninterrupted_one(tmp
     else:   # a worker process dies (SIGKILL): the client notices, keeps the rows, exits with an error
         import psutil
         children = psutil.Process(proc.pid).children(recursive=True)
-        workers = [c for c in children if "spawn_main" in " ".join(c.cmdline())]
+        # the workers are the leaf processes (a forkserver or spawn parent, and the resource
+        # tracker, are not workers)
+        workers = [c for c in children if not c.children() and "resource_tracker" not in " ".join(c.cmdline())]
         assert len(workers) == 2, [c.cmdline() for c in children]
         workers[-1].kill()
     _, err = proc.communicate(timeout=120)
@@ -179,3 +181,10 @@ def test_monte_carlo_points_are_drawn_from_the_campaign_seed():
     other = campaign.parse_campaign({**table, "seed": 4}, errors)
     assert other.points != a.points
     assert campaign.point_seed(3, 0) != campaign.point_seed(3, 1) == campaign.point_seed(3, 1)
+
+
+def test_the_example_campaign_file_of_the_readme_is_valid(fmu_file):
+    """examples/campaign_belt_payload.toml loads with every point checked (not run here)."""
+    spec, base, per_point = campaign.load_campaign(ROOT / "examples" / "campaign_belt_payload.toml", fmu_file)
+    assert len(spec.points) == 15 and spec.controllers == ["nominal", "proposed"] and spec.n_throws == 150
+    assert {p["plant.object_mass_kg"] for p in spec.points} == {0.01, 0.03, 0.06}

@@ -1,5 +1,5 @@
 """Controller maths against an independent numpy evaluation of the paper (Eq. 3, 5, 10-14) and
-SPEC.md section 2/3, on stepped traces with varied inputs.
+docs/paper.md sections 2 and 3, on stepped traces with varied inputs.
 
 Tolerance: the C and the numpy code evaluate the same sums of a few products in possibly a
 different order, so they agree to a few ulps of the largest term; 1e-12 relative to the sum of
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fmu_harness import ESTIMATES, Controller
+from fmu_helpers import ESTIMATES, Controller
 
 REL = 1e-12
 NOMINAL = np.array([[0.0462, 0.1332, 4.47, 0.05, 0.1], [0.0462, 0.0408, 1.49, 0.05, 0.1]])
@@ -21,7 +21,7 @@ def sgn(x):
 
 
 def zeta(q, qdot, qr_dd):
-    """Per-joint regressors of Eq. 10 as written in SPEC.md section 2."""
+    """Per-joint regressors of Eq. 10 as written in docs/paper.md section 2."""
     s, c = np.sin(q[1] - q[0]), np.cos(q[1] - q[0])
     z1 = np.array([c * qr_dd[1] - s * qdot[1] ** 2, qr_dd[0], np.cos(q[0]), qdot[0], sgn(qdot[0])])
     z2 = np.array([c * qr_dd[0] + s * qdot[0] ** 2, qr_dd[1], np.cos(q[1]), qdot[1] - qdot[0], sgn(qdot[1] - qdot[0])])
@@ -35,7 +35,8 @@ def close(a, b, scale):
 GAINS = {"Lambda1": 17.0, "Lambda2": 23.0, "KD1": 2.5, "KD2": 0.8,
          "gamma1_M12": 2e-4, "gamma1_M11": 3e-4, "gamma1_Mg1": 2e-2, "gamma1_D1": 4e-3, "gamma1_F1": 5e-3,
          "gamma2_M12": 1.5e-4, "gamma2_M22": 2.5e-4, "gamma2_Mg2": 1e-2, "gamma2_D2": 3e-3, "gamma2_F2": 2e-3,
-         "lambda_pen1": 900.0, "lambda_pen2": 1300.0, "tau_max1": 1e6, "tau_max2": 1e6, "n_est_stop": 5}
+         "lambda_pen1": 900.0, "lambda_pen2": 1300.0, "tau_max1": 1e6, "tau_max2": 1e6, "n_est_stop": 5,
+         "adapt_robust": False}   # the paper's law: the robust one is tested in test_fmu_adaptation.py
 
 
 def run_adaptive_trace(fmu_file, mode, n_samples=70, seed=0, zero_rate_every=7):
@@ -66,7 +67,7 @@ def run_adaptive_trace(fmu_file, mode, n_samples=70, seed=0, zero_rate_every=7):
 def test_tau_and_estimates_follow_eq_11_to_14(fmu_file, seed):
     """Mode 1: per sample, tau_j = zeta_j(q, q', qr'') phi_hat_j(k) + KD_j (e_j' + Lambda_j e_j) with
     phi_hat(k) = phi_hat(k-1) + 2 Gamma zeta tau_f - Gamma lambda dDelta^2/dphi (penalty on phi_hat(k-1)),
-    while k < k_r - n_est_stop, frozen after (SPEC.md section 3, docs/design.md section 3)."""
+    while k < k_r - n_est_stop, frozen after (docs/paper.md section 3, docs/design.md section 3)."""
     k_r, phi, rows = run_adaptive_trace(fmu_file, mode=1, seed=seed)
     L = np.array([GAINS["Lambda1"], GAINS["Lambda2"]])
     KD = np.array([GAINS["KD1"], GAINS["KD2"]])
