@@ -241,6 +241,30 @@ static void observer_propagate(ModelInstance *comp, long long k) {
                       "state overflowed");
 }
 
+/* output_delay = 1: the gain of the prediction's observer (as the belt observer's, also when
+   link_state_source = 0); a model that cannot carry it is refused. */
+static Status lookahead_init(ModelInstance *comp) {
+    ModelData *d = &comp->d;
+    char msg[400];
+    char why[480];
+    FlexModel m;
+    if (d->output_delay == 0)
+        return StatusOK;
+    flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
+    const int n_meas = d->link_state_source == 2 ? 3 : 2;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    if (!observer_gain(&m, c, d->Ts, n_meas, &d->ahead_gain, msg, sizeof msg)) {
+        snprintf(why, sizeof why, "the prediction of the next sample needs the belt model: %s",
+                 msg);
+        return fail(comp, "output_delay", 1.0, why);
+    }
+    if (flex_substeps(&m, d->Ts) == 0)
+        return fail(comp, "output_delay", 1.0,
+                    "the prediction of the next sample needs more than 32 RK4 substeps per "
+                    "sample for this belt mode; lower belt_stiffness or Ts");
+    return StatusOK;
+}
+
 Status model_exit_initialization(ModelInstance *comp) {
     ModelData *d = &comp->d;
     d->plan_ok = 0;
@@ -254,11 +278,12 @@ Status model_exit_initialization(ModelInstance *comp) {
         return StatusError;
     d->plan_ok = 1;
     start_throw(d);
-    if (observer_init(comp) != StatusOK) {
+    if (observer_init(comp) != StatusOK || lookahead_init(comp) != StatusOK) {
         d->plan_ok = 0;
         return StatusError;
     }
     model_sample(comp, 0, 1);
+    lookahead_start(&d->ahead, d->ctl.tau);
     return StatusOK;
 }
 
@@ -418,7 +443,7 @@ static void planned_release(ModelInstance *comp, long k) {
    stays on the motor encoders (the paper's). */
 void model_sample(ModelInstance *comp, long long k, int preview) {
     ModelData *d = &comp->d;
-    if (!preview && d->obs_on && !d->released)
+    if (!preview && d->obs_on && !d->released && d->output_delay == 0)
         observer_update(comp, k);
     control(d, k, preview);
     if (preview) {
@@ -440,6 +465,34 @@ void model_sample(ModelInstance *comp, long long k, int preview) {
         return;
     }
     planned_release(comp, (long)k);
+}
+
+/* output_delay = 1, FMU sample k: the state at t_k+1 predicted from this sample's measurement
+   and the torque in flight, then the law of sample k+1 on it (the inputs as set are kept). */
+static void lookahead_sample(ModelInstance *comp, long long k) {
+    ModelData *d = &comp->d;
+    double q[2];
+    double w[2];
+    double y[OBS_MAX_MEAS];
+    FlexModel m;
+    memcpy(q, d->q_m, sizeof q);
+    memcpy(w, d->omega_m, sizeof w);
+    observer_measurement(d, y);
+    flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
+    if (!lookahead_predict(&m, &d->ahead_gain, d->Ts, &d->ahead, y, w, d->q_m, d->omega_m) &&
+        !d->ahead.warned) {
+        d->ahead.warned = 1;
+        instance_log(comp, StatusWarning, LOG_WARNING,
+                     "sample %lld: the prediction of the next sample failed (belt model not "
+                     "valid with the estimates, or its state overflowed): this sample's law uses "
+                     "the measurement", k);
+    }
+    if (d->obs_on && !d->released)
+        memcpy(d->obs_x, d->ahead.pred, sizeof d->obs_x);
+    model_sample(comp, k + 1, 0);
+    memcpy(d->q_m, q, sizeof q);
+    memcpy(d->omega_m, w, sizeof w);
+    lookahead_commit(&d->ahead, d->ctl.tau);
 }
 
 /* After sample k, is every further sample with the same inputs the same as k? The throw is
@@ -502,7 +555,10 @@ Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, doub
         return StatusError;
     }
     while (d->n < n_end) {
-        model_sample(comp, d->n, 0);
+        if (d->output_delay)
+            lookahead_sample(comp, d->n);
+        else
+            model_sample(comp, d->n, 0);
         d->n++;
         if (d->n < n_end && steady(d, d->n - 1)) {
             const long long rest = n_end - d->n;

@@ -7,6 +7,7 @@
 #include <stddef.h>
 
 #include "control.h"
+#include "lookahead.h"
 #include "observer.h"
 #include "planner.h"
 #include "predictor.h"
@@ -21,6 +22,7 @@ typedef struct {
     double release_latency;       /* s, the object leaves this long after the release command */
     int release_subsample;        /* 1: the release command between samples (release_delay) */
     int link_state_source;        /* 0 motor encoders, 1 belt observer, 2 + link encoder */
+    int output_delay;             /* samples between an output and its effect: 0 or 1 */
     double belt_stiffness, belt_damping, rotor2_inertia;  /* the observer's belt model */
     int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
@@ -65,6 +67,10 @@ typedef struct {
     ObserverGain obs_gain;
     FlexTrajectory obs_traj;
     int obs_on, obs_warned;
+    /* output_delay = 1: the prediction of the next sample (its own observer, the torque in
+       flight); obs_gain is its gain, computed also when link_state_source = 0 */
+    Lookahead ahead;
+    ObserverGain ahead_gain;
 } ModelData;
 
 typedef struct ModelInstance ModelInstance;

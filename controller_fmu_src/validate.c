@@ -435,26 +435,62 @@ static int delay_problem(const ModelData *d, char *msg, size_t len) {
     return 0;
 }
 
+/* output_delay = 1: the prediction's flags, finite state and torque in flight, and its gain the
+   one exitInitializationMode computes. */
+static int lookahead_problem(const ModelData *d, char *msg, size_t len) {
+    const Lookahead *a = &d->ahead;
+    ObserverGain g;
+    FlexModel m;
+    char why[400];
+    if (flag_problem("ahead.started", a->started, 1, msg, len) ||
+        flag_problem("ahead.warned", a->warned, 1, msg, len))
+        return 1;
+    for (int i = 0; i < OBS_NX; i++) {
+        if (!isfinite(a->x[i]) || !isfinite(a->pred[i]))
+            PROBLEM("field ahead.x[%d] = %g or ahead.pred[%d] = %g is not finite", i, a->x[i], i,
+                    a->pred[i]);
+    }
+    for (int j = 0; j < 2; j++) {
+        if (!(fabs(a->tau_flight[j]) <= d->gains.tau_max[j]))
+            PROBLEM("field ahead.tau_flight[%d] = %g is not within the torque limit %g", j,
+                    a->tau_flight[j], d->gains.tau_max[j]);
+    }
+    if (d->output_delay == 0)
+        return 0;
+    memcpy(m.phi, d->phi_start, sizeof m.phi);
+    m.k_belt = d->belt_stiffness;
+    m.d_belt = d->belt_damping;
+    m.J_rotor = d->rotor2_inertia;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    const int n_meas = d->link_state_source == 2 ? 3 : 2;
+    const int gain_ok = observer_gain(&m, c, d->Ts, n_meas, &g, why, sizeof why);
+    if (!gain_ok || !gains_equal(&g, &d->ahead_gain))
+        PROBLEM("field ahead_gain is not the prediction's observer gain of the parameters");
+    return 0;
+}
+
 static int release_problem(const ModelData *d, char *msg, size_t len) {
     const long long k_plan = planned_sample(d);
     const long long k_first = d->mode == 2 ? (long long)d->k_r - d->n_mod_before : k_plan;
     const long long k_last = d->mode == 2 ? (long long)d->k_r + d->n_mod_after : k_plan;
+    /* the law of FMU sample n is the one of sample n + output_delay */
+    const long long n_law = d->n + d->output_delay;
     if (flag_problem("released", d->released, 1, msg, len) || delay_problem(d, msg, len) ||
-        observer_problem(d, msg, len))
+        observer_problem(d, msg, len) || lookahead_problem(d, msg, len))
         return 1;
     if (!d->released) {
         if (d->k_release != -1)
             PROBLEM("field k_release = %lld is not -1 although released = 0", d->k_release);
         if (d->t_release != -1.0)
             PROBLEM("field t_release = %g is not -1 although released = 0", d->t_release);
-        if (d->n > k_last)
+        if (n_law > k_last)
             PROBLEM("field released = 0 after sample %lld, the last the release can come at",
                     k_last);
         return 0;
     }
-    if (d->k_release < k_first || d->k_release > k_last || d->k_release >= d->n)
+    if (d->k_release < k_first || d->k_release > k_last || d->k_release >= n_law)
         PROBLEM("field k_release = %lld is not a release sample in [%lld, %lld] before n = %lld",
-                d->k_release, k_first, k_last, d->n);
+                d->k_release, k_first, k_last, n_law);
     const double t_release = d->startTime + (double)d->k_release * d->Ts;
     if (d->t_release != t_release)
         PROBLEM("field t_release = %.17g is not the time of sample k_release = %lld",

@@ -285,6 +285,13 @@ ROWS: list[Var] = [
     calc("init_estimates", I, "", "init_estimates", "Estimates the throw started from: 0 the initial "
          "ones as given, 1 those projected onto the bounds, 2 the nominal ones (the plan needed more "
          "than tau_max)"),
+    # a master that steps all FMUs in parallel (docs/design.md section 9); 0 is the paper's
+    par("output_delay", I, "", 0, "output_delay", "Samples between the controller's output and its "
+        "effect: 0 the master applies the outputs of sample k over [t_k, t_k+1) (Gauss-Seidel, the "
+        "paper); 1 one sample later, as a master that steps all FMUs in parallel does (Jacobi: "
+        "libcosim, Ecos, fmpy's SSP import): the outputs of sample k are then the law of sample k+1 "
+        "computed from the state predicted for t_k+1 (belt observer, torque in flight)",
+        min=0, max=1),
 ]
 
 

@@ -7,8 +7,9 @@ The archive holds `SystemStructure.ssd` (the two components, their connectors an
 a default experiment with OSP's fixed-step annotation), the FMUs in `resources/` and one
 parameter-value file per component in `resources/` (`controller.ssv`, `plant.ssv`), bound to its
 component, both parameter sets named `paper`: the paper scenario as cosim.scenario states it
-(the controller's facts, design and the nominal model's initial estimates; every plant
-parameter). Connections are made name to name: every output of one FMU that has an input of the
+(the paper's controller, preset "paper": its facts, design and the nominal model's initial
+estimates; every plant parameter) and `output_delay = 1`, since every master that reads an SSP
+steps the FMUs in parallel (the controller's outputs take effect one sample later). Connections are made name to name: every output of one FMU that has an input of the
 same name in the other (plant `theta1_m` ... `omega2_m` -> controller, controller `tau1`, `tau2`,
 `release` -> plant). docs/other-tools.md says how libcosim, Ecos and fmpy load it.
 """
@@ -22,11 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from cosim.fmu import REPO
+from cosim.fmu import fmu_dir
 
 SSP_NAME = "ThrowingRobot"
 CONTROLLER, PLANT = "controller", "plant"
 PARAMETER_SET = "paper"
+PRESET = "paper"                        # the controller of the set: the paper's (cosim.runner)
+PARALLEL_OUTPUT_DELAY = 1               # a Jacobi master applies an output one sample late
 STOP_TIME_S = 1.2                       # the default experiment: a throw and its flight (t_t = 0.8 s)
 FMU_MIME = "application/x-fmu-sharedlibrary"
 
@@ -52,13 +55,13 @@ SSP_TYPES = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "
 
 
 def ssp_path() -> Path:
-    """Where `cosim build` writes the SSP."""
-    return REPO / "fmus" / f"{SSP_NAME}.ssp"
+    """Where `cosim build` writes the SSP (beside the controller FMUs, cosim.fmu.fmu_dir)."""
+    return fmu_dir() / f"{SSP_NAME}.ssp"
 
 
 def plant_fmu_path() -> Path:
-    """Where `cosim build` writes the plant FMU."""
-    return REPO / "fmus" / "ThrowingArm.fmu"
+    """Where `cosim build` writes the plant FMU (beside the controller FMUs)."""
+    return fmu_dir() / "ThrowingArm.fmu"
 
 
 def build_plant(force: bool = False, out: Path | None = None) -> Path:
@@ -95,7 +98,7 @@ def _variables(fmu: Path) -> dict:
     return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
 
 
-def paper_parameters(scenario=None, controller: str = "proposed") -> tuple[dict, dict]:
+def paper_parameters(scenario=None, controller: str = PRESET) -> tuple[dict, dict]:
     """(controller parameters, plant parameters) of the paper scenario: the controller's as a
     master sets them for a throw of that preset (cosim.scenario.Scenario.controller_parameters:
     facts, initial estimates of the nominal model, design, t_c on the sample grid), the plant's
@@ -182,7 +185,8 @@ def system_structure_xml(components: list[Component], connections, step_size_s: 
                       generationTool="cosim.ssp")
     system = ET.SubElement(root, f"{ssd}System", name=SSP_NAME, description=(
         "Throwing robot: the controller FMU and the arm FMU, connected name to name; both "
-        "parameter sets 'paper' are the paper scenario. The arm FMU needs a host process that "
+        "parameter sets 'paper' are the paper scenario, with the controller's output_delay = 1 "
+        "for a master that steps the FMUs in parallel. The arm FMU needs a host process that "
         "runs Python with numpy and exudyn installed."))
     elements = ET.SubElement(system, f"{ssd}Elements")
     units: set[str] = set()
@@ -219,15 +223,19 @@ def _xml_bytes(root) -> bytes:
 
 
 def build_ssp(out: Path | None = None, *, controller_fmu: Path | None = None,
-              plant_fmu: Path | None = None, scenario=None, controller: str = "proposed",
-              controller_overrides: dict | None = None, stop_time_s: float = STOP_TIME_S,
-              force: bool = False) -> Path:
+              plant_fmu: Path | None = None, scenario=None, controller: str = PRESET,
+              output_delay: int = PARALLEL_OUTPUT_DELAY, controller_overrides: dict | None = None,
+              stop_time_s: float = STOP_TIME_S, force: bool = False) -> Path:
     """Write the SSP of the closed loop to `out` (default fmus/ThrowingRobot.ssp), atomically.
 
     controller_fmu / plant_fmu: the FMUs to pack (default: the FMI 2 controller and the plant,
     built first if missing or stale); scenario: a cosim.scenario.Scenario (default: the paper
-    scenario); controller: the preset whose parameters the set holds; controller_overrides:
-    further controller parameters on top (e.g. another mode). Returns the path."""
+    scenario); controller: the preset whose parameters the set holds; output_delay: the
+    controller's output_delay in the set (1: the SSP masters' parallel stepping; 0 shows what
+    they do to the uncompensated controller); controller_overrides: further controller
+    parameters on top. Returns the path."""
+    if output_delay not in (0, 1) or isinstance(output_delay, bool):
+        raise ValueError(f"build_ssp: output_delay = {output_delay!r}; allowed: 0 or 1 (samples)")
     from cosim.fmu import build_fmu
     if not (isinstance(stop_time_s, (int, float)) and 0.0 < stop_time_s <= 60.0):
         raise ValueError(f"stop_time_s = {stop_time_s!r} must be in (0, 60] s")
@@ -240,6 +248,7 @@ def build_ssp(out: Path | None = None, *, controller_fmu: Path | None = None,
         if not p.is_file():
             raise FileNotFoundError(f"build_ssp: {what} {p} does not exist (run `cosim build`)")
     ctl_params, plant_params = paper_parameters(scenario, controller)
+    ctl_params["output_delay"] = output_delay
     ctl_params.update(controller_overrides or {})
     components = [Component(CONTROLLER, ctl_fmu, ctl_params), Component(PLANT, arm_fmu, plant_params)]
     connections = name_to_name_connections(components[1], components[0])

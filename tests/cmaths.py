@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
-MATHS = ("planner.c", "control.c", "predictor.c", "observer.c", "linalg.c")
+MATHS = ("planner.c", "control.c", "predictor.c", "observer.c", "linalg.c", "lookahead.c")
 N_PHI = 5
 FLEX_NX, OBS_NX, OBS_MAX_MEAS, FLEX_MAX_SUBSTEPS = 6, 8, 3, 32
 
@@ -41,6 +41,11 @@ class FlexTrajectory(ctypes.Structure):
 
 class ObserverGain(ctypes.Structure):
     _fields_ = [("n_meas", ctypes.c_int), ("K", (D * OBS_MAX_MEAS) * OBS_NX), ("iterations", ctypes.c_int)]
+
+
+class Lookahead(ctypes.Structure):
+    _fields_ = [("x", D * OBS_NX), ("pred", D * OBS_NX), ("tau_flight", D2), ("started", ctypes.c_int),
+                ("warned", ctypes.c_int)]
 
 
 class PredictorInput(ctypes.Structure):
@@ -80,6 +85,10 @@ def build(out_dir: str | Path | None = None) -> ctypes.CDLL:
                                          ctypes.c_size_t]),
         "observer_start": (None, [P(FlexModel), ctypes.c_int, P(D), P(D), P(D)]),
         "observer_correct": (None, [P(ObserverGain), P(D), P(D)]),
+        "lookahead_start": (None, [P(Lookahead), P(D)]),
+        "lookahead_predict": (ctypes.c_int, [P(FlexModel), P(ObserverGain), D, P(Lookahead), P(D), P(D), P(D),
+                                             P(D)]),
+        "lookahead_commit": (None, [P(Lookahead), P(D)]),
         "predict_release_time": (None, [P(PredictorInput), P(Plan), P(D5 * 2), P(PredictorStart), ctypes.c_long,
                                         ctypes.c_long, P(PredictorResult)]),
         "predict_target_error": (ctypes.c_int, [P(PredictorInput), P(Plan), P(D5 * 2), P(PredictorStart),

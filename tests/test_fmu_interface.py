@@ -31,7 +31,7 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                                           "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")],
                    "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter"]
 PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "release_subsample",
-                  "link_state_source", "adapt_regressor"]
+                  "link_state_source", "adapt_regressor", "output_delay"]
 PARAMETERS_BOOL = ["adapt_robust", "adapt_projection", "adapt_skip_saturated", "adapt_init_fallback"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m", "theta2_l"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",

@@ -1,9 +1,9 @@
 """fmus/ThrowingRobot.ssp (cosim.ssp): valid SSP 1.0 holding the paper scenario, and the closed
 loop it describes run by three SSP importers: OSP libcosim (libcosimpy), Ecos (ecospy) and
-fmpy's SSP import. All three step the FMUs in parallel and exchange afterwards (Jacobi), so
-with the paper's controller the torque arrives one sample late and the throw fails, as in
-tests/test_closed_loop_fmus.py; the same failure in all three shows that each applied the SSP's
-connections and parameter sets."""
+fmpy's SSP import. All three step the FMUs in parallel and exchange afterwards (Jacobi), so the
+torque arrives one sample late: the SSP's parameter set has output_delay = 1, with which the
+paper's controller hits; an SSP built with output_delay = 0 shows the failure it fixes, as in
+tests/test_closed_loop_fmus.py."""
 import zipfile
 
 import numpy as np
@@ -12,20 +12,19 @@ from fmpy.ssp.ssd import find_components, read_ssd
 
 from cosim.ssp import (CONTROLLER, PARAMETER_SET, PLANT, build_plant, build_ssp,
                        fmpy_parameter_set, paper_parameters)
+from two_fmus import run_loop
 
 STEPS = 200          # the SSP's default experiment: 1.2 s at 6 ms
-# a parameter whose value in the set differs from the FMU's start value (the nominal model's
-# estimate 0.8 M11 as a double, against the start value written with 15 digits): reading it back
-# shows that an importer applied the set
-PROBE = "phi1_M11_0"
+# a parameter whose value in the set differs from the FMU's start value: reading it back shows
+# that an importer applied the set
+PROBE = "output_delay"
 
 
 def _probe_values(fmu):
     from fmpy import read_model_description
     start = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}[PROBE]
-    want = paper_parameters()[0][PROBE]
-    assert float(start) != want
-    return want
+    assert int(start) == 0
+    return 1
 
 
 @pytest.fixture(scope="module")
@@ -34,15 +33,29 @@ def ssp(fmu_file, tmp_path_factory):
                      controller_fmu=fmu_file, plant_fmu=build_plant())
 
 
+@pytest.fixture(scope="module")
+def ssp_uncompensated(fmu_file, tmp_path_factory):
+    return build_ssp(tmp_path_factory.mktemp("ssp0") / "ThrowingRobot.ssp", output_delay=0,
+                     controller_fmu=fmu_file, plant_fmu=build_plant())
+
+
+@pytest.fixture(scope="module")
+def gauss_seidel(fmu_file):
+    """The throw of the SSP's parameters in our (Gauss-Seidel) master, output_delay = 0."""
+    ctl, arm = paper_parameters()
+    return run_loop(fmu_file, build_plant(), ctl, arm, "gauss-seidel")
+
+
 def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
     """fmpy's reader validates SystemStructure.ssd and both .ssv files against the SSP 1.0
-    schemas; the connections are the four sensors plant -> controller and tau1, tau2, release
-    controller -> plant, each between connectors of the same name; the archive holds both FMUs."""
+    schemas; the connections are the four sensors plant -> controller and tau1, tau2, release,
+    release_delay controller -> plant, each between connectors of the same name; the archive
+    holds both FMUs."""
     ssd = read_ssd(str(ssp), validate=True)
     links = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
              for c in ssd.system.connections}
     want = {(PLANT, n, CONTROLLER, n) for n in ("theta1_m", "theta2_m", "omega1_m", "omega2_m")}
-    want |= {(CONTROLLER, n, PLANT, n) for n in ("tau1", "tau2", "release")}
+    want |= {(CONTROLLER, n, PLANT, n) for n in ("tau1", "tau2", "release", "release_delay")}
     assert links == want
     names = zipfile.ZipFile(ssp).namelist()
     assert {"SystemStructure.ssd", "resources/ThrowController.fmu", "resources/ThrowingArm.fmu",
@@ -52,7 +65,7 @@ def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
 def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
     """Each component's bound set is named 'paper' and holds, value for value (17 digits: the
     same doubles), what cosim.ssp.paper_parameters gives: the controller's parameters of the
-    proposed preset and every plant parameter."""
+    paper's controller (preset "paper") with output_delay = 1, and every plant parameter."""
     ctl, arm = paper_parameters()
     got = {}
     for comp in find_components(read_ssd(str(ssp), validate=True).system):
@@ -61,6 +74,7 @@ def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
         assert values.name == PARAMETER_SET
         got[comp.name] = {p.name: p.value for p in values.parameters}
     convert = {float: float, int: int, bool: lambda s: s == "true"}
+    ctl = {**ctl, "output_delay": 1}
     for name, want in ((CONTROLLER, ctl), (PLANT, arm)):
         assert set(got[name]) == set(want)
         for key, value in want.items():
@@ -91,25 +105,37 @@ def _libcosim_run(ssp, steps=STEPS):
         assert ex.step()
         sat.append(observer.last_boolean_values(idx[CONTROLLER], [ref[CONTROLLER]["saturated"]])[0])
         if probe is None:
-            probe = observer.last_real_values(idx[CONTROLLER], [ref[CONTROLLER][PROBE]])[0]
+            probe = observer.last_integer_values(idx[CONTROLLER], [ref[CONTROLLER][PROBE]])[0]
     c, p = (idx[CONTROLLER], ref[CONTROLLER]), (idx[PLANT], ref[PLANT])
     return dict(time_ns=ex.status().current_time, probe=probe, saturated=int(np.sum(sat)),
                 sat_count=observer.last_integer_values(c[0], [c[1]["sat_count"]])[0],
                 hit=observer.last_boolean_values(p[0], [p[1]["hit"]])[0],
+                error=observer.last_real_values(p[0], [p[1]["target_error"]])[0],
                 status=observer.last_integer_values(p[0], [p[1]["flight_status"]])[0],
                 belt=observer.last_real_values(p[0], [p[1]["belt_stiffness_Nm_per_rad"]])[0])
 
 
-def test_libcosim_runs_the_ssp_with_its_parameter_sets_and_shows_the_jacobi_failure(
-        ssp, fmu_file):
+def test_libcosim_runs_the_ssp_and_hits_within_2_cm_of_the_gauss_seidel_throw(
+        ssp, fmu_file, gauss_seidel):
     """libcosim 0.11.2 loads the SSP (default parameter set: the first bound set of each
-    component), steps it at the default experiment's 6 ms for 1.2 s, and applies the paper set
-    (PROBE reads back as the set's value). Measured: 182 of 200 samples saturated, the object
-    flies away; bounds: at least 100 saturated, no hit."""
+    component, so output_delay = 1 reads back), steps it at the default experiment's 6 ms for
+    1.2 s. Measured: no saturated sample, hit, e = -0.0158 m against the Gauss-Seidel throw's
+    -0.0052 m. Bounds: no saturation, |e - e_GS| <= 2 cm."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp)
     assert r["time_ns"] == STEPS * 6_000_000
     assert r["probe"] == _probe_values(fmu_file) and r["belt"] == 400.0
+    assert r["saturated"] == r["sat_count"] == 0
+    assert r["hit"] and abs(r["error"] - gauss_seidel.target_error) <= 0.02
+
+
+def test_libcosim_without_the_compensation_shows_the_failure_it_fixes(ssp_uncompensated):
+    """The same SSP with output_delay = 0: the torque one sample late makes the paper's
+    controller unstable. Measured: 182 of 200 samples saturated, the object flies away; bounds:
+    at least 100 saturated, no hit."""
+    pytest.importorskip("libcosimpy")
+    r = _libcosim_run(ssp_uncompensated)
+    assert r["probe"] == 0
     assert r["saturated"] == r["sat_count"] >= 100
     assert not r["hit"] and r["status"] in (3, 4)
 
@@ -124,42 +150,61 @@ def _ecos():
     return ecospy
 
 
-def test_ecos_runs_the_ssp_with_the_named_parameter_set_and_shows_the_jacobi_failure(
-        ssp, fmu_file):
+@pytest.mark.parametrize("compensated", [True, False])
+def test_ecos_runs_the_ssp_with_the_named_parameter_set(ssp, ssp_uncompensated, fmu_file,
+                                                        gauss_seidel, compensated):
     """Ecos (ecospy 0.7.2) loads the SSP; the set is applied only when named at init
-    (`init(parameter_set="paper")`; without it PROBE keeps the FMU's start value). Measured: 182 of 200
-    saturated, the object flies away; bounds as for libcosim."""
+    (`init(parameter_set="paper")`; without it output_delay keeps the FMU's 0). Measured as in
+    libcosim: with the set, no saturation and e = -0.0158 m; with output_delay = 0, 182 of 200
+    saturated and no hit."""
     ecospy = _ecos()
-    sim = ecospy.EcosSimulation(ssp_path=str(ssp), step_size=0.006)
+    sim = ecospy.EcosSimulation(ssp_path=str(ssp if compensated else ssp_uncompensated),
+                                step_size=0.006)
     try:
         assert sim.init(parameter_set=PARAMETER_SET)
-        assert sim.get_real(f"{CONTROLLER}::{PROBE}") == _probe_values(fmu_file)
+        assert sim.get_integer(f"{CONTROLLER}::{PROBE}") == (_probe_values(fmu_file)
+                                                           if compensated else 0)
         sat = 0
         for _ in range(STEPS):
             sim.step()
             sat += sim.get_bool(f"{CONTROLLER}::saturated")
         assert sim.get_time() == pytest.approx(1.2, abs=1e-9)
-        assert sat == sim.get_integer(f"{CONTROLLER}::sat_count") >= 100
-        assert not sim.get_bool(f"{PLANT}::hit")
-        assert sim.get_integer(f"{PLANT}::flight_status") in (3, 4)
+        assert sat == sim.get_integer(f"{CONTROLLER}::sat_count")
+        if compensated:
+            assert sat == 0 and sim.get_bool(f"{PLANT}::hit")
+            assert abs(sim.get_real(f"{PLANT}::target_error") - gauss_seidel.target_error) <= 0.02
+        else:
+            assert sat >= 100 and not sim.get_bool(f"{PLANT}::hit")
     finally:
         sim.terminate()
         sim.free()
 
 
-def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_shows_the_jacobi_failure(ssp):
+def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_zeros(
+        ssp, fmu_file):
     """fmpy's simulate_ssp applies only a parameter set passed to it, by '<component>.<name>'
-    (cosim.ssp.fmpy_parameter_set builds it from the SSP); its connectors start at 0, so the first
-    step differs from libcosim's. Measured: 191 of 200 saturated, the object flies away."""
+    (cosim.ssp.fmpy_parameter_set builds it from the SSP). Its connections start at 0: at the
+    first step the controller sees zero encoders (the belt observer starts 4.4 mrad off, the
+    preload twist) and the plant gets 0 N m. That start excites the compensated loop: measured
+    117 saturated samples, a hit at e = +0.076 m. The run equals tests/two_fmus.py's Jacobi loop
+    with zero_start (same saturation count, target error to 1e-12), so the difference to libcosim
+    is that start, nothing else."""
     from fmpy.ssp.simulation import simulate_ssp
     ps = fmpy_parameter_set(ssp)
     assert {f"controller.{PROBE}", "plant.air_drag", "plant.encoder_counts_per_rev"} <= {
         p.name for p in ps.parameters}
     assert [p.value for p in ps.parameters if p.name == "plant.air_drag"] == [False]
+    assert [p.value for p in ps.parameters if p.name == f"controller.{PROBE}"] == [1]
     r = simulate_ssp(str(ssp), stop_time=1.2, step_size=0.006, parameter_set=ps)
     assert len(r) == STEPS
-    assert int(np.sum(r[f"{CONTROLLER}.saturated"])) == r[f"{CONTROLLER}.sat_count"][-1] >= 100
-    assert not r[f"{PLANT}.hit"][-1] and r[f"{PLANT}.flight_status"][-1] in (3, 4)
+    n_sat = int(np.sum(r[f"{CONTROLLER}.saturated"]))
+    assert n_sat == r[f"{CONTROLLER}.sat_count"][-1]
+    ctl, arm = paper_parameters()
+    emulated = run_loop(fmu_file, build_plant(), {**ctl, "output_delay": 1}, arm, "jacobi",
+                        zero_start=True, stop_at_outcome=False, t_max=1.2)
+    assert n_sat == emulated.saturated_samples
+    assert r[f"{PLANT}.hit"][-1] and emulated.hit
+    assert abs(r[f"{PLANT}.target_error"][-1] - emulated.target_error) <= 1e-12
 
 
 def test_cosim_build_writes_both_fmus_and_the_ssp(capsys):

@@ -114,21 +114,24 @@ def links(controller: Fmu, plant: Fmu) -> list[str]:
 
 def run_loop(controller_fmu: Path, plant_fmu: Path, controller_parameters: dict,
              plant_parameters: dict, order: str = "gauss-seidel", *, Ts: float = 0.006,
-             t_max: float = 2.0, stop_at_outcome: bool = True) -> LoopRun:
+             t_max: float = 2.0, stop_at_outcome: bool = True, zero_start: bool = False) -> LoopRun:
     """Step both FMUs at Ts from t = 0 in `order` until the flight has an outcome (if
-    stop_at_outcome) or t_max."""
+    stop_at_outcome) or t_max. zero_start (Jacobi): every connection starts at 0 instead of the
+    other FMU's initial outputs, as in fmpy's simulate_ssp (the controller's first inputs are
+    zero, the plant's first torque 0 N m)."""
     if order not in ORDERS:
         raise ValueError(f"order = {order!r}; allowed: {', '.join(ORDERS)}")
     ctl, arm = Fmu(controller_fmu, "controller"), Fmu(plant_fmu, "plant")
     try:
         arm.initialise(plant_parameters)
-        ctl.initialise(controller_parameters, dict(zip(SENSORS, arm.get(SENSORS))))
+        ctl.initialise(controller_parameters,
+                       {} if zero_start else dict(zip(SENSORS, arm.get(SENSORS))))
         link = links(ctl, arm)
-        held = ctl.get(link)                      # the preview: what a Jacobi master passes first
+        held = [0.0] * len(link) if zero_start else ctl.get(link)   # what a Jacobi master passes first
         rows_c, rows_u, rows_p, rows_a = [], [], [], []
         for k in range(int(math.floor(t_max / Ts + 1e-9))):
             t = k * Ts
-            y = arm.get(SENSORS)
+            y = [0.0] * 4 if zero_start and k == 0 else arm.get(SENSORS)
             ctl.set(dict(zip(SENSORS, y)))
             ctl.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=Ts)
             now = ctl.get(link)
