@@ -96,3 +96,18 @@ def test_a_model_that_cannot_propagate_gives_the_measurement_and_restarts(so):
                               cm.doubles([0.1, 0.2, 0.0]), cm.doubles([1.0, 2.0]), q_next, w_next)
     assert ok == 0 and list(q_next) == [0.1, 0.2] and list(w_next) == [1.0, 2.0]
     assert la.started == 0 and all(v == 0.0 for v in la.x)
+
+
+def test_output_delay_outside_0_1_is_refused_naming_it(fmu_file):
+    """setInteger(output_delay = 2) is an error whose message names the parameter, the value and
+    the allowed range; the instance stays usable (a valid value is taken afterwards)."""
+    from cosim.master import ControllerError, ControllerFMU
+    from cosim.scenario import load_scenario
+    params = load_scenario().controller_parameters({"mode": 2})
+    with ControllerFMU(fmu_file) as ctl:
+        with pytest.raises(ControllerError) as e:
+            ctl.start_throw({**params, "output_delay": 2}, (0.0, 0.0, 0.0, 0.0))
+        text = str(e.value)
+        assert "Parameter output_delay = 2 is out of range: it must be >= 0 and <= 1" in text
+        ctl.start_throw({**params, "output_delay": 1}, (0.0, 0.0, 0.0, 0.0))
+        assert ctl.get(["output_delay"]) == [1]

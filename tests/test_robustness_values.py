@@ -142,7 +142,7 @@ def test_both_descriptions_declare_the_same_ranges():
                                 "t_r_target", "release_subsample", "link_state_source", "belt_damping",
                                 "adapt_regressor", "adapt_bound_lo", "adapt_bound_hi",
                                 "adapt_M_margin", "adapt_nu", "adapt_dead_zone", "adapt_s_filter",
-                                "adapt_leakage", "release_rate_filter"}
+                                "adapt_leakage", "release_rate_filter", "output_delay"}
 
 
 @pytest.mark.parametrize("version", [2, 3])
