@@ -417,26 +417,13 @@ def run(spec: CampaignSpec, base, per_point: list, fmu_path: Path, out: Path, *,
     def keep_trace(s, res):
         from cosim.master import ThrowResult
         columns, units, data = res.trace
-        ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(
-            out / "traces" / f"p{s.point:05d}_{s.controller}_{res.row['throw'] + 1:04d}.csv")
+        path = out / "traces" / f"p{s.point:05d}_{s.controller}_{res.row['throw'] + 1:04d}.csv"
+        path.parent.mkdir(exist_ok=True)
+        ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(path)
 
-    with folder.open(campaign_toml(spec, base)):
-        if spec.traces:
-            (out / "traces").mkdir(exist_ok=True)
-        try:
-            runner.execute(series, lambda point: per_point[point], fmu_path, folder, workers=workers,
-                           scheduler=scheduler, t_max=base.experiment.t_max, on_result=keep_trace if spec.traces else None,
-                           progress=progress, on_error="record")
-        except BaseException as exc:
-            rows = list(folder.rows().values())
-            write_reports(out, rows, spec)
-            interrupted = isinstance(exc, (runner.RunInterrupted, KeyboardInterrupt))
-            folder.set_status("interrupted" if interrupted else "failed", done=len(rows), total=spec.n_throws,
-                              message=str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-            if interrupted or not isinstance(exc, Exception):
-                raise
-            raise RuntimeError(f"{exc}\n  the {len(rows)} throws done are written to {out}/; "
-                               "complete the campaign with --resume") from exc
-        rows, summ, figs = write_reports(out, list(folder.rows().values()), spec)
-        folder.set_status("complete", done=len(rows), total=spec.n_throws)
+    _, (rows, summ, figs) = runner.run_to_folder(
+        folder, campaign_toml(spec, base), series, lambda point: per_point[point], fmu_path,
+        report=lambda rows: write_reports(out, rows, spec), what="campaign", workers=workers,
+        scheduler=scheduler, t_max=base.experiment.t_max, on_result=keep_trace if spec.traces else None,
+        progress=progress, on_error="record")
     return CampaignResult(out, spec, rows, summ, True, figs)

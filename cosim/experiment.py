@@ -207,26 +207,13 @@ def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = Fal
     def keep_trace(s, res):
         columns, units, data = res.trace
         from cosim.master import ThrowResult
-        ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(trace_path(out, s.controller, res.row["throw"]))
+        path = trace_path(out, s.controller, res.row["throw"])
+        path.parent.mkdir(exist_ok=True)
+        ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(path)
 
     folder = RunFolder(out, resume=resume, force=force, outputs=OUTPUTS)
-    with folder.open(scenario.to_toml()):
-        (out / "traces").mkdir(exist_ok=True)
-        total = sum(s.n_throws for s in series)
-        try:
-            runner.execute(series, lambda point: tables, fmu_path, folder, workers=workers, scheduler=scheduler,
-                           t_max=scenario.experiment.t_max, on_result=keep_trace, progress=progress)
-        except BaseException as exc:
-            rows = list(folder.rows().values())
-            write_reports(out, rows, scenario)
-            interrupted = isinstance(exc, (runner.RunInterrupted, KeyboardInterrupt))
-            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            folder.set_status("interrupted" if interrupted else "failed", done=len(rows), total=total, message=message)
-            if interrupted or not isinstance(exc, Exception):
-                raise
-            raise RuntimeError(f"{exc}\n  the {len(rows)} throws done before it are written to {out}/; "
-                               "complete the run with --resume") from exc
-        rows = list(folder.rows().values())
-        summ = write_reports(out, rows, scenario)
-        folder.set_status("complete", done=len(rows), total=total)
+    rows, summ = runner.run_to_folder(folder, scenario.to_toml(), series, lambda point: tables, fmu_path,
+                                      report=lambda rows: write_reports(out, rows, scenario), what="experiment",
+                                      workers=workers, scheduler=scheduler, t_max=scenario.experiment.t_max,
+                                      on_result=keep_trace, progress=progress)
     return ExperimentResult(out, sorted_rows(rows), True, summ)

@@ -435,3 +435,31 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
             _worker_cleanup()
         shutil.rmtree(tmp_root, ignore_errors=True)
     return ran
+
+
+def run_to_folder(folder, settings_toml: str, series_list, settings_of, fmu_path: Path, *, report,
+                  what: str = "run", **execute_kw):
+    """Open the RunFolder (check, lock, settings), run every unfinished throw (execute), then
+    `report(rows)` (the run's reports from the rows written) and mark the folder complete. On a
+    failure or an interruption the reports of the finished throws are written and the folder is
+    marked "failed" or "interrupted" before the error goes on (a failure as a RuntimeError that
+    says where the finished throws are). Returns (rows, what report returned)."""
+    total = sum(s.n_throws for s in series_list)
+    with folder.open(settings_toml):
+        try:
+            execute(series_list, settings_of, fmu_path, folder, **execute_kw)
+        except BaseException as exc:
+            rows = list(folder.rows().values())
+            report(rows)
+            interrupted = isinstance(exc, (RunInterrupted, KeyboardInterrupt))
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            folder.set_status("interrupted" if interrupted else "failed", done=len(rows), total=total,
+                              message=message)
+            if interrupted or not isinstance(exc, Exception):
+                raise
+            raise RuntimeError(f"{exc}\n  the {len(rows)} throws done before it are written to {folder.path}/; "
+                               f"complete the {what} with --resume") from exc
+        rows = list(folder.rows().values())
+        result = report(rows)
+        folder.set_status("complete", done=len(rows), total=total)
+    return rows, result
