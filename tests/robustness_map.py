@@ -18,6 +18,12 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
 
     python tests/robustness_map.py                   # the full grid (180 points x 3 controllers x 10 throws)
     python tests/robustness_map.py --quick           # 16 points, a first look
+    python tests/robustness_map.py --belt-known      # the belt observer given each plant's belt
+    python tests/robustness_map.py --controller adapt_nu=4   # an FMU parameter at every point
+
+Without --belt-known the controllers keep the FMU's default belt model (belt_stiffness 400 N m/rad)
+at every belt: the belt observer then models the wrong belt (docs/design.md section 6.5). With it,
+each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt.
 """
 from __future__ import annotations
 
@@ -206,13 +212,19 @@ def _m(s, key="mean_abs_m") -> str:
     return "-" if s is None or not math.isfinite(s.get(key, math.nan)) else f"{s[key]:.3f}"
 
 
-def markdown(points: list[PointResult], grid: Grid) -> str:
+def belt_note(belt_known: bool) -> str:
+    return ("the belt observer given the plant's belt (belt_stiffness)" if belt_known else
+            "the belt observer at its default belt_stiffness, 400 N m/rad, at every belt")
+
+
+def markdown(points: list[PointResult], grid: Grid, belt_known: bool = False) -> str:
     fails = [p for p in points if verdict(p)]
     pro = [p for p in points if "proposed" in p.by_controller]
     worst = max(pro, key=lambda p: p.by_controller["proposed"]["mean_abs_m"], default=None)
     worst_rel = max(pro, key=lambda p: p.by_controller["proposed"]["mean_abs_m"]
                     - p.by_controller.get("nominal", {"mean_abs_m": math.inf})["mean_abs_m"], default=None)
     lines = [f"# Robustness map: mean |e| over {grid.throws} throws per point (m)", "",
+             f"The FMU's defaults, {belt_note(belt_known)}.", "",
              f"{len(points)} points; the proposed controller misses the target (mean |e| <= {TARGET_M} m "
              f"and at most {MARGIN_M} m worse than the nominal compensator) at {len(fails)}.", ""]
     for title, p in (("worst proposed mean |e|", worst), ("worst against the nominal compensator", worst_rel)):
@@ -230,7 +242,7 @@ def markdown(points: list[PointResult], grid: Grid) -> str:
     return "\n".join(lines) + "\n"
 
 
-def heat_map(points: list[PointResult], grid: Grid, path: Path) -> None:
+def heat_map(points: list[PointResult], grid: Grid, path: Path, belt_known: bool = False) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -266,7 +278,7 @@ def heat_map(points: list[PointResult], grid: Grid, path: Path) -> None:
                 ax.set_xlabel("object (g)", fontsize=7)
     fig.colorbar(image, ax=axes, shrink=0.6, label="proposed mean |e| (m); numbers in cm")
     fig.suptitle(f"Proposed controller, mean |e| over {grid.throws} throws (red frame: > {TARGET_M} m "
-                 f"or > nominal + {MARGIN_M} m)", fontsize=9)
+                 f"or > nominal + {MARGIN_M} m); {belt_note(belt_known)}", fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -294,10 +306,10 @@ def main(argv=None) -> int:
                      progress=not args.no_progress, controller=dict(args.controller),
                      belt_known=args.belt_known)
     write_csv(points, out / "robustness.csv")
-    md = markdown(points, grid)
+    md = markdown(points, grid, args.belt_known)
     (out / "robustness.md").write_text(md)
-    heat_map(points, grid, out / "robustness.png")
-    print("\n".join(md.splitlines()[:6]))
+    heat_map(points, grid, out / "robustness.png", args.belt_known)
+    print("\n".join(md.splitlines()[:8]))
     print(f"{grid.n_points} points in {time.perf_counter() - t0:.0f} s; table and heat map in {out}/")
     return 0
 
