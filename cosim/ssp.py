@@ -7,9 +7,10 @@ The archive holds `SystemStructure.ssd` (the two components, their connectors an
 a default experiment with OSP's fixed-step annotation), the FMUs in `resources/` and one
 parameter-value file per component in `resources/` (`controller.ssv`, `plant.ssv`), bound to its
 component, both parameter sets named `paper`: the paper scenario as cosim.scenario states it
-(the paper's controller, preset "paper": its facts, design and the nominal model's initial
-estimates; every plant parameter) and `output_delay = 1`, since every master that reads an SSP
-steps the FMUs in parallel (the controller's outputs take effect one sample later). Connections are made name to name: every output of one FMU that has an input of the
+(the project's controller with its defaults, preset "proposed": the paper's facts, design and
+the nominal model's initial estimates; every plant parameter) and `output_delay = 1`, since every master that reads an SSP
+steps the FMUs in parallel (the controller's outputs take effect one sample later).
+Connections are made name to name: every output of one FMU that has an input of the
 same name in the other (plant `theta1_m` ... `omega2_m` -> controller, controller `tau1`, `tau2`,
 `release` -> plant). docs/other-tools.md says how libcosim, Ecos and fmpy load it.
 """
@@ -28,7 +29,10 @@ from cosim.fmu import fmu_dir
 SSP_NAME = "ThrowingRobot"
 CONTROLLER, PLANT = "controller", "plant"
 PARAMETER_SET = "paper"
-PRESET = "paper"                        # the controller of the set: the paper's (cosim.runner)
+PRESET = "proposed"                     # the controller of the set (cosim.runner.PRESETS): the
+                                        # project's defaults; the paper's own law and predictor
+                                        # ("paper") saturate in 3 of the 10 disturbed throws
+                                        # with output_delay = 1 (tests/test_closed_loop_fmus.py)
 PARALLEL_OUTPUT_DELAY = 1               # a Jacobi master applies an output one sample late
 STOP_TIME_S = 1.2                       # the default experiment: a throw and its flight (t_t = 0.8 s)
 FMU_MIME = "application/x-fmu-sharedlibrary"

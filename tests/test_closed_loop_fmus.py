@@ -1,8 +1,8 @@
 """The closed loop of the two FMUs (controller + plant FMU) stepped by fmpy (tests/two_fmus.py):
 in Gauss-Seidel order it is our master's throw; in Jacobi order (the order of the SSP masters)
-the torque reaches the plant one sample late and the paper's controller fails, unless its
-output_delay = 1 compensates for the delay. The controller is the paper's (preset "paper",
-the SSP's, cosim.ssp.PRESET)."""
+the torque reaches the plant one sample late and the controller fails, unless its
+output_delay = 1 compensates for the delay. The controller is the SSP's (cosim.ssp.PRESET, the
+project's defaults); the paper's own controller (preset "paper") is in the last test."""
 import dataclasses
 
 import numpy as np
@@ -10,7 +10,7 @@ import pytest
 
 import cosim
 from cosim.master import INPUTS
-from cosim.ssp import build_plant, paper_parameters
+from cosim.ssp import PRESET, build_plant, paper_parameters
 from two_fmus import run_loop
 
 
@@ -31,7 +31,7 @@ def test_gauss_seidel_loop_of_both_fmus_equals_cosim_throw_in_every_sample(fmus,
     identical)."""
     ctl, arm = params
     loop = run_loop(*fmus, ctl, arm, "gauss-seidel")
-    ref = cosim.simulate_throw(controller="paper")
+    ref = cosim.simulate_throw(controller=PRESET)
     assert loop.controller.shape[0] == ref.data.shape[0] > 100
     for i, name in enumerate(loop.controller_names):
         assert np.max(np.abs(loop.controller[:, i] - ref.column(name))) <= 1e-12, name
@@ -42,65 +42,77 @@ def test_gauss_seidel_loop_of_both_fmus_equals_cosim_throw_in_every_sample(fmus,
     assert loop.saturated_samples == ref.saturated_samples == 0
 
 
-def test_jacobi_loop_applies_the_torque_one_sample_late_and_the_paper_controller_misses(
+def test_jacobi_loop_applies_the_torque_one_sample_late_and_the_controller_misses(
         fmus, params):
     """Jacobi order: the plant applies at sample k the controller's torque of sample k-1. With
-    that delay the paper's controller (output_delay = 0: no compensation) goes unstable: KD2 acts on the
-    0.01 kg m^2 rotor behind the belt, KD2 / J = 100 1/s against 6 ms of delay. Measured: 225
-    saturated samples, elbow error up to 13.5 rad, the object lands; the Gauss-Seidel loop has 0
-    saturated samples and hits within 6 mm. Bounds: at least 100 saturated samples, no hit."""
+    that delay the controller (output_delay = 0: no compensation) goes unstable: KD2 acts on the
+    0.01 kg m^2 rotor behind the belt, KD2 / J = 100 1/s against 6 ms of delay. Measured: 85
+    saturated samples before the outcome, the object lands; the Gauss-Seidel loop has 0
+    saturated samples and hits at e = -0.027 m. Bounds: at least 50 saturated samples, no hit."""
     ctl, arm = params
     loop = run_loop(*fmus, ctl, arm, "jacobi")
     tau = np.column_stack([loop.ctl("tau1"), loop.ctl("tau2")])
     assert np.array_equal(loop.applied[1:, :2], tau[:-1])
     assert not loop.hit
     assert loop.arm("flight_status")[-1] in (3, 4)            # landed or away
-    assert loop.saturated_samples >= 100
+    assert loop.saturated_samples >= 50
     assert np.max(np.abs(loop.ctl("e2"))) > 1.0
 
 
 def test_jacobi_loop_with_output_delay_1_hits_within_2_cm_of_the_gauss_seidel_throw(fmus, params):
     """output_delay = 1 in the Jacobi loop: the controller computes sample k+1's law from the state
     it predicts for t_k+1, so its output arrives when it is meant for. Measured: 0 saturated
-    samples, release at the planned 0.306 s as in the Gauss-Seidel throw, e = -0.0160 m against
-    -0.0052 m (the cost of predicting: 1.1 cm). Bounds: no saturation, |e - e_GS| <= 2 cm."""
+    samples, release at 0.330 s as in the Gauss-Seidel throw, e = -0.0242 m against -0.0269 m.
+    Bounds: no saturation, |e - e_GS| <= 1 cm."""
     ctl, arm = params
     gs = run_loop(*fmus, ctl, arm, "gauss-seidel")
     jac = run_loop(*fmus, {**ctl, "output_delay": 1}, arm, "jacobi")
     assert jac.hit and jac.saturated_samples == 0
     assert jac.ctl("t_release")[-1] == gs.ctl("t_release")[-1]
-    assert abs(jac.target_error - gs.target_error) <= 0.02
+    assert abs(jac.target_error - gs.target_error) <= 0.01
 
 
 def test_output_delay_1_in_a_gauss_seidel_loop_applies_each_output_a_sample_early(fmus, params):
     """The parameter must match the master: with output_delay = 1 under Gauss-Seidel the law of
-    sample k+1 acts over [t_k, t_k+1), one sample early. Measured: 124 saturated samples, the
-    object lands. Bounds: at least 50 saturated, no hit within 0.3 m."""
+    sample k+1 acts over [t_k, t_k+1), one sample early. Measured: 46 saturated samples, a hit
+    at e = +0.23 m. Bounds: at least 20 saturated, no hit within 0.1 m."""
     ctl, arm = params
     loop = run_loop(*fmus, {**ctl, "output_delay": 1}, arm, "gauss-seidel")
-    assert loop.saturated_samples >= 50
-    assert not loop.hit or abs(loop.target_error) > 0.3
+    assert loop.saturated_samples >= 20
+    assert not loop.hit or abs(loop.target_error) > 0.1
+
+
+def _ten_disturbed(fmus, ctl):
+    """(Gauss-Seidel, compensated Jacobi) loops of the paper experiment's ten disturbance
+    realisations (seed 1), each a fresh throw from the initial estimates."""
+    from cosim.scenario import load_scenario
+    sc = load_scenario()
+    for i in range(10):
+        cfg = sc.disturbance.sample(np.random.default_rng([sc.experiment.seed, i])).apply(sc.plant)
+        arm = {**dataclasses.asdict(cfg), "theta1_0": 0.0, "theta2_0": 0.0}
+        yield (run_loop(*fmus, ctl, arm, "gauss-seidel"),
+               run_loop(*fmus, {**ctl, "output_delay": 1}, arm, "jacobi"))
 
 
 def test_jacobi_with_output_delay_1_over_the_ten_disturbed_throws(fmus, params):
     """The paper experiment's ten disturbance realisations (seed 1: friction, payload, latency,
-    2^17-count encoders with noise), each a fresh throw from the paper's initial estimates, in
-    the Gauss-Seidel loop and in the compensated Jacobi loop. Measured: no saturated sample in
-    either; 8 of 10 compensated throws release at the same sample and hit within 1.6 cm of the
-    Gauss-Seidel throw; in 2 the release-time modification, fed with the predicted state, picks
-    an earlier sample (1 and 3 samples: -5.4 and -17.6 cm); mean |e - e_GS| 3.1 cm. Bounds: no
-    saturation, all hit, at least 7 of 10 within 2 cm."""
-    from cosim.scenario import load_scenario
+    2^17-count encoders with noise) in the Gauss-Seidel loop and in the compensated Jacobi loop.
+    Measured: no saturated sample in either, every throw releases at the same instant in both,
+    |e - e_GS| at most 5.2 mm (mean 2.8 mm). Bounds: no saturation, all hit, each within 1 cm."""
     ctl, _ = params
-    sc = load_scenario()
-    near, n_sat = 0, 0
-    for i in range(10):
-        cfg = sc.disturbance.sample(np.random.default_rng([sc.experiment.seed, i])).apply(sc.plant)
-        arm = {**dataclasses.asdict(cfg), "theta1_0": 0.0, "theta2_0": 0.0}
-        gs = run_loop(*fmus, ctl, arm, "gauss-seidel")
-        jac = run_loop(*fmus, {**ctl, "output_delay": 1}, arm, "jacobi")
+    for i, (gs, jac) in enumerate(_ten_disturbed(fmus, ctl)):
         assert gs.hit and jac.hit, i
-        n_sat += gs.saturated_samples + jac.saturated_samples
-        near += abs(jac.target_error - gs.target_error) <= 0.02
-    assert n_sat == 0
-    assert near >= 7
+        assert gs.saturated_samples == jac.saturated_samples == 0, i
+        assert abs(jac.target_error - gs.target_error) <= 0.01, i
+
+
+def test_the_papers_own_controller_with_output_delay_1_is_fragile_on_the_disturbed_throws(fmus):
+    """Why the SSP's preset is the project's controller: the paper's own law and predictor
+    (preset "paper") with output_delay = 1 in the Jacobi loop. Measured on the ten throws: the
+    Gauss-Seidel loop never saturates; the compensated Jacobi loop saturates in 3 (66-88 samples,
+    the estimates drifting from sample ~41 on, e up to +0.39 m); the other 7 hit within 6 cm of
+    the Gauss-Seidel throw. Bounds: Gauss-Seidel never saturates, Jacobi saturates in 1 to 5."""
+    ctl, _ = paper_parameters(controller="paper")
+    runs = list(_ten_disturbed(fmus, ctl))
+    assert all(gs.hit and gs.saturated_samples == 0 for gs, _ in runs)
+    assert 1 <= sum(jac.saturated_samples > 0 for _, jac in runs) <= 5

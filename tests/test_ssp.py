@@ -2,7 +2,7 @@
 loop it describes run by three SSP importers: OSP libcosim (libcosimpy), Ecos (ecospy) and
 fmpy's SSP import. All three step the FMUs in parallel and exchange afterwards (Jacobi), so the
 torque arrives one sample late: the SSP's parameter set has output_delay = 1, with which the
-paper's controller hits; an SSP built with output_delay = 0 shows the failure it fixes, as in
+controller (the project's defaults, cosim.ssp.PRESET) hits; an SSP built with output_delay = 0 shows the failure it fixes, as in
 tests/test_closed_loop_fmus.py."""
 import zipfile
 
@@ -119,25 +119,25 @@ def test_libcosim_runs_the_ssp_and_hits_within_2_cm_of_the_gauss_seidel_throw(
         ssp, fmu_file, gauss_seidel):
     """libcosim 0.11.2 loads the SSP (default parameter set: the first bound set of each
     component, so output_delay = 1 reads back), steps it at the default experiment's 6 ms for
-    1.2 s. Measured: no saturated sample, hit, e = -0.0158 m against the Gauss-Seidel throw's
-    -0.0052 m. Bounds: no saturation, |e - e_GS| <= 2 cm."""
+    1.2 s. Measured: no saturated sample, hit, e = -0.0242 m against the Gauss-Seidel throw's
+    -0.0269 m. Bounds: no saturation, |e - e_GS| <= 1 cm."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp)
     assert r["time_ns"] == STEPS * 6_000_000
     assert r["probe"] == _probe_values(fmu_file) and r["belt"] == 400.0
     assert r["saturated"] == r["sat_count"] == 0
-    assert r["hit"] and abs(r["error"] - gauss_seidel.target_error) <= 0.02
+    assert r["hit"] and abs(r["error"] - gauss_seidel.target_error) <= 0.01
 
 
 def test_libcosim_without_the_compensation_shows_the_failure_it_fixes(ssp_uncompensated):
-    """The same SSP with output_delay = 0: the torque one sample late makes the paper's
-    controller unstable. Measured: 182 of 200 samples saturated, the object flies away; bounds:
-    at least 100 saturated, no hit."""
+    """The same SSP with output_delay = 0: the torque one sample late makes the controller
+    unstable. Measured: 119 of 200 samples saturated, the object crosses the target plane 1.27 m
+    above the mark; bounds: at least 100 saturated, no hit within 0.5 m of the mark."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp_uncompensated)
     assert r["probe"] == 0
     assert r["saturated"] == r["sat_count"] >= 100
-    assert not r["hit"] and r["status"] in (3, 4)
+    assert not r["hit"] or abs(r["error"]) > 0.5
 
 
 def _ecos():
@@ -155,8 +155,8 @@ def test_ecos_runs_the_ssp_with_the_named_parameter_set(ssp, ssp_uncompensated, 
                                                         gauss_seidel, compensated):
     """Ecos (ecospy 0.7.2) loads the SSP; the set is applied only when named at init
     (`init(parameter_set="paper")`; without it output_delay keeps the FMU's 0). Measured as in
-    libcosim: with the set, no saturation and e = -0.0158 m; with output_delay = 0, 182 of 200
-    saturated and no hit."""
+    libcosim: with the set, no saturation and e = -0.0242 m; with output_delay = 0, 119 of 200
+    saturated and the object 1.27 m above the mark."""
     ecospy = _ecos()
     sim = ecospy.EcosSimulation(ssp_path=str(ssp if compensated else ssp_uncompensated),
                                 step_size=0.006)
@@ -172,9 +172,11 @@ def test_ecos_runs_the_ssp_with_the_named_parameter_set(ssp, ssp_uncompensated, 
         assert sat == sim.get_integer(f"{CONTROLLER}::sat_count")
         if compensated:
             assert sat == 0 and sim.get_bool(f"{PLANT}::hit")
-            assert abs(sim.get_real(f"{PLANT}::target_error") - gauss_seidel.target_error) <= 0.02
+            assert abs(sim.get_real(f"{PLANT}::target_error") - gauss_seidel.target_error) <= 0.01
         else:
-            assert sat >= 100 and not sim.get_bool(f"{PLANT}::hit")
+            assert sat >= 100
+            assert (not sim.get_bool(f"{PLANT}::hit")
+                    or abs(sim.get_real(f"{PLANT}::target_error")) > 0.5)
     finally:
         sim.terminate()
         sim.free()
@@ -185,8 +187,8 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_ze
     """fmpy's simulate_ssp applies only a parameter set passed to it, by '<component>.<name>'
     (cosim.ssp.fmpy_parameter_set builds it from the SSP). Its connections start at 0: at the
     first step the controller sees zero encoders (the belt observer starts 4.4 mrad off, the
-    preload twist) and the plant gets 0 N m. That start excites the compensated loop: measured
-    117 saturated samples, a hit at e = +0.076 m. The run equals tests/two_fmus.py's Jacobi loop
+    preload twist) and the plant gets 0 N m. Measured: no saturated sample, a hit at
+    e = -0.0247 m (libcosim -0.0242 m). The run equals tests/two_fmus.py's Jacobi loop
     with zero_start (same saturation count, target error to 1e-12), so the difference to libcosim
     is that start, nothing else."""
     from fmpy.ssp.simulation import simulate_ssp
