@@ -160,6 +160,35 @@ def cmd_plan(args) -> int:
 
 
 # subcommand -> (add its arguments, run it, one-line help)
+# --- calibrate-belt ------------------------------------------------------------------------------
+def add_calibrate_belt(p):
+    from cosim.calibrate import DEFAULT_RANGE, MAX_POINTS, MAX_THROWS
+    _common(p)
+    p.add_argument("--throws", type=int, default=2,
+                   help=f"nominal throws whose encoder readings are fitted, 1 to {MAX_THROWS} (default 2)")
+    p.add_argument("--points", type=int, default=15,
+                   help=f"candidates on the geometric grid before the refinement, 5 to {MAX_POINTS} (default 15)")
+    p.add_argument("--range", type=float, nargs=2, default=DEFAULT_RANGE, metavar=("LOW", "HIGH"),
+                   help=f"stiffness range to scan [N m/rad] (default {DEFAULT_RANGE[0]:g} {DEFAULT_RANGE[1]:g})")
+    p.add_argument("--write-toml", type=Path, metavar="FILE",
+                   help="write the complete settings with [controller] belt_stiffness = the result")
+
+
+def cmd_calibrate_belt(args) -> int:
+    from cosim import api
+    from cosim.calibrate import calibrate_belt, write_calibrated
+    if args.write_toml is not None:
+        _writable_file(args.write_toml, "--write-toml")
+    fmu = api.controller_fmu(args.fmi)
+    scenario = api.scenario_of(args.config, fmu, seed=args.seed)
+    cal = calibrate_belt(scenario, throws=args.throws, points=args.points,
+                         stiffness_range=tuple(args.range), fmu=fmu)
+    print(cal.report())
+    if args.write_toml is not None:
+        print(f"settings: {write_calibrated(scenario, cal, args.write_toml, fmu=fmu)}")
+    return 0
+
+
 SUBCOMMANDS = {
     "build": (add_build, cmd_build, "build fmus/ThrowController.fmu (FMI 2), ThrowController3.fmu (FMI 3), "
               "the plant ThrowingArm.fmu and the system ThrowingRobot.ssp"),
@@ -169,6 +198,8 @@ SUBCOMMANDS = {
     "campaign": (add_campaign, cmd_campaign,
                  "many throws over a grid or Monte-Carlo samples of settings, on all cores or a Dask cluster"),
     "plan": (add_plan, cmd_plan, "trajectory design maps (Figs. 4-7) and the release point for a mark"),
+    "calibrate-belt": (add_calibrate_belt, cmd_calibrate_belt,
+                       "find the belt stiffness for the controller's belt observer from nominal throws"),
 }
 
 

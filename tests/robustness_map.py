@@ -19,11 +19,14 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
     python tests/robustness_map.py                   # the full grid (180 points x 3 controllers x 10 throws)
     python tests/robustness_map.py --quick           # 16 points, a first look
     python tests/robustness_map.py --belt-known      # the belt observer given each plant's belt
+    python tests/robustness_map.py --belt-calibrated # ... given the belt cosim calibrate-belt finds
     python tests/robustness_map.py --controller adapt_nu=4   # an FMU parameter at every point
 
 Without --belt-known the controllers keep the FMU's default belt model (belt_stiffness 400 N m/rad)
 at every belt: the belt observer then models the wrong belt (docs/design.md section 6.5). With it,
-each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt.
+each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt;
+with --belt-calibrated the same with the value cosim.calibrate.calibrate_belt finds for the paper
+robot with that belt (two nominal throws each, before the map runs).
 """
 from __future__ import annotations
 
@@ -109,15 +112,15 @@ def _toml_list(values) -> str:
 
 
 def campaign_toml(grid: Grid, gain: float, mark: str, controller: dict | None = None,
-                  belt: float | None = None) -> str:
+                  belt: float | None = None, belt_model: float | None = None) -> str:
     """One campaign file: the paper scenario with this gain factor and mark, the 3-key grid;
     `controller` adds FMU parameters (by name) for every point and controller. With `belt`, the
-    campaign is that one belt, known to the controller's belt observer (its belt_stiffness), and
-    the grid has the two other keys."""
+    campaign is that one belt, and the grid has the two other keys; the controller's belt
+    observer is given `belt_model` (its belt_stiffness; default: the belt itself)."""
     (x_e, y_e), (x_r, y_r) = MARKS[mark]["mark"], MARKS[mark]["release"]
     settings = dict(controller or {})
     if belt is not None:
-        settings["belt_stiffness"] = float(belt)
+        settings["belt_stiffness"] = float(belt if belt_model is None else belt_model)
     extra = [f"{k} = {_toml_value(v)}" for k, v in settings.items()]
     plant = [] if belt is None else ["[plant]", f"belt_stiffness_Nm_per_rad = {float(belt)!r}"]
     belts = [] if belt is not None else [
@@ -147,20 +150,27 @@ class PointResult:
 
 def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool = False,
             force: bool = False, progress: bool = True, controller: dict | None = None,
-            belt_known: bool = False) -> list[PointResult]:
-    """Runs the campaigns of the map: one per (gains, mark), or with belt_known one per
-    (gains, mark, belt) with the controller's belt_stiffness set to the plant's belt."""
+            belt_mode: str = "default", calibrations: dict | None = None) -> list[PointResult]:
+    """Runs the campaigns of the map: one per (gains, mark) with belt_mode "default" (the
+    observer's default belt model at every belt), or one per (gains, mark, belt) with the
+    controller's belt_stiffness set to the plant's belt ("known") or to `calibrations[belt]`
+    ("calibrated": see belt_calibrations)."""
     from cosim.api import run_campaign
     from cosim.results import read_parquet
+    if belt_mode not in BELT_MODES:
+        raise ValueError(f"belt_mode = {belt_mode!r}; allowed: {', '.join(BELT_MODES)}")
+    if belt_mode == "calibrated" and calibrations is None:
+        calibrations = belt_calibrations(grid)
     points: dict = {}
     for gain in grid.gain_factors:
         for mark in grid.marks:
-            for belt in (grid.belts_Nm_per_rad if belt_known else (None,)):
+            for belt in (grid.belts_Nm_per_rad if belt_mode != "default" else (None,)):
                 name = f"kd{gain:g}_{mark}" + ("" if belt is None else f"_belt{belt:g}")
                 folder = out / "campaigns" / name
                 folder.parent.mkdir(parents=True, exist_ok=True)
                 toml = out / "campaigns" / f"{name}.toml"
-                toml.write_text(campaign_toml(grid, gain, mark, controller, belt))
+                model = calibrations[belt] if belt_mode == "calibrated" else None
+                toml.write_text(campaign_toml(grid, gain, mark, controller, belt, model))
                 res = run_campaign(toml, out=folder, workers=workers, resume=resume, force=force,
                                    progress=progress)
                 sat = {}
@@ -212,19 +222,37 @@ def _m(s, key="mean_abs_m") -> str:
     return "-" if s is None or not math.isfinite(s.get(key, math.nan)) else f"{s[key]:.3f}"
 
 
-def belt_note(belt_known: bool) -> str:
-    return ("the belt observer given the plant's belt (belt_stiffness)" if belt_known else
-            "the belt observer at its default belt_stiffness, 400 N m/rad, at every belt")
+BELT_MODES = ("default", "known", "calibrated")
 
 
-def markdown(points: list[PointResult], grid: Grid, belt_known: bool = False) -> str:
+def belt_calibrations(grid: Grid) -> dict:
+    """belt -> the stiffness cosim.calibrate.calibrate_belt finds for the paper robot with that
+    belt (its nominal model and 10 g object, PD x1, the paper's mark): the calibration a user runs
+    once on the robot, then used at every point of that belt."""
+    from cosim.calibrate import calibrate_belt
+    return {belt: calibrate_belt({"plant": {"belt_stiffness_Nm_per_rad": float(belt)}}).stiffness
+            for belt in grid.belts_Nm_per_rad}
+
+
+def belt_note(belt_mode: str, calibrations: dict | None = None) -> str:
+    if belt_mode == "known":
+        return "the belt observer given the plant's belt (belt_stiffness)"
+    if belt_mode == "calibrated":
+        vals = ", ".join(f"{b:g} -> {k:.0f}" for b, k in sorted((calibrations or {}).items()))
+        return ("the belt observer given the belt stiffness calibrated with the robot "
+                f"(cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
+    return "the belt observer at its default belt_stiffness, 400 N m/rad, at every belt"
+
+
+def markdown(points: list[PointResult], grid: Grid, belt_mode: str = "default",
+             calibrations: dict | None = None) -> str:
     fails = [p for p in points if verdict(p)]
     pro = [p for p in points if "proposed" in p.by_controller]
     worst = max(pro, key=lambda p: p.by_controller["proposed"]["mean_abs_m"], default=None)
     worst_rel = max(pro, key=lambda p: p.by_controller["proposed"]["mean_abs_m"]
                     - p.by_controller.get("nominal", {"mean_abs_m": math.inf})["mean_abs_m"], default=None)
     lines = [f"# Robustness map: mean |e| over {grid.throws} throws per point (m)", "",
-             f"The FMU's defaults, {belt_note(belt_known)}.", "",
+             f"The FMU's defaults, {belt_note(belt_mode, calibrations)}.", "",
              f"{len(points)} points; the proposed controller misses the target (mean |e| <= {TARGET_M} m "
              f"and at most {MARGIN_M} m worse than the nominal compensator) at {len(fails)}.", ""]
     for title, p in (("worst proposed mean |e|", worst), ("worst against the nominal compensator", worst_rel)):
@@ -242,7 +270,8 @@ def markdown(points: list[PointResult], grid: Grid, belt_known: bool = False) ->
     return "\n".join(lines) + "\n"
 
 
-def heat_map(points: list[PointResult], grid: Grid, path: Path, belt_known: bool = False) -> None:
+def heat_map(points: list[PointResult], grid: Grid, path: Path, belt_mode: str = "default",
+             calibrations: dict | None = None) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -278,7 +307,7 @@ def heat_map(points: list[PointResult], grid: Grid, path: Path, belt_known: bool
                 ax.set_xlabel("object (g)", fontsize=7)
     fig.colorbar(image, ax=axes, shrink=0.6, label="proposed mean |e| (m); numbers in cm")
     fig.suptitle(f"Proposed controller, mean |e| over {grid.throws} throws (red frame: > {TARGET_M} m "
-                 f"or > nominal + {MARGIN_M} m); {belt_note(belt_known)}", fontsize=9)
+                 f"or > nominal + {MARGIN_M} m); {belt_note(belt_mode, calibrations)}", fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -294,21 +323,26 @@ def main(argv=None) -> int:
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--controller", type=parse_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="an FMU parameter for every point and controller (repeatable), e.g. adapt_nu=4")
-    ap.add_argument("--belt-known", action="store_true",
-                    help="the controller's belt observer is given the plant's belt (belt_stiffness) at every point")
+    belt = ap.add_mutually_exclusive_group()
+    belt.add_argument("--belt-known", action="store_true",
+                      help="the controller's belt observer is given the plant's belt (belt_stiffness) at every point")
+    belt.add_argument("--belt-calibrated", action="store_true",
+                      help="the observer is given the belt stiffness cosim calibrate-belt finds for each belt")
     args = ap.parse_args(argv)
+    belt_mode = "known" if args.belt_known else "calibrated" if args.belt_calibrated else "default"
     grid = QUICK if args.quick else Grid()
     if args.throws is not None:
         grid = Grid(**{**grid.__dict__, "throws": args.throws})
     out = Path(args.out)
     t0 = time.perf_counter()
+    calibrations = belt_calibrations(grid) if belt_mode == "calibrated" else None
     points = run_map(grid, out, workers=args.workers, resume=args.resume, force=args.force,
                      progress=not args.no_progress, controller=dict(args.controller),
-                     belt_known=args.belt_known)
+                     belt_mode=belt_mode, calibrations=calibrations)
     write_csv(points, out / "robustness.csv")
-    md = markdown(points, grid, args.belt_known)
+    md = markdown(points, grid, belt_mode, calibrations)
     (out / "robustness.md").write_text(md)
-    heat_map(points, grid, out / "robustness.png", args.belt_known)
+    heat_map(points, grid, out / "robustness.png", belt_mode, calibrations)
     print("\n".join(md.splitlines()[:8]))
     print(f"{grid.n_points} points in {time.perf_counter() - t0:.0f} s; table and heat map in {out}/")
     return 0
