@@ -117,6 +117,14 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
             return cache[k]
 
         grid = np.geomspace(lo_hi[0], lo_hi[1], points)
+        for end in (grid[-1], grid[0]):           # the FMU refuses a belt its observer cannot model
+            try:
+                rms(float(end))
+            except master.ControllerError as exc:
+                why = [m for m in str(exc).splitlines() if "belt_stiffness" in m or "rotor2" in m]
+                raise ValueError(f"calibrate_belt: stiffness_range = ({lo_hi[0]:g}, {lo_hi[1]:g}) N m/rad: "
+                                 f"the controller FMU refuses belt_stiffness = {end:.6g}"
+                                 + (f" ({why[0].strip()})" if why else "") + "; narrow the range") from None
         values = [rms(float(k)) for k in grid]
         best = min(v for v in values if math.isfinite(v))
         i = next((j for j in range(1, points - 1)

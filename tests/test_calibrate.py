@@ -101,3 +101,10 @@ def test_the_cli_writes_a_scenario_file_the_experiment_takes(tmp_path, capsys, f
     assert sc.plant.belt_stiffness_Nm_per_rad == 150.0
     assert main(["calibrate-belt", "--write-toml", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_a_range_beyond_what_the_observer_can_model_is_refused_naming_it(fmu_file):
+    """A stiffness of 1e6 N m/rad needs more than the observer's 32 substeps per sample: the
+    range is refused with the FMU's reason, before the scan."""
+    with pytest.raises(ValueError, match=r"stiffness_range = \(100, 1e\+06\).*refuses belt_stiffness = 1e\+06.*32 RK4 substeps"):
+        calibrate_belt(None, stiffness_range=(100.0, 1e6), fmu=fmu_file)
