@@ -1,0 +1,38 @@
+"""tests/robustness_map.py, the robustness map's runner, on a grid of one point: the campaign files
+it writes say what each belt mode gives the controller's observer, and a calibrated map runs end
+to end (the full map is run on purpose: python tests/robustness_map.py)."""
+import pytest
+
+import robustness_map as rm
+from cosim.campaign import load_campaign
+
+
+def test_campaign_files_give_the_observer_the_belt_the_mode_says(tmp_path, fmu_file):
+    grid = rm.Grid(belts_Nm_per_rad=(200.0,), object_masses_kg=(0.01,), model_scales=(1.0,),
+                   gain_factors=(1.0,), marks=("paper",), throws=2)
+    for belt, model, want in ((None, None, None), (200.0, None, 200.0), (200.0, 210.5, 210.5)):
+        path = tmp_path / f"c_{belt}_{model}.toml"
+        path.write_text(rm.campaign_toml(grid, 1.0, "paper", None, belt, model))
+        spec, base, per_point = load_campaign(path, fmu_file)[:3]
+        assert base.controller.get("belt_stiffness") == want
+        if belt is not None:
+            assert base.plant.belt_stiffness_Nm_per_rad == belt
+    with pytest.raises(ValueError, match="belt_mode = 'guess'"):
+        rm.run_map(grid, tmp_path / "x", belt_mode="guess")
+
+
+def test_a_calibrated_map_of_one_point_runs_and_says_which_belt_the_observer_had(tmp_path):
+    grid = rm.Grid(belts_Nm_per_rad=(200.0,), object_masses_kg=(0.01,), model_scales=(1.0,),
+                   gain_factors=(1.0,), marks=("paper",), throws=2, controllers=("nominal", "proposed"))
+    calibrations = rm.belt_calibrations(grid)
+    assert abs(calibrations[200.0] / 200.0 - 1.0) <= 0.1
+    points = rm.run_map(grid, tmp_path, workers=1, progress=False, belt_mode="calibrated",
+                        calibrations=calibrations)
+    assert len(points) == 1 and set(points[0].by_controller) == {"nominal", "proposed"}
+    pro = points[0].by_controller["proposed"]
+    assert pro["throws"] == 2 and pro["refused"] == 0
+    assert pro["mean_abs_m"] < points[0].by_controller["nominal"]["mean_abs_m"]
+    md = rm.markdown(points, grid, "calibrated", calibrations)
+    assert f"200 -> {calibrations[200.0]:.0f}" in md
+    toml = (tmp_path / "campaigns" / "kd1_paper_belt200.toml").read_text()
+    assert f"belt_stiffness = {calibrations[200.0]!r}" in toml
