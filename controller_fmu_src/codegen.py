@@ -246,28 +246,27 @@ def _units(rows, units: dict) -> list[str]:
     return lines
 
 
-def _var2(index: int, vr: int, r) -> str:
-    head = (f'    <!-- {index} --><ScalarVariable name="{r.name}" valueReference="{vr}" '
-            f'causality="{r.causality}" variability="{r.variability}" description="{attr(r.description)}">')
-    a = []
-    if r.unit:
-        a.append(f'unit="{attr(r.unit)}"')
+def _value_attributes(r) -> list[str]:
+    """unit, start, min, max of a row, those it has, as XML attributes (both descriptions)."""
+    a = [f'unit="{attr(r.unit)}"'] if r.unit else []
     for key in ("start", "min", "max"):
         value = getattr(r, key)
         if value is not None:
             a.append(f'{key}="{fmt(r, value)}"')
+    return a
+
+
+def _var2(index: int, vr: int, r) -> str:
+    head = (f'    <!-- {index} --><ScalarVariable name="{r.name}" valueReference="{vr}" '
+            f'causality="{r.causality}" variability="{r.variability}" description="{attr(r.description)}">')
+    a = _value_attributes(r)
     return f"{head}\n      <{r.type}{' ' if a else ''}{' '.join(a)}/>\n    </ScalarVariable>"
 
 
 def _var3(vr: int, r) -> str:
     a = [f'name="{r.name}"', f'valueReference="{vr}"', f'causality="{r.causality}"',
-         f'variability="{r.variability}"', f'description="{attr(r.description)}"']
-    if r.unit:
-        a.append(f'unit="{attr(r.unit)}"')
-    for key in ("start", "min", "max"):
-        value = getattr(r, key)
-        if value is not None:
-            a.append(f'{key}="{fmt(r, value)}"')
+         f'variability="{r.variability}"', f'description="{attr(r.description)}"',
+         *_value_attributes(r)]
     return f"    <{FMI3_TYPE[r.type]} {' '.join(a)}/>"
 
 

@@ -62,14 +62,6 @@ class BeltCalibration:
         return "\n".join(lines)
 
 
-def _check(name, value, lo, hi, integer=False) -> str | None:
-    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok or not (lo <= value <= hi) or (not integer and not math.isfinite(value)):
-        kind = "an integer" if integer else "a number"
-        return f"{name} = {value!r} must be {kind} in [{lo:g}, {hi:g}]"
-    return None
-
-
 def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
                    stiffness_range: tuple = DEFAULT_RANGE, fmu: str | Path | None = None,
                    fmi_version: int = 2) -> BeltCalibration:
@@ -78,14 +70,15 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
     for the paper robot). ValueError naming the argument for settings out of range, and when the
     scan finds no minimum inside the range (the rms still falling at an end)."""
     from cosim import api, master, runner
+    from cosim.scenario import check_number
     lo_hi = tuple(stiffness_range) if isinstance(stiffness_range, (tuple, list)) else (stiffness_range,)
-    errors = [e for e in (_check("throws", throws, 1, MAX_THROWS, True),
-                          _check("points", points, 5, MAX_POINTS, True)) if e]
+    errors = [e for e in (check_number("throws", throws, 1, MAX_THROWS, integer=True),
+                          check_number("points", points, 5, MAX_POINTS, integer=True)) if e]
     if len(lo_hi) != 2:
         errors.append(f"stiffness_range = {stiffness_range!r} must be two numbers (low, high)")
     else:
-        errors += [e for e in (_check("stiffness_range low [N m/rad]", lo_hi[0], 1.0, 1e6),
-                               _check("stiffness_range high [N m/rad]", lo_hi[1], 1.0, 1e6)) if e]
+        errors += [e for e in (check_number("stiffness_range low [N m/rad]", lo_hi[0], 1.0, 1e6),
+                               check_number("stiffness_range high [N m/rad]", lo_hi[1], 1.0, 1e6)) if e]
         if not any(e.startswith("stiffness_range") for e in errors) and not lo_hi[1] >= 2.0 * lo_hi[0]:
             errors.append(f"stiffness_range = {tuple(lo_hi)!r}: high must be at least twice low")
     if errors:

@@ -64,13 +64,16 @@ def median_ms(fn, runs):
     return 1e3 * statistics.median(ts), 1e3 * min(ts), 1e3 * statistics.median(cs)
 
 
+def pd_setup():
+    """The paper robot's plant, the demo reference, its rigid parameters and release sample."""
+    cfg = PlantConfig()
+    ref = Reference(cfg, DemoThrow())
+    return ArmPlant(cfg), ref, rigid_parameters(cfg), round(ref.t_r / cfg.sample_period_s)
+
+
 def one_throw_figure(runs):
     """Child process of the fast-module comparison: CPU median of the PD throw, and its result."""
-    cfg = PlantConfig()
-    plant = ArmPlant(cfg)
-    ref = Reference(cfg, DemoThrow())
-    p = rigid_parameters(cfg)
-    k_r = round(ref.t_r / cfg.sample_period_s)
+    plant, ref, p, k_r = pd_setup()
     r = pd_only_throw(plant, ref, p, k_r)
     cpu = median_ms(lambda: pd_only_throw(plant, ref, p, k_r), runs)[2]
     print(json.dumps({"module": EXUDYN_MODULE, "cpu_ms": cpu, "y_hit": r.y_hit}))
@@ -106,11 +109,7 @@ def main():
     a = ap.parse_args()
     if a.child:
         return one_throw_figure(a.runs)
-    cfg = PlantConfig()
-    plant = ArmPlant(cfg)
-    ref = Reference(cfg, DemoThrow())
-    p = rigid_parameters(cfg)
-    k_r = round(ref.t_r / cfg.sample_period_s)
+    plant, ref, p, k_r = pd_setup()
     r = pd_only_throw(plant, ref, p, k_r)
     print(f"PD throw: {r.status}, target error {r.target_error:+.4f} m" if r.hit else r)
     print(f"numerics: {plant.numerics.describe()}")

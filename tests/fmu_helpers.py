@@ -190,6 +190,15 @@ def rigid_arm_rhs(x, tau, a=TRUE_PHI):
     return np.array([w1, w2, *np.linalg.solve(M, rhs)])
 
 
+def rigid_arm_rk4(x, tau, h, a=TRUE_PHI):
+    """One RK4 step of h of the rigid arm (rigid_arm_rhs) with the torque tau held."""
+    k1 = rigid_arm_rhs(x, tau, a)
+    k2 = rigid_arm_rhs(x + h / 2 * k1, tau, a)
+    k3 = rigid_arm_rhs(x + h / 2 * k2, tau, a)
+    k4 = rigid_arm_rhs(x + h * k3, tau, a)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 OUT_NAMES = ("tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "e_y_pred", "t_R", "t_release") + ESTIMATES
 
 
@@ -212,11 +221,7 @@ def closed_loop(fmu_file, params: dict, *, n_samples: int, a=TRUE_PHI, substeps:
             rec["x"].append(x.copy())
             tau = np.array(vals[:2])
             for _ in range(substeps):
-                k1 = rigid_arm_rhs(x, tau, a)
-                k2 = rigid_arm_rhs(x + h / 2 * k1, tau, a)
-                k3 = rigid_arm_rhs(x + h / 2 * k2, tau, a)
-                k4 = rigid_arm_rhs(x + h * k3, tau, a)
-                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                x = rigid_arm_rk4(x, tau, h, a)
         out = {n: np.array(v) for n, v in rec.items()}
         out["k_r"] = c.get("k_r_plan")
         out["Ts"] = Ts

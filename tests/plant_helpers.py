@@ -85,6 +85,16 @@ class Reference:
         return q, qd, qdd
 
 
+def demo_torque(p, ref, demo: DemoThrow, t: float, m) -> np.ndarray:
+    """The demo controller's torque at t from the sensors m: Eq. 1 on the reference (the plant's
+    true rigid parameters p) plus PD on the motor encoders."""
+    q, qd, qdd = ref(t)
+    tau = rigid_model_torque(p, q, qd, qdd)
+    tau[0] += demo.kp[0] * (q[0] - m[0]) + demo.kd[0] * (qd[0] - m[2])
+    tau[1] += demo.kp[1] * (q[1] - m[1]) + demo.kd[1] * (qd[1] - m[3])
+    return tau
+
+
 def pd_throw(plant: ArmPlant, t_end: float = 0.8, demo: DemoThrow | None = None,
              release: bool = True, record: bool = False):
     """Reset the plant, run the demo throw to t_end in sample_period_s chunks and return
@@ -98,15 +108,8 @@ def pd_throw(plant: ArmPlant, t_end: float = 0.8, demo: DemoThrow | None = None,
     n = round(t_end / Ts)
     plant.reset()
     trace = []
-    kp0, kp1 = d.kp
-    kd0, kd1 = d.kd
     for k in range(n):
-        t = k * Ts
-        m = plant.sensors()
-        q, qd, qdd = ref(t)
-        tau = rigid_model_torque(p, q, qd, qdd)
-        tau[0] += kp0 * (q[0] - m[0]) + kd0 * (qd[0] - m[2])
-        tau[1] += kp1 * (q[1] - m[1]) + kd1 * (qd[1] - m[3])
+        tau = demo_torque(p, ref, d, k * Ts, plant.sensors())
         plant.step((tau[0], tau[1]), release=release and k == k_r)
         if record:
             trace.append(plant.state())

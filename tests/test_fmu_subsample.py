@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from fmu_helpers import ESTIMATES, TRUE_PHI, Controller, closed_loop, rigid_arm_rhs, scenario_on_grid
+from fmu_helpers import ESTIMATES, TRUE_PHI, Controller, closed_loop, scenario_on_grid
+from fmu_helpers import rigid_arm_rk4 as rk4
 from test_fmu_release import predict
 
 PAPER = {"release_subsample": 0, "release_latency": 0.0, "link_state_source": 0}
@@ -21,14 +22,6 @@ G, XE, YE = 9.81, -2.0, 0.5
 @pytest.fixture(scope="module")
 def t_c_grid(fmu_file):
     return scenario_on_grid(fmu_file, k=51)
-
-
-def rk4(x, tau, h, a=TRUE_PHI):
-    k1 = rigid_arm_rhs(x, tau, a)
-    k2 = rigid_arm_rhs(x + h / 2 * k1, tau, a)
-    k3 = rigid_arm_rhs(x + h / 2 * k2, tau, a)
-    k4 = rigid_arm_rhs(x + h * k3, tau, a)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def hit_error(x):

@@ -10,8 +10,7 @@ import math
 import numpy as np
 
 from plant import ArmPlant, PlantConfig, rigid_parameters
-from plant.config import rigid_model_torque
-from plant_helpers import DemoThrow, Reference, rigid_accel
+from plant_helpers import DemoThrow, Reference, demo_torque, rigid_accel
 
 
 
@@ -29,12 +28,7 @@ def test_encoder2_minus_link2_is_transmitted_torque_over_k_during_acceleration()
     ref = Reference(cfg, d)
     meas, pred = [], []
     for k in range(26):
-        t = k * cfg.sample_period_s
-        m = plant.sensors()
-        q, qd, qdd = ref(t)
-        tau = rigid_model_torque(p, q, qd, qdd)
-        tau[0] += d.kp[0] * (q[0] - m[0]) + d.kd[0] * (qd[0] - m[2])
-        tau[1] += d.kp[1] * (q[1] - m[1]) + d.kd[1] * (qd[1] - m[3])
+        tau = demo_torque(p, ref, d, k * cfg.sample_period_s, plant.sensors())
         plant.step(tau)
         st, ms = plant.state(), plant.sensors()
         assert ms[0] == st.theta1 and ms[1] == st.rotor2_angle

@@ -17,9 +17,9 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from plant import ArmPlant, PlantConfig, rigid_model_torque, rigid_parameters
+from plant import ArmPlant, PlantConfig, rigid_parameters
 from plant.fmu import build_plant_fmu
-from plant_helpers import DemoThrow, Reference
+from plant_helpers import DemoThrow, Reference, demo_torque
 
 SENSORS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 STATES = ("theta1", "theta2", "omega1", "omega2", "object_x", "object_y", "object_xdot",
@@ -132,11 +132,7 @@ def recorded_torques(cfg, delay):
     k_r = round(ref.t_r / Ts)
     rows = []
     for k in range(134):
-        m = plant.sensors()
-        q, qd, qdd = ref(k * Ts)
-        tau = rigid_model_torque(p, q, qd, qdd)
-        tau[0] += d.kp[0] * (q[0] - m[0]) + d.kd[0] * (qd[0] - m[2])
-        tau[1] += d.kp[1] * (q[1] - m[1]) + d.kd[1] * (qd[1] - m[3])
+        tau = demo_torque(p, ref, d, k * Ts, plant.sensors())
         plant.step((tau[0], tau[1]), release=k == k_r, release_delay=delay if k == k_r else 0.0)
         s, r = plant.state(), plant.flight_result()
         rows.append(dict(tau=(tau[0], tau[1]), release=k == k_r,
@@ -160,7 +156,7 @@ def test_fmu_stepped_by_fmpy_equals_armplant_under_the_same_torques(plant_fmu, u
     arm.start({"shoulder_coulomb_Nm": 0.12, "elbow_viscous_Nms_per_rad": 0.055,
                "release_latency_s": 0.0023, "encoder_counts_per_rev": 2**17,
                "encoder_noise_rad": 1e-5, "encoder_noise_seed": 42})
-    t, Ts, worst = 0.0, cfg.sample_period_s, 0.0
+    Ts, worst = cfg.sample_period_s, 0.0
     for k, row in enumerate(rows):
         arm.set({"tau1": row["tau"][0], "tau2": row["tau"][1], "release": row["release"],
                  "release_delay": row["delay"]})

@@ -112,8 +112,7 @@ def test_previous_drive_reading_from_the_end_state_is_within_a_fiftieth_of_a_cou
     theta_m(t - w) = theta_m(t) - w omega_m. Bound: 1e-6 rad, 2 % of the 48 urad count of the
     disturbance model's encoders (measured 7e-8 rad for motor 1, 3.7e-7 rad for motor 2)."""
     from plant import rigid_parameters
-    from plant.config import rigid_model_torque
-    from plant_helpers import DemoThrow, Reference
+    from plant_helpers import DemoThrow, Reference, demo_torque
     cfg = PlantConfig(internal_step_s=0.0005, encoder_counts_per_rev=2**46)
     fine = ArmPlant(cfg)
     grid = ArmPlant(PlantConfig(internal_step_s=0.0005))
@@ -122,11 +121,7 @@ def test_previous_drive_reading_from_the_end_state_is_within_a_fiftieth_of_a_cou
     w = cfg.encoder_rate_window_s
     worst = np.zeros(2)
     for k in range(134):
-        m = grid.sensors()
-        q, qd, qdd = ref(k * cfg.sample_period_s)
-        tau = rigid_model_torque(p, q, qd, qdd)
-        tau[0] += d.kp[0] * (q[0] - m[0]) + d.kd[0] * (qd[0] - m[2])
-        tau[1] += d.kp[1] * (q[1] - m[1]) + d.kd[1] * (qd[1] - m[3])
+        tau = demo_torque(p, ref, d, k * cfg.sample_period_s, grid.sensors())
         release = k == round(ref.t_r / cfg.sample_period_s)
         fine.step(tau, release=release)
         grid.step(tau, release=release, h=cfg.sample_period_s - w)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from plant import ArmPlant, PlantConfig, rigid_model_torque, rigid_parameters
-from plant_helpers import DemoThrow, Reference, pd_throw
+from plant import ArmPlant, PlantConfig, rigid_parameters
+from plant_helpers import DemoThrow, Reference, demo_torque, pd_throw
 
 
 def throw_with_delay(cfg, delay, record=False):
@@ -21,11 +21,7 @@ def throw_with_delay(cfg, delay, record=False):
     k_r = round(ref.t_r / Ts)
     trace = []
     for k in range(134):
-        m = plant.sensors()
-        q, qd, qdd = ref(k * Ts)
-        tau = rigid_model_torque(p, q, qd, qdd)
-        tau[0] += d.kp[0] * (q[0] - m[0]) + d.kd[0] * (qd[0] - m[2])
-        tau[1] += d.kp[1] * (q[1] - m[1]) + d.kd[1] * (qd[1] - m[3])
+        tau = demo_torque(p, ref, d, k * Ts, plant.sensors())
         plant.step((tau[0], tau[1]), release=k == k_r, release_delay=delay if k == k_r else 0.0)
         if record:
             trace.append(plant.state())
