@@ -38,6 +38,7 @@ void adapt_setup_config(const ModelData *d, AdaptConfig *a) {
     a->s_alpha = lowpass_coefficient(d->adapt_s_filter, d->Ts);
     a->leakage = d->adapt_leakage;
     a->rate_alpha = lowpass_coefficient(d->release_rate_filter, d->Ts);
+    a->rate_blend = d->adapt_rate_blend;
 }
 
 /* The nominal estimates can anchor the bounds: else 1 and the message naming the parameter. */
@@ -162,8 +163,15 @@ static int finite_problem(const char *name, double value, char *msg, size_t len)
 static int run_problem(const ModelData *d, char *msg, size_t len) {
     for (int j = 0; j < 2; j++) {
         if (finite_problem("adapt_state.s_f", d->adapt_state.s_f[j], msg, len) ||
-            finite_problem("adapt_state.omega_f", d->adapt_state.omega_f[j], msg, len))
+            finite_problem("adapt_state.omega_f", d->adapt_state.omega_f[j], msg, len) ||
+            finite_problem("adapt_state.omega_prev", d->adapt_state.omega_prev[j], msg, len))
             return 1;
+    }
+    if ((d->adapt_state.have_prev != 0 && d->adapt_state.have_prev != 1) ||
+        (d->adapt_state.rates_settled != 0 && d->adapt_state.rates_settled != 1)) {
+        snprintf(msg, len, "field adapt_state.have_prev = %d or adapt_state.rates_settled = %d is "
+                 "not 0 or 1", d->adapt_state.have_prev, d->adapt_state.rates_settled);
+        return 1;
     }
     if (d->adapt_skipped < 0 || (long long)d->adapt_skipped > d->n) {
         snprintf(msg, len, "field adapt_skipped = %d is out of [0, n = %lld]", d->adapt_skipped,

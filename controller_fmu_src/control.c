@@ -128,6 +128,7 @@ void adapt_config_off(AdaptConfig *a) {
     a->s_alpha = 1.0;
     a->leakage = 0.0;
     a->rate_alpha = 1.0;
+    a->rate_blend = 0.0;
 }
 
 static int same_matrix(const double a[2][N_PHI], const double b[2][N_PHI]) {
@@ -145,6 +146,7 @@ int adapt_config_equal(const AdaptConfig *a, const AdaptConfig *b) {
     same = same && a->m_margin == b->m_margin && a->skip_saturated == b->skip_saturated;
     same = same && a->nu == b->nu && a->dead_zone == b->dead_zone && a->s_alpha == b->s_alpha;
     same = same && a->leakage == b->leakage && a->rate_alpha == b->rate_alpha;
+    same = same && a->rate_blend == b->rate_blend;
     same = same && same_matrix(a->lo, b->lo) && same_matrix(a->hi, b->hi);
     return same && same_matrix(a->phi_nom, b->phi_nom);
 }
@@ -311,15 +313,33 @@ static void robust_regressors(const AdaptConfig *a, const ControlGains *g,
     regressors(q, q_dot, qr_ddot, zeta);
 }
 
+/* The rates the robust law uses: (1 - b) q_dot + b q_dot(k-1); q_dot itself, bit for bit, for
+   b = 0 and in the first sample of the throw. A blend that is not finite (absurd inputs) falls
+   back to q_dot, whose own non-finiteness the law handles. */
+static void blend_rates(const AdaptConfig *a, AdaptState *st, const double q_dot[2], double w[2]) {
+    int same = st->have_prev;
+    for (int j = 0; j < 2; j++) {
+        const double b = a->rate_blend;
+        const double mixed = (1.0 - b) * q_dot[j] + b * st->omega_prev[j];
+        w[j] = (b > 0.0 && st->have_prev && isfinite(mixed)) ? mixed : q_dot[j];
+        same = same && st->omega_prev[j] == q_dot[j];
+        st->omega_prev[j] = isfinite(q_dot[j]) ? q_dot[j] : st->omega_prev[j];
+    }
+    st->have_prev = 1;
+    st->rates_settled = same;
+}
+
 void control_adaptive_robust(const ControlGains *g, const AdaptConfig *a, AdaptState *st,
                              const double qd[2], const double qd_dot[2], const double qd_ddot[2],
                              const double q[2], const double q_dot[2], double phi[2][N_PHI],
                              int estimate, ControlOutput *out) {
     double zeta[2][N_PHI];
     double next[2][N_PHI];
-    errors(g, qd, qd_dot, q, q_dot, out);
+    double w[2];
+    blend_rates(a, st, q_dot, w);
+    errors(g, qd, qd_dot, q, w, out);
     filter_s(g, a, st, out);
-    robust_regressors(a, g, out, qd, qd_dot, qd_ddot, q, q_dot, zeta);
+    robust_regressors(a, g, out, qd, qd_dot, qd_ddot, q, w, zeta);
     out->update_rejected = 0;
     out->update_skipped = 0;
     out->projected = 0;

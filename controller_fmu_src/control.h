@@ -38,12 +38,17 @@ typedef struct {
     double leakage;            /* per sample: phi -= leakage (phi - phi_nom); [0, 1) */
     double phi_nom[2][N_PHI];  /* the nominal estimates: target of the leakage */
     double rate_alpha;         /* low-pass of the measured rates for the predictor; 1 = off */
+    double rate_blend;         /* feedback rates (1 - b) w_k + b w_k-1; [0, 0.5], 0 = off */
 } AdaptConfig;
 
 /* State of the robust law kept from sample to sample (zero at the start of a throw). */
 typedef struct {
     double s_f[2];             /* low-passed s for the update (equals s when s_alpha = 1) */
     double omega_f[2];         /* low-passed measured rates for the predictor */
+    double omega_prev[2];      /* the rates the law was given in the previous sample */
+    int have_prev;             /* 0 before the first sample of the throw */
+    int rates_settled;         /* 1: this sample's rates equal the previous ones (so the next
+                                  sample with the same rates sees the same blend) */
 } AdaptState;
 
 double sgn(double x); /* sgn(0) = 0 */
@@ -95,7 +100,9 @@ int adapt_admissible(const AdaptConfig *a, const double phi[2][N_PHI]);
    section 3): regressor on the reference or the measurement, a low-passed s with a dead zone as
    the update's error, a normalised step, leakage, projection; the update is discarded when the
    torque saturates (out->update_skipped) or an estimate would become non-finite
-   (out->update_rejected). st carries the filter of s from sample to sample. */
+   (out->update_rejected). The law sees the rates (1 - b) q_dot + b q_dot(k-1), b =
+   a->rate_blend (q_dot itself in the first sample and for b = 0). st carries the filter of s and
+   the previous rates from sample to sample. */
 void control_adaptive_robust(const ControlGains *gains, const AdaptConfig *a, AdaptState *st,
                              const double qd[2], const double qd_dot[2], const double qd_ddot[2],
                              const double q[2], const double q_dot[2], double phi[2][N_PHI],

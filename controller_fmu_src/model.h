@@ -34,6 +34,7 @@ typedef struct {
     int adapt_robust, adapt_regressor, adapt_projection, adapt_skip_saturated, adapt_init_fallback;
     double adapt_bound_lo, adapt_bound_hi, adapt_M_margin, adapt_nu, adapt_dead_zone;
     double adapt_s_filter, adapt_leakage, release_rate_filter;
+    double adapt_rate_blend;      /* weight of omega_k-1 in the robust law's feedback rates */
     double phi_nom_param[2][N_PHI];   /* 0 entries: the initial estimate phi0 */
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
     double q_m[2], omega_m[2];

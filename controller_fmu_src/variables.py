@@ -303,6 +303,12 @@ ROWS: list[Var] = [
     out("obs_innovation", R, "1", "obs_innovation", "RMS of the belt observer's innovations over about "
         "the last 10 samples, in units of the standard deviation its design predicts (0 without the "
         "observer; frozen at the release or when it stops); smallest with the right belt_stiffness"),
+    # the robust law's feedback on a belt whose mode is near half the sample rate (docs/design.md 7.2)
+    par("adapt_rate_blend", R, "1", 0.25, "adapt_rate_blend", "Weight b of the previous sample's "
+        "measured rates in the rates the robust law's feedback uses: (1 - b) omega_k + b omega_k-1, a "
+        "two-tap filter with gain 1 at rest, 1 - 2 b at half the sample rate and a delay of b Ts; "
+        "it stops the sample-to-sample torque chatter of high PD gains on a stiff belt (with "
+        "adapt_robust, mode >= 1); 0 = this sample's rates (the paper's)", min=0.0, max=0.5),
 ]
 
 

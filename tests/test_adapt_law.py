@@ -42,11 +42,12 @@ class AdaptConfig(ctypes.Structure):
     _fields_ = [("desired_regressor", ctypes.c_int), ("projection", ctypes.c_int), ("lo", Mat), ("hi", Mat),
                 ("m_margin", ctypes.c_double), ("skip_saturated", ctypes.c_int), ("nu", ctypes.c_double),
                 ("dead_zone", ctypes.c_double), ("s_alpha", ctypes.c_double), ("leakage", ctypes.c_double),
-                ("phi_nom", Mat), ("rate_alpha", ctypes.c_double)]
+                ("phi_nom", Mat), ("rate_alpha", ctypes.c_double), ("rate_blend", ctypes.c_double)]
 
 
 class AdaptState(ctypes.Structure):
-    _fields_ = [("s_f", Vec2), ("omega_f", Vec2)]
+    _fields_ = [("s_f", Vec2), ("omega_f", Vec2), ("omega_prev", Vec2), ("have_prev", ctypes.c_int),
+                ("rates_settled", ctypes.c_int)]
 
 
 STRUCTS = {"ControlGains": ControlGains, "ControlOutput": ControlOutput, "AdaptConfig": AdaptConfig,
@@ -424,3 +425,44 @@ def test_nominal_estimates_default_to_the_initial_ones_and_are_checked(lib):
     not_pd = NOMINAL.copy()
     not_pd[:, 0] = 0.075                   # M12^2 = 0.0056 > M11 M22 = 0.0054
     assert lib.adapt_check_nominal(ctypes.byref(mat(not_pd))) == 2 * N_PHI
+
+
+@pytest.mark.parametrize("b", [0.0, 0.25, 0.5])
+def test_rate_blend_is_the_law_on_blended_rates(lib, b):
+    """rate_blend = b: every sample of control_adaptive_robust equals, to the last bit, the same law
+    with rate_blend = 0 given the rates (1 - b) q_dot(k) + b q_dot(k-1) (q_dot(0) in the first
+    sample); and its e_dot is qd_dot minus those rates. b = 0 feeds the measured rates through."""
+    g = gains(tau_max=(15.0, 6.0))
+    a_blend, a_plain = config_bounded(lib), config_bounded(lib)
+    a_blend.rate_blend = b
+    st_blend, st_plain = AdaptState(), AdaptState()
+    qd, qd_dot, qd_ddot, q, q_dot = trace(4)
+    mixed = q_dot.copy()
+    mixed[1:] = (1.0 - b) * q_dot[1:] + b * q_dot[:-1]
+    if b == 0.0:
+        mixed = q_dot
+    phi_a, phi_b = mat(NOMINAL), mat(NOMINAL)
+    for k in range(len(qd)):
+        oa = step_robust(lib, g, a_blend, st_blend, k, (qd, qd_dot, qd_ddot, q, q_dot), phi_a)
+        ob = step_robust(lib, g, a_plain, st_plain, k, (qd, qd_dot, qd_ddot, q, mixed), phi_b)
+        assert bytes(oa) == bytes(ob), k
+        assert arr(phi_a).tobytes() == arr(phi_b).tobytes(), k
+        assert list(oa.e_dot) == [qd_dot[k][j] - mixed[k][j] for j in range(2)], k
+    assert not np.array_equal(arr(phi_a), NOMINAL)
+    if b:
+        assert not np.array_equal(mixed, q_dot)
+
+
+def test_rate_blend_keeps_its_state_finite_on_absurd_rates(lib):
+    """A non-finite measured rate is not remembered: the next sample blends with the last finite one."""
+    g = gains()
+    a = config_bounded(lib)
+    a.rate_blend = 0.25
+    st = AdaptState()
+    qd, qd_dot, qd_ddot, q, q_dot = trace(5, n=3)
+    q_dot[1] = [np.nan, np.inf]
+    phi = mat(NOMINAL)
+    for k in range(3):
+        step_robust(lib, g, a, st, k, (qd, qd_dot, qd_ddot, q, q_dot), phi)
+        assert np.isfinite(list(st.omega_prev)).all(), k
+    assert list(st.omega_prev) == list(q_dot[2])

@@ -71,3 +71,48 @@ def test_nominal_feedback_is_stable_where_the_paper_law_is_not(k):
     projection alone cannot stop the runaway."""
     assert spectral_radius(k, 1.0, LAMBDA2) < 0.96
     assert paper_loop(k, 1.0, 4 * 0.0408) > 1.0
+
+
+def blended_radius(k: float, kd: float, kp: float, b: float) -> float:
+    """spectral_radius with the rate of the feedback blended over two samples, as adapt_rate_blend
+    does: tau = -kp th_m - kd ((1 - b) w_m(k) + b w_m(k-1)); state [th_m, w_m, th_L, w_L, w_m(k-1)]."""
+    d = BELT_D
+    A = np.array([[0, 1, 0, 0], [-k / J_R, -d / J_R, k / J_R, d / J_R],
+                  [0, 0, 0, 1], [k / J_L, d / J_L, -k / J_L, -d / J_L]])
+    B = np.array([0.0, 1.0 / J_R, 0.0, 0.0])
+    M = np.zeros((5, 5))
+    M[:4, :4], M[:4, 4] = A, B
+    E = expm(M * TS)
+    Ad, Bd = E[:4, :4], E[:4, 4]
+    Z = np.zeros((5, 5))
+    Z[:4, :4] = Ad - np.outer(Bd, [kp, kd * (1.0 - b), 0.0, 0.0])
+    Z[:4, 4] = -Bd * kd * b
+    Z[4, 1] = 1.0
+    return float(np.max(np.abs(np.linalg.eigvals(Z))))
+
+
+def test_blend_zero_is_the_plain_loop():
+    for k in (80.0, 1000.0, 2500.0):
+        assert abs(blended_radius(k, 2.0, 40.0, 0.0) - spectral_radius(k, 2.0, 40.0)) < 1e-12
+
+
+@pytest.mark.parametrize("k", [1500.0, 2500.0])
+def test_doubled_gains_on_a_stiff_belt_chatter_and_the_blend_stops_it(k):
+    """KD2 = 2 (PD x2) on a belt whose mode is near or above half the sample rate: the sampled
+    motor-2 loop of the nominal feedback is unstable (spectral radius 1.31 at 1500 N m/rad, 1.011 at
+    2500: the torque chatters from sample to sample into the limits), with adapt_rate_blend = 0.25
+    it is stable (0.979, 0.974)."""
+    assert spectral_radius(k, 2.0, 2.0 * LAMBDA2) > 1.0
+    assert blended_radius(k, 2.0, 2.0 * LAMBDA2, 0.25) < 0.98
+
+
+@pytest.mark.parametrize("kd2", [1.0, 2.0])
+@pytest.mark.parametrize("k", [80.0, 200.0, 400.0, 1000.0, 1500.0, 2500.0])
+def test_blend_quarter_is_stable_on_every_belt_of_the_map_and_half_is_not(k, kd2):
+    """b = 0.25, the default, is stable on every belt of the robustness map with KD2 = 1 and 2
+    (largest spectral radius 0.979); b = 0.5 (a zero exactly at half the sample rate, 3 ms of delay)
+    is unstable at 1000 N m/rad with KD2 = 2 (1.098): the delay costs the phase margin of the belt
+    mode below half the sample rate, which is why the default is the smaller weight."""
+    assert blended_radius(k, kd2, kd2 * LAMBDA2, 0.25) < 0.98
+    if (k, kd2) in ((400.0, 2.0), (1000.0, 2.0)):
+        assert blended_radius(k, kd2, kd2 * LAMBDA2, 0.5) > 1.04

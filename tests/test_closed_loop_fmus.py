@@ -46,23 +46,29 @@ def test_jacobi_loop_applies_the_torque_one_sample_late_and_the_controller_misse
         fmus, params):
     """Jacobi order: the plant applies at sample k the controller's torque of sample k-1. With
     that delay the controller (output_delay = 0: no compensation) goes unstable: KD2 acts on the
-    0.01 kg m^2 rotor behind the belt, KD2 / J = 100 1/s against 6 ms of delay. Measured: 85
-    saturated samples before the outcome, the object lands; the Gauss-Seidel loop has 0
-    saturated samples and hits at e = -0.027 m. Bounds: at least 50 saturated samples, no hit."""
+    0.01 kg m^2 rotor behind the belt, KD2 / J = 100 1/s against 6 ms of delay. Measured with
+    this sample's rates in the feedback (adapt_rate_blend = 0): 85 saturated samples before the
+    outcome, the object lands; with the default blend 44 saturated samples, e2 up to 2.2 rad
+    and a hit at e = -0.415 m; the Gauss-Seidel loop has 0 saturated samples and hits at
+    e = -0.027 m. Bounds: at least 50 (blend 0) and 20 (default) saturated samples, no hit
+    within 0.2 m."""
     ctl, arm = params
-    loop = run_loop(*fmus, ctl, arm, "jacobi")
+    loop = run_loop(*fmus, {**ctl, "adapt_rate_blend": 0.0}, arm, "jacobi")
     tau = np.column_stack([loop.ctl("tau1"), loop.ctl("tau2")])
     assert np.array_equal(loop.applied[1:, :2], tau[:-1])
     assert not loop.hit
     assert loop.arm("flight_status")[-1] in (3, 4)            # landed or away
     assert loop.saturated_samples >= 50
     assert np.max(np.abs(loop.ctl("e2"))) > 1.0
+    blended = run_loop(*fmus, ctl, arm, "jacobi")
+    assert blended.saturated_samples >= 20 and np.max(np.abs(blended.ctl("e2"))) > 1.0
+    assert not blended.hit or abs(blended.target_error) > 0.2
 
 
 def test_jacobi_loop_with_output_delay_1_hits_within_2_cm_of_the_gauss_seidel_throw(fmus, params):
     """output_delay = 1 in the Jacobi loop: the controller computes sample k+1's law from the state
     it predicts for t_k+1, so its output arrives when it is meant for. Measured: 0 saturated
-    samples, release at 0.330 s as in the Gauss-Seidel throw, e = -0.0242 m against -0.0269 m.
+    samples, release at 0.330 s as in the Gauss-Seidel throw, e = -0.0252 m against -0.0275 m.
     Bounds: no saturation, |e - e_GS| <= 1 cm."""
     ctl, arm = params
     gs = run_loop(*fmus, ctl, arm, "gauss-seidel")
@@ -74,11 +80,12 @@ def test_jacobi_loop_with_output_delay_1_hits_within_2_cm_of_the_gauss_seidel_th
 
 def test_output_delay_1_in_a_gauss_seidel_loop_applies_each_output_a_sample_early(fmus, params):
     """The parameter must match the master: with output_delay = 1 under Gauss-Seidel the law of
-    sample k+1 acts over [t_k, t_k+1), one sample early. Measured: 46 saturated samples, a hit
-    at e = +0.23 m. Bounds: at least 20 saturated, no hit within 0.1 m."""
+    sample k+1 acts over [t_k, t_k+1), one sample early. Measured: 4 saturated samples, a hit at
+    e = -0.156 m (with adapt_rate_blend = 0: 46 saturated, +0.23 m). Bounds: saturation, no hit
+    within 0.1 m."""
     ctl, arm = params
     loop = run_loop(*fmus, {**ctl, "output_delay": 1}, arm, "gauss-seidel")
-    assert loop.saturated_samples >= 20
+    assert loop.saturated_samples >= 2
     assert not loop.hit or abs(loop.target_error) > 0.1
 
 

@@ -248,3 +248,29 @@ def test_paper_scenario_proposed_not_worse_than_the_paper_law(fmu_file):
     robust, _ = carried_series(fmu_file, sc54, {"mode": 2}, 10)
     assert 5 <= len(paper) < 10 and "tau_max" in refusal
     assert len(robust) == 10 and np.mean([abs(r.target_error) for r in robust]) < 0.01
+
+def _chatter(r) -> float:
+    """Share of the samples before the release whose torque-2 increment reverses the previous one
+    (about 1/3 for a smooth torque with noise, 1 for a torque that flips every sample)."""
+    t, tau2 = r.column("time"), r.column("tau2")
+    d = np.diff(tau2[t <= r.release_time])
+    return float(np.mean(d[1:] * d[:-1] < 0))
+
+
+def test_rate_blend_stops_the_chatter_of_doubled_gains_on_a_stiff_belt(fmu_file):
+    """PD gains x2 on a 2500 N m/rad belt (its mode above half the sample rate), the model at half
+    the truth, the observer given the calibrated belt (1613 N m/rad): with adapt_rate_blend = 0
+    (this sample's rates, as the nominal compensator) the elbow torque flips sign from sample to
+    sample (test_adapt_mechanism: the sampled loop is unstable) and saturates in 19-40 samples of
+    each throw; with the default 0.25 no sample saturates, the torque is smooth and the hit within
+    2 cm (measured 0.2-5.5 mm; docs/design.md section 7.2)."""
+    import cosim
+    cfg = {"controller": {"KD1": 4.0, "KD2": 2.0, "belt_stiffness": 1613.0},
+           "plant": {"belt_stiffness_Nm_per_rad": 2500.0}, "nominal_model": {"scale": 0.5}}
+    for k in range(2):
+        plain = cosim.simulate_throw(cfg, "proposed", throw_index=k, fmu=fmu_file,
+                                     parameters={"adapt_rate_blend": 0.0})
+        blended = cosim.simulate_throw(cfg, "proposed", throw_index=k, fmu=fmu_file)
+        assert plain.saturated_samples >= 15 and _chatter(plain) > 0.65, k
+        assert blended.saturated_samples == 0 and _chatter(blended) < 0.5, k
+        assert abs(blended.target_error) < 0.02, k

@@ -127,9 +127,11 @@ def test_nominal_compensator_is_eq_3_plus_eq_5(fmu_file):
 def test_penalty_contracts_the_m12_difference_geometrically(fmu_file):
     """With zero tracking error (q = qd, q' = qd') tau_f = 0, so only the penalty acts: the two M12
     estimates' difference is multiplied by exactly 1 - (gamma1_M12 lambda_1 + gamma2_M12 lambda_2)/2
-    per estimation sample, and their mean is kept when gamma1 lambda1 = gamma2 lambda2."""
+    per estimation sample, and their mean is kept when gamma1 lambda1 = gamma2 lambda2. (The rates
+    fed are the reference's of each sample, so the feedback must see this sample's rates:
+    adapt_rate_blend = 0; with the blend e' would be b (qd'(k-1) - qd'(k)).)"""
     params = {"mode": 1, "phi1_M12_0": 0.06, "phi2_M12_0": 0.03, "gamma1_M12": 1e-4, "gamma2_M12": 1e-4,
-              "lambda_pen1": 3e3, "lambda_pen2": 3e3}
+              "lambda_pen1": 3e3, "lambda_pen2": 3e3, "adapt_rate_blend": 0.0}
     kappa = (1e-4 * 3e3 + 1e-4 * 3e3) / 2
     # a second instance runs one sample ahead and provides the reference of the next sample
     with Controller(fmu_file, params) as c, Controller(fmu_file, params, logging_on=False) as ref:

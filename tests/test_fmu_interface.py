@@ -29,7 +29,8 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    "adapt_bound_lo", "adapt_bound_hi", "adapt_M_margin",
                    *[f"{n}_nom" for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                                           "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")],
-                   "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter"]
+                   "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter",
+                   "adapt_rate_blend"]
 PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "release_subsample",
                   "link_state_source", "adapt_regressor", "output_delay", "observer_model",
                   "release_error_dynamics"]
@@ -63,7 +64,7 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             **{f"{n}_nom": 0.0 for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                                          "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")},
             "adapt_nu": 16.0, "adapt_dead_zone": 0.1, "adapt_s_filter": 0.02, "adapt_leakage": 0.0,
-            "release_rate_filter": 0.01,
+            "release_rate_filter": 0.01, "adapt_rate_blend": 0.25,
             # the belt observer's rigid model: the current estimates; the predictor's error
             # dynamics: the loop of the law in use
             "observer_model": 0, "release_error_dynamics": 1}

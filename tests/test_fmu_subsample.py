@@ -66,7 +66,9 @@ def rigid_throw(fmu_file, params, latency=0.0, n_samples=70, substeps=24):
 
 # exact rates: no low-pass on them (release_rate_filter, the robust law's guard against a ringing
 # rotor, lags exact rates by 10 ms, docs/design.md section 7)
-EXACT_RATES = {"release_rate_filter": 0.0}
+# the robust law with this sample's rates: unfiltered for the predictor and unblended in the
+# feedback, whose loop e'' = -M^-1 KD (e' + Lambda e) the predictor assumes (release_error_dynamics)
+EXACT_RATES = {"release_rate_filter": 0.0, "adapt_rate_blend": 0.0}
 PAPER_LAW = {"adapt_robust": False}
 
 

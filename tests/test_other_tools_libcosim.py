@@ -85,12 +85,18 @@ def test_libcosim_outputs_equal_fmpy_outputs_sample_by_sample(recorded):
 
 def test_libcosim_applies_overridden_inputs_in_the_same_step(recorded):
     """e1 = qd1 - theta1_m uses the theta1_m set before that very step (no extra sample of delay);
-    the release edge falls on the same sample as in fmpy's run, with the same release_delay
-    after it (the command instant of the master's trace)."""
+    so does e2_dot = qd2_dot - w2 with the robust law's rate w2 = (1 - b) omega2_m(k) + b
+    omega2_m(k-1) (adapt_rate_blend b; omega2_m(0) in the first sample); the release edge falls
+    on the same sample as in fmpy's run, with the same release_delay after it (the command
+    instant of the master's trace)."""
     params, inputs, names, types, fmpy_out, result = recorded
     out, _ = _run_libcosim(params, inputs, names, types)
     col = {n: out[:, i] for i, n in enumerate(names)}
     assert np.array_equal(col["e1"], col["qd1"] - inputs[:, 0])
-    assert np.array_equal(col["e2_dot"], col["qd2_dot"] - inputs[:, 3])
+    b = params.get("adapt_rate_blend", 0.25)
+    w2 = inputs[:, 3].copy()
+    w2[1:] = (1.0 - b) * inputs[1:, 3] + b * inputs[:-1, 3]
+    assert np.array_equal(col["e2_dot"], col["qd2_dot"] - w2)
+    assert not np.array_equal(w2, inputs[:, 3])
     k_release = int(np.argmax(col["release"] > 0.5))
     assert k_release * 0.006 + col["release_delay"][k_release] == pytest.approx(result.release_time, abs=1e-12)

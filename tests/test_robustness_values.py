@@ -58,7 +58,7 @@ def test_nan_and_inf_are_refused_for_every_real_parameter_and_input(version):
         _in_init(ctl)
         names = [v.name for v in ctl.model_description.modelVariables
                  if v.causality in ("parameter", "input") and v.type in ("Real", "Float64")]
-        assert len(names) == 69   # every Real parameter and input of the table
+        assert len(names) == 70   # every Real parameter and input of the table
         for name in names:
             before = _get(ctl, name)
             for bad in (math.nan, math.inf, -math.inf):
@@ -143,7 +143,7 @@ def test_both_descriptions_declare_the_same_ranges():
                                 "adapt_regressor", "adapt_bound_lo", "adapt_bound_hi",
                                 "adapt_M_margin", "adapt_nu", "adapt_dead_zone", "adapt_s_filter",
                                 "adapt_leakage", "release_rate_filter", "output_delay", "observer_model",
-                                "release_error_dynamics"}
+                                "release_error_dynamics", "adapt_rate_blend"}
 
 
 @pytest.mark.parametrize("version", [2, 3])
