@@ -162,7 +162,7 @@ def cmd_plan(args) -> int:
 # subcommand -> (add its arguments, run it, one-line help)
 # --- calibrate-belt ------------------------------------------------------------------------------
 def add_calibrate_belt(p):
-    from cosim.calibrate import DEFAULT_RANGE, MAX_POINTS, MAX_THROWS
+    from cosim.calibrate import DEFAULT_RANGE, MAX_POINTS, MAX_SCALES, MAX_THROWS, MODEL_SCALES
     _common(p)
     p.add_argument("--throws", type=int, default=2,
                    help=f"nominal throws whose encoder readings are fitted, 1 to {MAX_THROWS} (default 2)")
@@ -170,6 +170,10 @@ def add_calibrate_belt(p):
                    help=f"candidates on the geometric grid before the refinement, 5 to {MAX_POINTS} (default 15)")
     p.add_argument("--range", type=float, nargs=2, default=DEFAULT_RANGE, metavar=("LOW", "HIGH"),
                    help=f"stiffness range to scan [N m/rad] (default {DEFAULT_RANGE[0]:g} {DEFAULT_RANGE[1]:g})")
+    p.add_argument("--model-scales", type=float, nargs="+", default=MODEL_SCALES, metavar="S",
+                   help="the observer's rigid model fitted as the nominal one times each of these, up "
+                        f"to {MAX_SCALES} in [0.1, 10] (default {' '.join(f'{v:g}' for v in MODEL_SCALES)}; "
+                        "1 = the nominal model as given)")
     p.add_argument("--write-toml", type=Path, metavar="FILE",
                    help="write the complete settings with [controller] belt_stiffness = the result")
 
@@ -182,7 +186,7 @@ def cmd_calibrate_belt(args) -> int:
     fmu = api.controller_fmu(args.fmi)
     scenario = api.scenario_of(args.config, fmu, seed=args.seed)
     cal = calibrate_belt(scenario, throws=args.throws, points=args.points,
-                         stiffness_range=tuple(args.range), fmu=fmu)
+                         stiffness_range=tuple(args.range), model_scales=tuple(args.model_scales), fmu=fmu)
     print(cal.report())
     if args.write_toml is not None:
         print(f"settings: {write_calibrated(scenario, cal, args.write_toml, fmu=fmu)}")

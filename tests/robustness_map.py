@@ -24,9 +24,11 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
 
 Without --belt-known the controllers keep the FMU's default belt model (belt_stiffness 400 N m/rad)
 at every belt: the belt observer then models the wrong belt (docs/design.md section 6.5). With it,
-each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt;
-with --belt-calibrated the same with the value cosim.calibrate.calibrate_belt finds for the paper
-robot with that belt (two nominal throws each, before the map runs).
+each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt.
+With --belt-calibrated each point is a campaign of its own, belt_stiffness the value
+cosim.calibrate.calibrate_belt finds on that robot (its belt, its object, the controller's
+nominal model at that scale; two throws of the nominal compensator at the paper's gains and mark,
+before the map runs): what a user who calibrates the robot with its payload gets.
 """
 from __future__ import annotations
 
@@ -152,9 +154,9 @@ def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool =
             force: bool = False, progress: bool = True, controller: dict | None = None,
             belt_mode: str = "default", calibrations: dict | None = None) -> list[PointResult]:
     """Runs the campaigns of the map: one per (gains, mark) with belt_mode "default" (the
-    observer's default belt model at every belt), or one per (gains, mark, belt) with the
-    controller's belt_stiffness set to the plant's belt ("known") or to `calibrations[belt]`
-    ("calibrated": see belt_calibrations)."""
+    observer's default belt model at every belt), one per (gains, mark, belt) with the
+    controller's belt_stiffness set to the plant's belt ("known"), or one per point with it set to
+    `calibrations[(belt, mass, scale)]` ("calibrated": see belt_calibrations)."""
     from cosim.api import run_campaign
     from cosim.results import read_parquet
     if belt_mode not in BELT_MODES:
@@ -164,13 +166,19 @@ def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool =
     points: dict = {}
     for gain in grid.gain_factors:
         for mark in grid.marks:
-            for belt in (grid.belts_Nm_per_rad if belt_mode != "default" else (None,)):
+            for belt, robot in _campaigns_of(grid, belt_mode):
                 name = f"kd{gain:g}_{mark}" + ("" if belt is None else f"_belt{belt:g}")
+                sub_grid = grid
+                model = None
+                if robot is not None:
+                    mass, scale = robot
+                    name += f"_m{mass * 1000:g}g_x{scale:g}"
+                    sub_grid = Grid(**{**grid.__dict__, "object_masses_kg": (mass,), "model_scales": (scale,)})
+                    model = calibrations[(belt, mass, scale)]
                 folder = out / "campaigns" / name
                 folder.parent.mkdir(parents=True, exist_ok=True)
                 toml = out / "campaigns" / f"{name}.toml"
-                model = calibrations[belt] if belt_mode == "calibrated" else None
-                toml.write_text(campaign_toml(grid, gain, mark, controller, belt, model))
+                toml.write_text(campaign_toml(sub_grid, gain, mark, controller, belt, model))
                 res = run_campaign(toml, out=folder, workers=workers, resume=resume, force=force,
                                    progress=progress)
                 sat = {}
@@ -183,6 +191,16 @@ def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool =
                     p = points.setdefault(key, PointResult(*key))
                     p.by_controller[s["controller"]] = dict(s, max_saturated=sat.get((s["point"], s["controller"]), 0))
     return list(points.values())
+
+
+def _campaigns_of(grid: Grid, belt_mode: str):
+    """(belt or None, (mass, scale) or None) per campaign of one (gains, mark) pair."""
+    if belt_mode == "default":
+        return [(None, None)]
+    if belt_mode == "known":
+        return [(belt, None) for belt in grid.belts_Nm_per_rad]
+    return [(belt, (mass, scale)) for belt in grid.belts_Nm_per_rad for mass in grid.object_masses_kg
+            for scale in grid.model_scales]
 
 
 def verdict(p: PointResult) -> str:
@@ -226,21 +244,28 @@ BELT_MODES = ("default", "known", "calibrated")
 
 
 def belt_calibrations(grid: Grid) -> dict:
-    """belt -> the stiffness cosim.calibrate.calibrate_belt finds for the paper robot with that
-    belt (its nominal model and 10 g object, PD x1, the paper's mark): the calibration a user runs
-    once on the robot, then used at every point of that belt."""
+    """(belt, object mass, model scale) -> the stiffness cosim.calibrate.calibrate_belt finds on
+    that robot: its belt and object, the controller's nominal model at that scale (the model the
+    user has), two throws of the nominal compensator with the paper's gains at the paper's mark.
+    The calibration a user runs once on the robot with the payload, before the throws; every
+    (gains, mark) point of that robot then uses it."""
     from cosim.calibrate import calibrate_belt
-    return {belt: calibrate_belt({"plant": {"belt_stiffness_Nm_per_rad": float(belt)}}).stiffness
-            for belt in grid.belts_Nm_per_rad}
+    return {(belt, mass, scale): calibrate_belt({"plant": {"belt_stiffness_Nm_per_rad": float(belt),
+                                                           "object_mass_kg": float(mass)},
+                                                 "nominal_model": {"scale": float(scale)}}).stiffness
+            for belt in grid.belts_Nm_per_rad for mass in grid.object_masses_kg for scale in grid.model_scales}
 
 
 def belt_note(belt_mode: str, calibrations: dict | None = None) -> str:
     if belt_mode == "known":
         return "the belt observer given the plant's belt (belt_stiffness)"
     if belt_mode == "calibrated":
-        vals = ", ".join(f"{b:g} -> {k:.0f}" for b, k in sorted((calibrations or {}).items()))
-        return ("the belt observer given the belt stiffness calibrated with the robot "
-                f"(cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
+        per_belt: dict = {}
+        for (b, _, _), k in (calibrations or {}).items():
+            per_belt.setdefault(b, []).append(k)
+        vals = ", ".join(f"{b:g} -> {min(ks):.0f}-{max(ks):.0f}" for b, ks in sorted(per_belt.items()))
+        return ("the belt observer given the belt stiffness calibrated on each robot (its object and "
+                f"nominal model; cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
     return "the belt observer at its default belt_stiffness, 400 N m/rad, at every belt"
 
 
@@ -327,7 +352,8 @@ def main(argv=None) -> int:
     belt.add_argument("--belt-known", action="store_true",
                       help="the controller's belt observer is given the plant's belt (belt_stiffness) at every point")
     belt.add_argument("--belt-calibrated", action="store_true",
-                      help="the observer is given the belt stiffness cosim calibrate-belt finds for each belt")
+                      help="the observer is given the belt stiffness cosim calibrate-belt finds on each "
+                           "robot (belt, object, nominal model)")
     args = ap.parse_args(argv)
     belt_mode = "known" if args.belt_known else "calibrated" if args.belt_calibrated else "default"
     grid = QUICK if args.quick else Grid()

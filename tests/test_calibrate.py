@@ -39,8 +39,8 @@ def test_replayed_readings_give_the_throw_the_fmu_would_have_made_with_that_belt
 
 @pytest.mark.parametrize("belt", [80.0, 150.0, 1000.0])
 def test_the_calibration_finds_the_plants_belt_within_10_percent(fmu_file, belt):
-    """Two nominal throws of the disturbed plant (seed 1); measured: 82.3 (80), 157.0 (150),
-    1037 (1000) N m/rad; 424.7 for the paper robot's 400. The wrong-belt values of the scan are
+    """Two nominal throws of the disturbed plant (seed 1), the observer's rigid model fitted too;
+    measured: 85.3 (80), 161.5 (150), 1037 (1000) N m/rad; 424.7 for the paper robot's 400. The wrong-belt values of the scan are
     clearly worse: at half the result the rms is at least 15 % higher, and at twice it too for
     the soft belts (for 1000 N m/rad twice the stiffness is already near its alias, whose rms is
     as small: the reason the softest minimum is taken)."""
@@ -108,3 +108,31 @@ def test_a_range_beyond_what_the_observer_can_model_is_refused_naming_it(fmu_fil
     range is refused with the FMU's reason, before the scan."""
     with pytest.raises(ValueError, match=r"stiffness_range = \(100, 1e\+06\).*refuses belt_stiffness = 1e\+06.*32 RK4 substeps"):
         calibrate_belt(None, stiffness_range=(100.0, 1e6), fmu=fmu_file)
+
+
+@pytest.mark.parametrize("belt, mass", [(80.0, 0.01), (80.0, 0.1), (1000.0, 0.1)])
+def test_with_a_wrong_nominal_model_the_fitted_model_scale_keeps_the_belt_right(fmu_file, belt, mass):
+    """The nominal model at half the truth (nominal_model.scale = 0.5), the object 10 or 100 g: with
+    the observer's rigid model fixed to the nominal one (model_scales = (1,)) the soft belt comes
+    out 70-110 % too stiff (measured 135-165 N m/rad for 80), because the observer explains the
+    wrong model's misfit with a wrong belt; with the scale fitted (the default scales) the fit
+    chooses x2, which undoes the error, and the belt is within 10 % (measured 83, 81, 985)."""
+    cfg = {"plant": {"belt_stiffness_Nm_per_rad": belt, "object_mass_kg": mass}, "nominal_model": {"scale": 0.5}}
+    fitted = calibrate_belt(cfg, fmu=fmu_file)
+    assert fitted.model_scale == 2.0 and abs(fitted.stiffness / belt - 1.0) <= 0.10
+    assert [s for s, _, _ in fitted.scale_scan] == sorted(s for s, _, _ in fitted.scale_scan)
+    assert min(fitted.scale_scan, key=lambda f: f[2])[0] == 2.0
+    assert "2 x the nominal model" in fitted.report()
+    if belt == 80.0:
+        fixed = calibrate_belt(cfg, model_scales=(1.0,), fmu=fmu_file)
+        assert fixed.stiffness > 1.5 * belt and fixed.model_scale == 1.0 and len(fixed.scale_scan) == 1
+
+
+def test_bad_model_scales_are_refused_naming_them(fmu_file):
+    with pytest.raises(ValueError, match=r"model_scales = 0\.01.*\[0\.1, 10\]"):
+        calibrate_belt(None, model_scales=(0.01, 1.0), fmu=fmu_file)
+    with pytest.raises(ValueError, match=r"model_scales = \(\): 1 to 16 numbers"):
+        calibrate_belt(None, model_scales=(), fmu=fmu_file)
+    from cosim.cli import main
+    with pytest.raises(SystemExit):
+        main(["calibrate-belt", "--model-scales"])

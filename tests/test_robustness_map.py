@@ -25,7 +25,8 @@ def test_a_calibrated_map_of_one_point_runs_and_says_which_belt_the_observer_had
     grid = rm.Grid(belts_Nm_per_rad=(200.0,), object_masses_kg=(0.01,), model_scales=(1.0,),
                    gain_factors=(1.0,), marks=("paper",), throws=2, controllers=("nominal", "proposed"))
     calibrations = rm.belt_calibrations(grid)
-    assert abs(calibrations[200.0] / 200.0 - 1.0) <= 0.1
+    k = calibrations[(200.0, 0.01, 1.0)]
+    assert set(calibrations) == {(200.0, 0.01, 1.0)} and abs(k / 200.0 - 1.0) <= 0.1
     points = rm.run_map(grid, tmp_path, workers=1, progress=False, belt_mode="calibrated",
                         calibrations=calibrations)
     assert len(points) == 1 and set(points[0].by_controller) == {"nominal", "proposed"}
@@ -33,6 +34,22 @@ def test_a_calibrated_map_of_one_point_runs_and_says_which_belt_the_observer_had
     assert pro["throws"] == 2 and pro["refused"] == 0
     assert pro["mean_abs_m"] < points[0].by_controller["nominal"]["mean_abs_m"]
     md = rm.markdown(points, grid, "calibrated", calibrations)
-    assert f"200 -> {calibrations[200.0]:.0f}" in md
-    toml = (tmp_path / "campaigns" / "kd1_paper_belt200.toml").read_text()
-    assert f"belt_stiffness = {calibrations[200.0]!r}" in toml
+    assert f"200 -> {k:.0f}-{k:.0f}" in md
+    toml = (tmp_path / "campaigns" / "kd1_paper_belt200_m10g_x1.toml").read_text()
+    assert f"belt_stiffness = {k!r}" in toml
+
+
+def test_calibrated_campaigns_are_one_per_robot_with_its_own_calibration(tmp_path, fmu_file):
+    """--belt-calibrated: one campaign per (belt, object, model scale), each giving the observer that
+    robot's calibrated belt and running exactly that plant and nominal model."""
+    grid = rm.Grid(belts_Nm_per_rad=(200.0,), object_masses_kg=(0.01, 0.1), model_scales=(0.5, 1.0),
+                   gain_factors=(1.0,), marks=("paper",), throws=1)
+    campaigns = rm._campaigns_of(grid, "calibrated")
+    assert campaigns == [(200.0, (0.01, 0.5)), (200.0, (0.01, 1.0)), (200.0, (0.1, 0.5)), (200.0, (0.1, 1.0))]
+    assert rm._campaigns_of(grid, "known") == [(200.0, None)] and rm._campaigns_of(grid, "default") == [(None, None)]
+    one = rm.Grid(**{**grid.__dict__, "object_masses_kg": (0.1,), "model_scales": (0.5,)})
+    path = tmp_path / "c.toml"
+    path.write_text(rm.campaign_toml(one, 1.0, "paper", None, 200.0, 187.5))
+    spec, base, per_point = load_campaign(path, fmu_file)[:3]
+    assert len(spec.points) == 1 and spec.points[0] == {"plant.object_mass_kg": 0.1, "nominal_model.scale": 0.5}
+    assert base.controller.get("belt_stiffness") == 187.5 and base.plant.belt_stiffness_Nm_per_rad == 200.0
