@@ -350,11 +350,20 @@ def atomic_write(path: Path, write) -> None:
 PLANT_COLUMNS = (("theta1", "rad"), ("theta2", "rad"), ("rotor2_angle", "rad"), ("omega1", "rad/s"),
                  ("omega2", "rad/s"), ("rotor2_rate", "rad/s"), ("belt_twist", "rad"), ("hand_x", "m"),
                  ("hand_y", "m"), ("hand_xdot", "m/s"), ("hand_ydot", "m/s"), ("object_x", "m"),
-                 ("object_y", "m"), ("object_xdot", "m/s"), ("object_ydot", "m/s"), ("released", "1"))
+                 ("object_y", "m"), ("object_xdot", "m/s"), ("object_ydot", "m/s"), ("released", "1"),
+                 ("release_instant", "s"))
+# release_instant: PlantState.release_time, the instant the object left the hand; -1 while it is
+# held (the convention of the FMU's t_release, so that traces stay free of NaN and compare bitwise)
+_STATE_FIELD = {"release_instant": "release_time"}
+NOT_RELEASED = -1.0
 
 
 def _plant_row(state) -> list[float]:
-    return [float(getattr(state, name)) for name, _ in PLANT_COLUMNS]
+    row = []
+    for name, _ in PLANT_COLUMNS:
+        v = getattr(state, _STATE_FIELD.get(name, name))
+        row.append(NOT_RELEASED if v is None else float(v))
+    return row
 
 
 def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,

@@ -147,6 +147,44 @@ def _hermite_root(p0, v0, p1, v1, dt, level):
     return 0.5 * (lo + hi)
 
 
+def level_crossing(p0, v0, p1, v1, t0: float, dt: float, axis: int, level: float):
+    """Where the object's path over one segment [t0, t0 + dt] crosses `level` in coordinate `axis`
+    (0: x, 1: y): the cubic Hermite interpolant of the end positions p0, p1 and velocities v0, v1
+    (2-vectors), which brackets the level. Returns (t, p): the instant and the position there.
+    The plant finds the hit on the plane x = target_x_m and the landing on the floor with it; so do
+    cosim.animate and cosim.report from a recorded trace."""
+    s = _hermite_root(p0[axis], v0[axis], p1[axis], v1[axis], dt, level)
+    p, _ = _hermite(p0, v0, p1, v1, dt, s)
+    return t0 + s * dt, p
+
+
+def flight_event(p0, v0, p1, v1, t0: float, dt: float, target_x: float, floor_y: float, away: bool):
+    """What ends the flight within one segment [t0, t0 + dt] of the object's path (end positions
+    p0, p1, velocities v0, v1): ("hit", t, p) where it crosses the plane x = target_x above the
+    floor (never when `away`: released with no velocity towards the plane), else ("landed", t, p)
+    where it goes below floor_y, else None. The plant decides each internal step with it;
+    cosim.animate decides the segments of a recorded trace with it."""
+    if not away and (p0[0] - target_x) * (p1[0] - target_x) <= 0.0 and p1[0] != p0[0]:
+        # plane crossed in this segment; the floor may have come first
+        t, p = level_crossing(p0, v0, p1, v1, t0, dt, 0, target_x)
+        if p[1] >= floor_y:
+            return "hit", t, p
+    if p1[1] < floor_y:
+        if p0[1] >= floor_y:
+            t, p = level_crossing(p0, v0, p1, v1, t0, dt, 1, floor_y)
+        else:
+            p, _ = _hermite(p0, v0, p1, v1, dt, 0.0)
+            t = t0 + 0.0 * dt
+        return "landed", t, p
+    return None
+
+
+def drag_constant(c: PlantConfig) -> float:
+    """k (1/m) of the object's quadratic drag acceleration -k |v| v (0 without air_drag)."""
+    return (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
+            * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
+
+
 class ArmPlant:
     """The throwing arm: build once, reset, then step in chunks (see plant/README.md)."""
 
@@ -184,8 +222,7 @@ class ArmPlant:
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
                              else 0.0)
-        self._drag_k = (0.5 * c.air_density_kg_per_m3 * c.drag_coefficient * math.pi
-                        * (0.5 * c.object_diameter_m) ** 2 / c.object_mass_kg) if c.air_drag else 0.0
+        self._drag_k = drag_constant(c)
 
     def _set_parameters(self) -> None:
         """The new configuration's values into the existing Exudyn objects (what _build sets from
@@ -589,21 +626,16 @@ class ArmPlant:
         p0, v0 = self._obj(q_old, v_old)
         p1, v1 = self._obj(self._q, self._v)
         t0 = self.t - dt
-        if not self._away and (p0[0] - c.target_x_m) * (p1[0] - c.target_x_m) <= 0.0 \
-                and p1[0] != p0[0]:
-            # plane crossed in this segment; the floor may have come first
-            s = _hermite_root(p0[0], v0[0], p1[0], v1[0], dt, c.target_x_m)
-            p, _ = _hermite(p0, v0, p1, v1, dt, s)
-            if p[1] >= c.floor_y_m:
-                self._finish_hit(p0, v0, p1, v1, t0, dt)
-                return
-        if p1[1] < c.floor_y_m:
-            s = _hermite_root(p0[1], v0[1], p1[1], v1[1], dt, c.floor_y_m) if p0[1] >= c.floor_y_m else 0.0
-            p, _ = _hermite(p0, v0, p1, v1, dt, s)
+        event = flight_event(p0, v0, p1, v1, t0, dt, c.target_x_m, c.floor_y_m, self._away)
+        if event is not None and event[0] == "hit":
+            self._finish_hit(p0, v0, p1, v1, t0, dt)
+            return
+        if event is not None:
+            _, end_t, p = event
             status = "away" if self._away else "landed"
             self._status = status
             self._result = FlightResult(status, end_x=float(p[0]), end_y=float(p[1]),
-                                        end_t=t0 + s * dt, release_time=self._release_time,
+                                        end_t=end_t, release_time=self._release_time,
                                         release_state=self._release_state,
                                         release_command_time=self._release_cmd_t)
             self._stop_object()
@@ -618,13 +650,12 @@ class ArmPlant:
 
     def _finish_hit(self, p0, v0, p1, v1, t0, dt) -> None:
         c = self.config
-        s = _hermite_root(p0[0], v0[0], p1[0], v1[0], dt, c.target_x_m)
-        p, _ = _hermite(p0, v0, p1, v1, dt, s)
+        t_hit, p = level_crossing(p0, v0, p1, v1, t0, dt, 0, c.target_x_m)
         y = float(p[1])
         self._status = "hit"
         self._result = FlightResult("hit", y_hit=y, target_error=c.target_y_m - y,
-                                    t_hit=t0 + s * dt, end_x=c.target_x_m, end_y=y,
-                                    end_t=t0 + s * dt, release_time=self._release_time,
+                                    t_hit=t_hit, end_x=c.target_x_m, end_y=y,
+                                    end_t=t_hit, release_time=self._release_time,
                                     release_state=self._release_state,
                                         release_command_time=self._release_cmd_t)
         self._stop_object()
