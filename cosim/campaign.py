@@ -47,7 +47,7 @@ DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "nor
 MAX_POINTS = 100_000
 MAX_THROWS = 2_000_000
 WITHIN_M = 0.05          # "share within 5 cm"
-OUTPUTS = ("results.parquet", "summary.csv", "figures", "traces")
+OUTPUTS = ("results.parquet", "summary.csv", "figures", "traces", "report.html")
 
 
 @dataclass
@@ -393,7 +393,10 @@ def campaign_series(spec: CampaignSpec) -> list[runner.Series]:
             for i, values in enumerate(spec.points) for c in spec.controllers]
 
 
-def write_reports(folder: Path, rows, spec: CampaignSpec) -> tuple[list, list, list]:
+def write_reports(folder: Path, rows, spec: CampaignSpec, point_scenario=None) -> tuple[list, list, list]:
+    """results.parquet, summary.csv, the maps (figures/) and, last, report.html (cosim.report) from
+    the rows written so far. point_scenario(i): the scenario of point i (the geometry of the flight
+    paths drawn from the traces)."""
     from cosim.results import write_parquet
     order = {c: i for i, c in enumerate(spec.controllers)}
     rows = sorted(rows, key=lambda r: (r["point"], order.get(r["controller"], 99), r["throw"]))
@@ -402,7 +405,24 @@ def write_reports(folder: Path, rows, spec: CampaignSpec) -> tuple[list, list, l
     summ = summarise(rows, spec)
     write_text(folder / "summary.csv", summary_csv(summ, spec))
     figs = figures(summ, spec, folder / "figures")
+    from cosim.report import campaign_report
+    campaign_report(folder, rows, spec, summ, figs, point_scenario or _point_scenarios(folder, spec))
     return rows, summ, figs
+
+
+def _point_scenarios(folder: Path, spec: CampaignSpec):
+    """point -> its scenario, from the folder's campaign.toml (loaded when first asked, kept)."""
+    cache = {}
+
+    def of(i: int):
+        if i not in cache:
+            from cosim.scenario import load_scenario
+            data = tomllib.loads((Path(folder) / "campaign.toml").read_text())
+            data.pop("campaign", None)
+            base = load_scenario(overrides=data)
+            cache[i] = load_scenario(overrides=point_tables(base.tables(), spec.points[i]))
+        return cache[i]
+    return of
 
 
 def run(spec: CampaignSpec, base, per_point: list, fmu_path: Path, out: Path, *, workers: int | None = None,
@@ -421,9 +441,17 @@ def run(spec: CampaignSpec, base, per_point: list, fmu_path: Path, out: Path, *,
         path.parent.mkdir(exist_ok=True)
         ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(path)
 
+    scenarios = {}
+
+    def point_scenario(i):
+        from cosim.scenario import load_scenario
+        if i not in scenarios:
+            scenarios[i] = load_scenario(overrides=per_point[i])
+        return scenarios[i]
+
     _, (rows, summ, figs) = runner.run_to_folder(
         folder, campaign_toml(spec, base), series, lambda point: per_point[point], fmu_path,
-        report=lambda rows: write_reports(out, rows, spec), what="campaign", workers=workers,
+        report=lambda rows: write_reports(out, rows, spec, point_scenario), what="campaign", workers=workers,
         scheduler=scheduler, t_max=base.experiment.t_max, on_result=keep_trace if spec.traces else None,
         progress=progress, on_error="record")
     return CampaignResult(out, spec, rows, summ, True, figs)

@@ -2,8 +2,9 @@
 
     cosim build        build the FMUs
     cosim throw        one throw, its trace and its target error
-    cosim experiment   the paper experiment: Table 1, Fig. 9, traces
-    cosim campaign     many throws over plants, disturbances and designs (Parquet results)
+    cosim experiment   the paper experiment: Table 1, Fig. 9, traces, report.html
+    cosim campaign     many throws over plants, disturbances and designs (Parquet results, report.html)
+    cosim animate      an animation of a recorded throw (GIF, or MP4 with ffmpeg)
     cosim plan         the trajectory design maps and the release point for a mark
 
 Each subcommand is a pair (add its arguments, run it) in the table SUBCOMMANDS below.
@@ -60,7 +61,50 @@ def add_throw(p):
                    help="nominal compensator, adaptive only, the paper's proposed controller, or ours (default)")
     p.add_argument("--throw-index", type=int, default=None,
                    help="use the disturbance realisation of this throw (default: undisturbed)")
-    p.add_argument("--trace", metavar="CSV", help="trace file to write (default: no trace file)")
+    p.add_argument("--trace", metavar="CSV", help="trace file to write, with its units (CSV.units.json) and the "
+                   "settings of the throw (CSV.settings.toml) beside it (default: no trace file)")
+    p.add_argument("--animate", metavar="FILE", type=Path,
+                   help="write an animation of the throw: .gif (pillow) or .mp4 (needs ffmpeg)")
+    _animation_options(p)
+
+
+def _animation_options(p):
+    from cosim import animate as a
+    p.add_argument("--stride", type=int, default=a.DEFAULT_STRIDE,
+                   help=f"one frame per STRIDE samples, {a.STRIDE_RANGE[0]} to {a.STRIDE_RANGE[1]} "
+                        f"(default {a.DEFAULT_STRIDE}: every 6 ms sample); at most {a.MAX_FRAMES} frames")
+    p.add_argument("--dpi", type=int, default=a.DEFAULT_DPI,
+                   help=f"resolution of the frames, {a.DPI_RANGE[0]} to {a.DPI_RANGE[1]} (default {a.DEFAULT_DPI}: "
+                        "800 x 368 pixels)")
+    p.add_argument("--fps", type=int, default=a.DEFAULT_FPS,
+                   help=f"frames per second of the file, {a.FPS_RANGE[0]} to {a.FPS_RANGE[1]} (default {a.DEFAULT_FPS})")
+    p.add_argument("--belt-exaggeration", type=float, default=a.BELT_EXAGGERATION,
+                   help=f"factor the belt twist is drawn with, {a.EXAGGERATION_RANGE[0]:g} to "
+                        f"{a.EXAGGERATION_RANGE[1]:g} (default {a.BELT_EXAGGERATION:g})")
+
+
+def _check_animation(args, out: Path, option: str) -> None:
+    """Every animation setting and the output file, before any work is done."""
+    from cosim import animate as a
+    _writable_file(out, option)
+    a.writer_for(out, option)
+    a.check_int("--stride", args.stride, *a.STRIDE_RANGE)
+    a.check_int("--dpi", args.dpi, *a.DPI_RANGE)
+    a.check_int("--fps", args.fps, *a.FPS_RANGE)
+    a.check_float("--belt-exaggeration", args.belt_exaggeration, *a.EXAGGERATION_RANGE)
+
+
+def _write_animation(args, trace, geometry, out: Path, title: str, option: str) -> None:
+    import warnings
+    from cosim import animate as a
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", a.AnimationWarning)
+        anim = a.animate(trace, geometry, out, stride=args.stride, dpi=args.dpi, fps=args.fps,
+                         belt_exaggeration=args.belt_exaggeration, title=title, option=option)
+    for w in caught:
+        print(f"cosim {args.command}: warning: {w.message}", file=sys.stderr)
+    print(f"animation: {anim.path} ({anim.frames} frames, one per {args.stride} sample"
+          f"{'s' if args.stride > 1 else ''}; {anim.flight.outcome})")
 
 
 def cmd_throw(args) -> int:
@@ -70,6 +114,8 @@ def cmd_throw(args) -> int:
     trace = Path(args.trace) if args.trace else None
     if trace is not None:
         _writable_file(trace, "--trace")
+    if args.animate is not None:
+        _check_animation(args, args.animate, "--animate")
     result = api.simulate_throw(scenario, args.controller, throw_index=args.throw_index, fmu=fmu)
     f = result.flight
     print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, "
@@ -81,8 +127,35 @@ def cmd_throw(args) -> int:
         print(f"the object did not reach the mark plane: {f['status']} (ended at x = {f.get('end_x')}, "
               f"y = {f.get('end_y')} m)")
     if trace is not None:
+        from cosim.animate import settings_beside
+        from cosim.runs import write_text
         result.write_csv(trace)
-        print(f"trace: {trace} (units in {trace.stem}.units.json)")
+        write_text(settings_beside(trace), scenario.to_toml())
+        print(f"trace: {trace} (units in {trace.stem}.units.json, settings in {settings_beside(trace).name})")
+    if args.animate is not None:
+        from cosim.animate import Geometry
+        _write_animation(args, result, Geometry.of(scenario), args.animate, f"{args.controller} throw", "--animate")
+    return 0
+
+
+def add_animate(p):
+    p.add_argument("trace", type=Path, metavar="TRACE.csv",
+                   help="a trace: traces/*.csv of a run folder, or written by cosim throw --trace")
+    p.add_argument("--out", type=Path, default=None,
+                   help="the animation: .gif (pillow) or .mp4 (needs ffmpeg) (default: TRACE with .gif)")
+    p.add_argument("--config", metavar="TOML", default=None,
+                   help="the settings the trace was run with (default: settings.toml or campaign.toml of "
+                        "the trace's run folder)")
+    _animation_options(p)
+
+
+def cmd_animate(args) -> int:
+    from cosim import animate as a
+    out = args.out if args.out is not None else args.trace.with_suffix(".gif")
+    _check_animation(args, out, "--out")
+    trace = a.load_trace(args.trace)
+    scenario = a.scenario_for_trace(args.trace, args.config)
+    _write_animation(args, trace, a.Geometry.of(scenario), out, args.trace.stem, "--out")
     return 0
 
 
@@ -197,6 +270,8 @@ SUBCOMMANDS = {
                    "run the paper experiment: nominal, the paper's and our proposed controller; Table 1, Fig. 9"),
     "campaign": (add_campaign, cmd_campaign,
                  "many throws over a grid or Monte-Carlo samples of settings, on all cores or a Dask cluster"),
+    "animate": (add_animate, cmd_animate,
+                "an animation (GIF, or MP4 with ffmpeg) of a recorded throw: the arm, the belt, the flight"),
     "plan": (add_plan, cmd_plan, "trajectory design maps (Figs. 4-7) and the release point for a mark"),
     "calibrate-belt": (add_calibrate_belt, cmd_calibrate_belt,
                        "find the belt stiffness for the controller's belt observer from nominal throws"),

@@ -20,7 +20,8 @@ from cosim.runs import RunFolder, write_text
 
 SERIES = ("nominal", "paper", "proposed")
 LABELS = {"nominal": "Nominal", "paper": "Paper's proposed", "proposed": "Proposed (ours)"}
-OUTPUTS = ("traces", "table1.md", "table1.csv", "summary.json", "fig9.png", "results.parquet")
+OUTPUTS = ("traces", "table1.md", "table1.csv", "summary.json", "fig9.png", "results.parquet", "errors.png",
+           "flights.png", "report.html")
 # Table 1 of the paper: nominal measured; proposed predicted, measured (m)
 PAPER_TABLE1 = {
     "nominal_release": 0.324, "proposed_release": 0.312,
@@ -173,8 +174,9 @@ def fig9_key(rows):
     return pro[0] if pro else None
 
 
-def write_reports(folder: Path, rows, scenario) -> dict:
-    """Table 1 (markdown, CSV), summary.json, results.parquet and Fig. 9 from the rows written so far."""
+def write_reports(folder: Path, rows, scenario, names=SERIES) -> dict:
+    """Table 1 (markdown, CSV), summary.json, results.parquet, Fig. 9 and, last, report.html (with
+    errors.png and flights.png; cosim.report) from the rows written so far."""
     from cosim.results import write_parquet
     folder = Path(folder)
     rows = sorted_rows(rows)
@@ -192,6 +194,8 @@ def write_reports(folder: Path, rows, scenario) -> dict:
         trace = read_trace(trace_path(folder, "proposed", shown["throw"]))
         params = scenario.controller_parameters(runner.PRESETS["proposed"])
         fig9(trace, shown, params, folder / "fig9.png")
+    from cosim.report import experiment_report
+    experiment_report(folder, rows, scenario, names)
     return summ
 
 
@@ -213,7 +217,7 @@ def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = Fal
 
     folder = RunFolder(out, resume=resume, force=force, outputs=OUTPUTS)
     rows, summ = runner.run_to_folder(folder, scenario.to_toml(), series, lambda point: tables, fmu_path,
-                                      report=lambda rows: write_reports(out, rows, scenario), what="experiment",
+                                      report=lambda rows: write_reports(out, rows, scenario, names), what="experiment",
                                       workers=workers, scheduler=scheduler, t_max=scenario.experiment.t_max,
                                       on_result=keep_trace, progress=progress)
     return ExperimentResult(out, sorted_rows(rows), True, summ)

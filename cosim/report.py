@@ -1,0 +1,479 @@
+"""report.html: one self-contained page of a run folder (an experiment's or a campaign's).
+
+The page has its figures embedded (base64 PNG), its style inline, no script and no external URL;
+its links are relative paths into the run folder (traces, tables, settings), so the folder can be
+moved or zipped whole. It is written with the other reports of a run (cosim.experiment and
+cosim.campaign `write_reports`): at completion and, for what has finished, at an interruption.
+
+Experiment: the settings, Table 1 beside the paper's numbers (and table1.csv as it is), Fig. 9,
+the per-throw errors (errors.png), the flight paths of all throws with the mark (flights.png) and
+links to the traces. Campaign: the settings, its maps (figures/*.png), summary.csv as a table,
+the per-throw errors and, when it keeps traces, their flight paths and links.
+
+The page is deterministic (no time stamp): a resumed run writes the same bytes as an
+uninterrupted one with the same settings and folder.
+"""
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from cosim.runs import write_text
+
+REPORT = "report.html"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+MAX_TABLE_ROWS = 2000        # rows of a CSV shown in the page (the file has them all)
+MAX_TRACE_LINKS = 1000       # trace links listed
+MAX_FLIGHTS = 200            # flight paths drawn in flights.png
+MAX_PLOTTED_THROWS = 50_000  # throws drawn in errors.png of a campaign
+COLOURS = {"nominal": "C0", "paper": "C3", "proposed": "C2", "adaptive": "C1"}
+
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 0; color: #1d1d1f;
+       background: #fafafa; line-height: 1.45; }
+header { background: #23395d; color: #fff; padding: 18px 28px; }
+header h1 { margin: 0 0 4px 0; font-size: 1.5em; }
+header p { margin: 0; opacity: 0.9; }
+nav { background: #e8ecf3; padding: 8px 28px; font-size: 0.92em; }
+nav a { margin-right: 14px; color: #23395d; }
+main { padding: 8px 28px 40px 28px; max-width: 1180px; }
+section { background: #fff; border: 1px solid #dde2ea; border-radius: 6px; padding: 6px 18px 14px 18px;
+          margin: 16px 0; }
+h2 { font-size: 1.2em; border-bottom: 1px solid #dde2ea; padding-bottom: 4px; }
+h3 { font-size: 1.0em; margin-bottom: 4px; }
+table { border-collapse: collapse; font-size: 0.86em; margin: 6px 0 10px 0; }
+th, td { border: 1px solid #ccd3de; padding: 3px 7px; text-align: right; white-space: nowrap; }
+th { background: #eef1f6; white-space: normal; vertical-align: bottom; }
+td.text, th.text { text-align: left; }
+tr.paper td { background: #fff6e0; }
+tr.mean td { font-weight: bold; }
+.wide { overflow-x: auto; }
+.status { display: inline-block; padding: 2px 9px; border-radius: 10px; font-weight: bold; }
+.complete { background: #d8f0dc; color: #14591f; }
+.incomplete { background: #fde2d8; color: #8a2a07; }
+img { max-width: min(100%, 980px); height: auto; border: 1px solid #e3e6ea; }
+figure { margin: 10px 0; }
+figcaption { font-size: 0.88em; color: #444; }
+code, pre { font-family: ui-monospace, "DejaVu Sans Mono", Menlo, monospace; font-size: 0.88em; }
+pre { background: #f3f5f8; padding: 8px; overflow-x: auto; }
+ul.links { columns: 3; font-size: 0.9em; }
+.settings { display: flex; flex-wrap: wrap; gap: 14px; }
+.settings table { margin: 0; }
+"""
+
+
+# --- HTML pieces -----------------------------------------------------------------------------------
+def esc(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def png_data(path: Path) -> bytes:
+    data = Path(path).read_bytes()
+    if not data.startswith(PNG_SIGNATURE):
+        raise ValueError(f"{path} is not a PNG file; the report embeds PNG figures only")
+    return data
+
+
+def figure(path: Path, caption: str, alt: str | None = None) -> str:
+    """The PNG at `path` embedded (base64) with its caption."""
+    b64 = base64.b64encode(png_data(path)).decode("ascii")
+    return (f'<figure><img src="data:image/png;base64,{b64}" alt="{esc(alt or caption)}">'
+            f"<figcaption>{esc(caption)} (<code>{esc(path.name)}</code>)</figcaption></figure>")
+
+
+def _attrs(**values) -> str:
+    return "".join(f' {k.rstrip("_")}="{esc(v)}"' for k, v in values.items() if v)
+
+
+def table(header: list, rows: list, *, id: str | None = None, text_columns: int = 0, row_classes=None) -> str:
+    """An HTML table; every cell is the text given, escaped; the first `text_columns` columns are
+    left-aligned."""
+    def cls(i):
+        return "text" if i < text_columns else None
+    out = [f'<div class="wide"><table{_attrs(id=id)}>', "<thead><tr>"]
+    out += [f"<th{_attrs(class_=cls(i))}>{esc(h)}</th>" for i, h in enumerate(header)]
+    out.append("</tr></thead><tbody>")
+    for j, r in enumerate(rows):
+        out.append(f"<tr{_attrs(class_=(row_classes or {}).get(j))}>")
+        out += [f"<td{_attrs(class_=cls(i))}>{esc(c)}</td>" for i, c in enumerate(r)]
+        out.append("</tr>")
+    out.append("</tbody></table></div>")
+    return "".join(out)
+
+
+def read_csv(text: str) -> tuple[list, list]:
+    rows = list(csv.reader(io.StringIO(text)))
+    return (rows[0], rows[1:]) if rows else ([], [])
+
+
+def csv_table(path: Path, *, id: str, limit: int = MAX_TABLE_ROWS) -> str:
+    """The CSV file at `path` as a table, cell for cell as in the file (its first `limit` rows)."""
+    header, rows = read_csv(Path(path).read_text())
+    note = ""
+    if len(rows) > limit:
+        note = (f"<p>The first {limit} of {len(rows)} rows; all of them are in "
+                f'<a href="{esc(path.name)}">{esc(path.name)}</a>.</p>')
+        rows = rows[:limit]
+    return table(header, rows, id=id, text_columns=0) + note
+
+
+def markdown_table(text: str) -> tuple[list, list]:
+    """Header and rows of the first pipe table in markdown `text` (e.g. table1.md)."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("|")]
+    cells = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
+    cells = [c for c in cells if not all(set(x) <= set("-: ") and x for x in c)]
+    return (cells[0], cells[1:]) if cells else ([], [])
+
+
+def _flat(d: dict, prefix: str = "") -> list[tuple[str, object]]:
+    out = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out += _flat(v, f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return v
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def settings_section(path: Path) -> str:
+    """The settings file as one key/value table per TOML table, and the file itself."""
+    text = Path(path).read_text()
+    data = tomllib.loads(text)
+    parts = ['<div class="settings">']
+    for name, values in data.items():
+        if not isinstance(values, dict):
+            continue
+        rows = [(k, _value(v)) for k, v in _flat(values)]
+        parts.append(f"<div><h3>[{esc(name)}]</h3>" + table(["key", "value"], rows, text_columns=2) + "</div>")
+    parts.append("</div>")
+    parts.append(f'<details><summary><a href="{esc(path.name)}">{esc(path.name)}</a> as written '
+                 f"(repeat the run with <code>--config {esc(path.name)}</code>)</summary><pre>{esc(text)}</pre></details>")
+    return "".join(parts)
+
+
+def links(folder: Path, paths: list[Path], limit: int = MAX_TRACE_LINKS) -> str:
+    """A list of links to files of the run folder, relative to it (only files that exist)."""
+    folder = Path(folder)
+    existing = [p for p in paths if p.is_file()]
+    items = [f'<li><a href="{esc(p.relative_to(folder).as_posix())}">{esc(p.relative_to(folder).as_posix())}</a></li>'
+             for p in existing[:limit]]
+    more = f"<p>and {len(existing) - limit} more in the folder.</p>" if len(existing) > limit else ""
+    return f'<ul class="links">{"".join(items)}</ul>{more}' if items else "<p>(none)</p>"
+
+
+def page(title: str, subtitle: str, sections: list[tuple[str, str, str]]) -> str:
+    """The whole page: sections are (anchor, heading, body html)."""
+    nav = " ".join(f'<a href="#{esc(a)}">{esc(h)}</a>' for a, h, _ in sections)
+    body = "\n".join(f'<section id="{esc(a)}"><h2>{esc(h)}</h2>\n{b}\n</section>' for a, h, b in sections)
+    return ("<!DOCTYPE html>\n"
+            '<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+            '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+            f"<title>{esc(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"
+            f"<header><h1>{esc(title)}</h1><p>{subtitle}</p></header>\n<nav>{nav}</nav>\n"
+            f"<main>\n{body}\n</main>\n</body>\n</html>\n")
+
+
+def _status(done: int, total: int, what: str) -> str:
+    if done >= total:
+        return f'<span class="status complete">complete</span> {done} of {total} throws'
+    return (f'<span class="status incomplete">incomplete</span> {done} of {total} throws finished; '
+            f"complete the {what} with <code>--resume</code>")
+
+
+def _savefig(fig, path: Path) -> Path:
+    from cosim.master import atomic_write
+    import matplotlib.pyplot as plt
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
+    plt.close(fig)
+    return path
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+# --- figures -----------------------------------------------------------------------------------------
+def flights_figure(flights: list, geom, path: Path, note: str = "") -> Path:
+    """The flight paths of throws (label, controller, cosim.animate.Flight) with the plane, the
+    mark and each hit point."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
+    seen = set()
+    for label, controller, fl in flights:
+        xs, ys = fl.path()
+        colour = COLOURS.get(controller, "C4")
+        ax.plot(xs, ys, "-", color=colour, lw=0.9, alpha=0.75,
+                label=controller if controller not in seen else None)
+        seen.add(controller)
+        if fl.hit:
+            ax.plot([fl.hit[1]], [fl.hit[2]], "x", color=colour, ms=6)
+        elif fl.end is not None:
+            ax.plot([fl.end[1]], [fl.end[2]], "v", color=colour, ms=6)
+    ax.axvline(geom.x_e, ls="--", color="0.3", lw=1.0, label=f"plane x = x_e = {geom.x_e:g} m")
+    ax.plot([geom.x_e], [geom.y_e], "P", color="k", ms=11, mfc="gold", label=f"mark ({geom.x_e:g}, {geom.y_e:g}) m")
+    r = geom.l1 + geom.l2
+    ax.plot([0], [0], "ks", ms=5, label="shoulder")
+    ax.add_patch(plt.Circle((0, 0), r, fill=False, ls=":", color="0.6", lw=0.8))
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
+           title="flight paths from the release to the plane (x: hit point; v: ended without a hit)" + note)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    return _savefig(fig, path)
+
+
+def experiment_errors_figure(rows, n_throws: int, path: Path) -> Path:
+    """Measured (and predicted) target error per throw number for each controller, with the
+    paper's Table 1 values; refused throws marked."""
+    from cosim.experiment import LABELS, PAPER_TABLE1, SERIES
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(10, 4.2), constrained_layout=True)
+    x = np.arange(1, n_throws + 1)
+    ax.plot(x[:len(PAPER_TABLE1["nominal"])], PAPER_TABLE1["nominal"][:n_throws], ":", color="C0", alpha=0.6,
+            label="paper, nominal (Table 1)")
+    ax.plot(x[:len(PAPER_TABLE1["proposed_measured"])], PAPER_TABLE1["proposed_measured"][:n_throws], ":",
+            color="C3", alpha=0.6, label="paper, proposed measured (Table 1)")
+    by = {(r["controller"], r["throw"]): r for r in rows}
+    refused_y = None
+    for name in SERIES:
+        e = np.array([by[(name, i)]["target_error_m"] if (name, i) in by else math.nan for i in range(n_throws)],
+                     dtype=float)
+        if np.isfinite(e).any():
+            ax.plot(x, e, "o-", color=COLOURS[name], ms=4, lw=1.2, label=f"{LABELS[name]}, measured")
+        if name != "nominal":
+            p = np.array([by[(name, i)]["predicted_error_m"] if (name, i) in by else math.nan
+                          for i in range(n_throws)], dtype=float)
+            if np.isfinite(p).any():
+                ax.plot(x, p, "o", mfc="none", color=COLOURS[name], ms=6, label=f"{LABELS[name]}, predicted")
+        ref = [i + 1 for i in range(n_throws) if by.get((name, i), {}).get("flight_status") == "refused"]
+        if ref:
+            refused_y = refused_y if refused_y is not None else 0.0
+            ax.plot(ref, [refused_y] * len(ref), "v", color=COLOURS[name], ms=9, mec="k",
+                    label=f"{LABELS[name]}: refused (plotted at 0)")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set(xlabel="throw number", ylabel="target error e = y_e - y_hit (m)",
+           title="target error per throw (estimates carried from throw to throw)")
+    ax.set_xticks(x)
+    _clip_to_measured(ax, rows)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _savefig(fig, path)
+
+
+def _clip_to_measured(ax, rows) -> None:
+    """The y range of the measured errors (and the paper's); a predicted error beyond it is drawn
+    at the edge with its value written beside it."""
+    from cosim.experiment import PAPER_TABLE1
+    ys = [r["target_error_m"] for r in rows] + PAPER_TABLE1["nominal"] + PAPER_TABLE1["proposed_measured"]
+    ys = np.array([y for y in ys if y is not None and math.isfinite(y)] + [0.0])
+    pad = 0.08 * max(float(ys.max() - ys.min()), 0.05)
+    lo, hi = float(ys.min()) - pad, float(ys.max()) + pad
+    for line in ax.get_lines():
+        xd, yd = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+        for xv, yv in zip(xd, yd):
+            if np.isfinite(yv) and not lo <= yv <= hi:
+                edge = hi if yv > hi else lo
+                ax.annotate(f"{yv:+.2f} (off scale)", (xv, edge), xytext=(4, -10 if yv > hi else 4),
+                            textcoords="offset points", fontsize=7, color=line.get_color())
+                ax.plot([xv], [edge], "^" if yv > hi else "v", color=line.get_color(), ms=6)
+    ax.set_ylim(lo, hi)
+
+
+def campaign_errors_figure(rows, spec, path: Path) -> Path:
+    """Each throw's target error over the point number, one colour per controller."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
+    shown = rows[:MAX_PLOTTED_THROWS]
+    nc = max(len(spec.controllers), 1)
+    for j, c in enumerate(spec.controllers):
+        rs = [r for r in shown if r["controller"] == c]
+        px = np.array([r["point"] + (j - (nc - 1) / 2) * 0.5 / nc for r in rs], dtype=float)
+        e = np.array([r["target_error_m"] for r in rs], dtype=float)
+        ok = np.isfinite(e)
+        ax.plot(px[ok], e[ok], ".", color=COLOURS.get(c, f"C{j + 4}"), ms=4, label=c)
+        if (~ok).any():
+            ax.plot(px[~ok], np.zeros((~ok).sum()), "v", color=COLOURS.get(c, f"C{j + 4}"), ms=7, mec="k",
+                    label=f"{c}: refused or no hit (plotted at 0)")
+    ax.axhline(0, color="k", lw=0.8)
+    note = f" (the first {MAX_PLOTTED_THROWS} of {len(rows)} throws)" if len(rows) > MAX_PLOTTED_THROWS else ""
+    ax.set(xlabel="point number", ylabel="target error e = y_e - y_hit (m)",
+           title=f"target error of every throw, by point{note}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _savefig(fig, path)
+
+
+def _flights(traces: list[tuple[str, str, Path]], scenario_of):
+    """(label, controller, Flight) of each trace that reads; traces of another form are skipped."""
+    from cosim import animate
+    out = []
+    for label, controller, path in traces[:MAX_FLIGHTS]:
+        try:
+            trace = animate.load_trace(path)
+            geom = animate.Geometry.of(scenario_of(path))
+            out.append((label, controller, animate.flight_of(trace, geom)))
+        except (ValueError, OSError):
+            continue
+    return out
+
+
+# --- the experiment's page -------------------------------------------------------------------------
+def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
+    """errors.png, flights.png and report.html of an experiment's run folder, from its rows (the
+    finished throws) and the files write_reports has written before (tables, Fig. 9, traces)."""
+    from cosim import animate
+    from cosim.experiment import LABELS, SERIES, mean_std, trace_path
+    folder = Path(folder)
+    names = tuple(names or SERIES)
+    n = scenario.experiment.n_throws
+    geom = animate.Geometry.of(scenario)
+    errors_png = experiment_errors_figure(rows, n, folder / "errors.png")
+    traces = [(f"{c}_{r['throw'] + 1:02d}", c, trace_path(folder, c, r["throw"])) for c in names
+              for r in sorted((r for r in rows if r["controller"] == c), key=lambda r: r["throw"])]
+    traces = [t for t in traces if t[2].is_file()]
+    flights = _flights(traces, lambda _path: scenario)
+    flights_png = flights_figure(flights, geom, folder / "flights.png")
+
+    done, total = len(rows), n * len(names)
+    stats = []
+    for c in names:
+        e = [r["target_error_m"] for r in rows if r["controller"] == c]
+        m, s = mean_std(e)
+        a = mean_std([abs(v) for v in e])[0]
+        refused = sum(1 for r in rows if r["controller"] == c and r["flight_status"] == "refused")
+        stats.append([LABELS.get(c, c), str(sum(1 for r in rows if r["controller"] == c)), str(refused),
+                      "n/a" if not math.isfinite(m) else f"{m:+.4f}", "n/a" if not math.isfinite(s) else f"{s:.4f}",
+                      "n/a" if not math.isfinite(a) else f"{a:.4f}"])
+    overview = (f"<p>{_status(done, total, 'experiment')}; {n} throws per controller, seed "
+                f"{scenario.experiment.seed}, the mark at ({geom.x_e:g}, {geom.y_e:g}) m. "
+                "Target error e = y_e - y_hit (positive: the object hits below the mark).</p>"
+                + table(["controller", "throws", "refused", "mean e (m)", "std e (m)", "mean |e| (m)"], stats,
+                        id="overview", text_columns=1)
+                + "<h3>Files of this run</h3>"
+                + links(folder, [folder / f for f in ("table1.md", "table1.csv", "summary.json", "results.parquet",
+                                                       "settings.toml", "run.json", "fig9.png", "errors.png",
+                                                       "flights.png")]))
+    sections = [("overview", "Overview", overview)]
+    t1 = ""
+    if (folder / "table1.md").is_file():
+        head, body = markdown_table((folder / "table1.md").read_text())
+        classes = {j: ("paper" if r and r[0] == "paper" else "mean" if r and r[0].startswith("mean") else None)
+                   for j, r in enumerate(body)}
+        t1 += ("<p>Release time, predicted and measured target error of every throw, mean ± sample std, and the "
+               "paper's Table 1 in the last row.</p>" + table(head, body, id="table1", text_columns=1,
+                                                              row_classes=classes))
+    if (folder / "table1.csv").is_file():
+        t1 += ('<details><summary>The same numbers as in <a href="table1.csv">table1.csv</a>, unrounded</summary>'
+               + csv_table(folder / "table1.csv", id="table1-csv") + "</details>")
+    sections.append(("table1", "Table 1", t1 or "<p>(not written yet)</p>"))
+    if (folder / "fig9.png").is_file():
+        sections.append(("fig9", "Fig. 9", figure(folder / "fig9.png", "Fig. 9: (a) reference and measured angles, "
+                                                  "(b) the estimates, (c) the modified release time, of the proposed "
+                                                  "throw whose release time was moved first")))
+    sections.append(("errors", "Target error per throw",
+                     figure(errors_png, "Measured target error per throw (filled), predicted (open), beside the "
+                                        "paper's Table 1 (dotted)")))
+    sections.append(("flights", "Flight paths",
+                     figure(flights_png, f"The object's path from the release to the plane x = x_e of the "
+                                         f"{len(flights)} throws with a trace, the mark and the hit points")))
+    sections.append(("settings", "Settings", settings_section(folder / "settings.toml")))
+    sections.append(("traces", "Traces", _traces_body(folder, traces)))
+    html_text = page("Throwing robot: the paper experiment", esc(f"run folder {folder.name}; settings from "
+                                                                 f"settings.toml"), sections)
+    write_text(folder / REPORT, html_text)
+    return folder / REPORT
+
+
+def _traces_body(folder: Path, traces) -> str:
+    if not traces:
+        return "<p>No traces in this run.</p>"
+    paths = [p for _, _, p in traces]
+    from cosim.master import units_path
+    return ("<p>One CSV per throw (fmpy's convention, a <code>time</code> column first; the units beside it in "
+            "<code>.units.json</code>). Animate one with <code>cosim animate traces/NAME.csv</code>.</p>"
+            + links(folder, paths) + "<details><summary>the units files</summary>"
+            + links(folder, [units_path(p) for p in paths]) + "</details>")
+
+
+# --- the campaign's page ---------------------------------------------------------------------------
+def campaign_report(folder: Path, rows: list, spec, summary: list, figures: list, point_scenario) -> Path:
+    """figures/errors.png (and figures/flights.png with traces) and report.html of a campaign's
+    run folder. point_scenario(i): the scenario of point i (for the flight geometry)."""
+    from cosim import animate
+    folder = Path(folder)
+    fig_dir = folder / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    errors_png = campaign_errors_figure(rows, spec, fig_dir / "errors.png")
+    traces = []
+    if spec.traces and (folder / "traces").is_dir():
+        for r in rows:
+            p = folder / "traces" / f"p{r['point']:05d}_{r['controller']}_{r['throw'] + 1:04d}.csv"
+            if p.is_file():
+                traces.append((p.stem, r["controller"], p))
+    flights_png = None
+    if traces:
+        def scenario_of(path):
+            m = animate.CAMPAIGN_TRACE.match(path.name)
+            return point_scenario(int(m.group(1)))
+        flights = _flights(traces, scenario_of)
+        if flights:
+            geom = animate.Geometry.of(point_scenario(0))
+            note = f" (the first {MAX_FLIGHTS})" if len(traces) > MAX_FLIGHTS else ""
+            flights_png = flights_figure(flights, geom, fig_dir / "flights.png", note=note)
+    done, total = len(rows), spec.n_throws
+    keys = ", ".join(spec.keys)
+    overview = (f"<p>{_status(done, total, 'campaign')}: {len(spec.points)} points ({spec.kind} over {esc(keys)}) × "
+                f"{len(spec.controllers)} controllers ({esc(', '.join(spec.controllers))}) × {spec.throws_per_point} "
+                f"throws, estimates carried within a point; seed {spec.seed}.</p><h3>Files of this run</h3>"
+                + links(folder, [folder / f for f in ("results.parquet", "summary.csv", "campaign.toml", "run.json")]
+                        + sorted(fig_dir.glob("*.png"))))
+    sections = [("overview", "Overview", overview)]
+    maps = [p for p in figures if Path(p).is_file()]
+    if maps:
+        sections.append(("maps", "Maps", "".join(figure(Path(p), _map_caption(Path(p))) for p in maps)))
+    else:
+        sections.append(("maps", "Maps", "<p>A campaign gets maps for a grid over one or two keys; this one has "
+                                         "none.</p>"))
+    if (folder / "summary.csv").is_file():
+        sections.append(("summary", "Summary per point and controller",
+                         "<p>As in <a href=\"summary.csv\">summary.csv</a>: mean and sample std of e, mean |e|, the "
+                         "share within 5 cm (a refused throw or one without a hit counts as outside).</p>"
+                         + csv_table(folder / "summary.csv", id="summary-csv")))
+    sections.append(("errors", "Target error per throw",
+                     figure(errors_png, "The target error of every throw over its point number")))
+    if flights_png is not None:
+        sections.append(("flights", "Flight paths", figure(flights_png, "The object's path from the release to "
+                                                                        "the plane x = x_e, the mark, the hit points")))
+    sections.append(("settings", "Settings", settings_section(folder / "campaign.toml")))
+    if spec.traces:
+        sections.append(("traces", "Traces", _traces_body(folder, traces)))
+    html_text = page("Throwing robot: a campaign", esc(f"run folder {folder.name}; settings from campaign.toml"),
+                     sections)
+    write_text(folder / REPORT, html_text)
+    return folder / REPORT
+
+
+def _map_caption(path: Path) -> str:
+    return {"campaign.png": "mean |e| and the share within 5 cm over the grid, per controller",
+            "mean_abs_m.png": "mean |e| (m) per grid point, one panel per controller",
+            "share_within_5cm.png": "share of the throws within 5 cm per grid point, one panel per controller"
+            }.get(path.name, path.stem)
