@@ -86,7 +86,7 @@ def _animation_options(p):
 def _check_animation(args, out: Path, option: str) -> None:
     """Every animation setting and the output file, before any work is done."""
     from cosim import animate as a
-    _writable_file(out, option)
+    _writable_file(out, option, example="throw.gif")
     a.writer_for(out, option)
     a.check_int("--stride", args.stride, *a.STRIDE_RANGE)
     a.check_int("--dpi", args.dpi, *a.DPI_RANGE)
@@ -159,10 +159,10 @@ def cmd_animate(args) -> int:
     return 0
 
 
-def _writable_file(path: Path, option: str) -> None:
+def _writable_file(path: Path, option: str, example: str = "throw.csv") -> None:
     """Refuse a path that cannot become a file before any work is done."""
     if path.is_dir():
-        raise ValueError(f"{option} {path} is a folder; give a file name in it, e.g. {path / 'throw.csv'}")
+        raise ValueError(f"{option} {path} is a folder; give a file name in it, e.g. {path / example}")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ValueError(f"{option} {path}: the folder {parent} does not exist")

@@ -180,8 +180,8 @@ def links(folder: Path, paths: list[Path], limit: int = MAX_TRACE_LINKS) -> str:
 
 def page(title: str, subtitle: str, sections: list[tuple[str, str, str]]) -> str:
     """The whole page: sections are (anchor, heading, body html)."""
-    nav = " ".join(f'<a href="#{esc(a)}">{esc(h)}</a>' for a, h, _ in sections)
-    body = "\n".join(f'<section id="{esc(a)}"><h2>{esc(h)}</h2>\n{b}\n</section>' for a, h, b in sections)
+    nav = " ".join(f'<a href="#sec-{esc(a)}">{esc(h)}</a>' for a, h, _ in sections)
+    body = "\n".join(f'<section id="sec-{esc(a)}"><h2>{esc(h)}</h2>\n{b}\n</section>' for a, h, b in sections)
     return ("<!DOCTYPE html>\n"
             '<html lang="en">\n<head>\n<meta charset="utf-8">\n'
             '<meta name="viewport" content="width=device-width, initial-scale=1">\n'

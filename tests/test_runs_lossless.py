@@ -65,8 +65,12 @@ def test_an_interrupted_experiment_keeps_every_finished_throw_and_resumes_to_the
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
-    for name in ("summary.json", "table1.md", "table1.csv"):
+    for name in ("summary.json", "table1.md", "table1.csv", "fig9.png", "errors.png", "flights.png"):
         assert (out / name).read_bytes() == (uninterrupted / name).read_bytes(), name
+    # the report too, but for the folder's path in the settings it shows
+    page = (out / "report.html").read_text().replace(str(out), "RUN")
+    assert page == (uninterrupted / "report.html").read_text().replace(str(uninterrupted), "RUN")
+    assert "status incomplete" not in page and "status complete" in page
     assert list(tmp.iterdir()) == []
 
 
