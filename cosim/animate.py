@@ -4,7 +4,7 @@ The trace is the only record of the motion: one row per 6 ms sample with the pla
 (cosim.master.PLANT_COLUMNS) and the controller's outputs. Drawn per frame:
 
 - the two links from the true angles theta1, theta2 (absolute), and the reference arm (qd1, qd2)
-  as a grey ghost;
+  as a dashed ghost;
 - the timing belt from the motor-2 pulley at the shoulder to the elbow pulley; its twist
   (belt_twist = phi_m2 - theta2) as a red wedge at the elbow from link 2 to the motor side,
   exaggerated by a stated factor (BELT_EXAGGERATION, `--belt-exaggeration`);
@@ -386,7 +386,7 @@ class Scene:
         self.ax_fly = b = fig.add_axes([0.45, 0.13, 0.53, 0.74])
         # (a) the arm close up
         a.set(xlim=(-R, R), ylim=(-0.55 * R, 1.05 * R), aspect="equal", xlabel="x (m)", ylabel="y (m)")
-        a.set_title("the arm (true state; grey: the reference)", fontsize=9)
+        a.set_title("the arm (true state; dashed: the reference)", fontsize=9)
         a.grid(alpha=0.25)
         self.ghost, = a.plot([], [], "o--", color="0.35", lw=1.6, ms=4, mfc="none", zorder=6,
                              label="reference arm ($q_{d1}, q_{d2}$)")

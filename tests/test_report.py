@@ -7,10 +7,8 @@ from __future__ import annotations
 import base64
 import csv
 import io
-import os
 import re
 import shutil
-import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -21,6 +19,7 @@ from PIL import Image
 import cosim
 import cosim.api as api
 from cosim import experiment, report
+from report_screenshot import browser, screenshot
 
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
 CAMPAIGN = """
@@ -264,23 +263,6 @@ def test_a_campaign_trace_animates_with_its_points_settings(campaign_run, tmp_pa
 
 
 # --- a browser ---------------------------------------------------------------------------------------
-BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
-
-
-def browser() -> str | None:
-    return next((shutil.which(b) for b in BROWSERS if shutil.which(b)), None)
-
-
-def screenshot(html: Path, png: Path, width: int, height: int, timeout: float = 90) -> subprocess.CompletedProcess:
-    """The page rendered by headless Chromium into a PNG of width x height pixels."""
-    args = [browser(), "--headless", "--disable-gpu", "--hide-scrollbars", "--no-first-run",
-            f"--screenshot={png}", f"--window-size={width},{height}", html.resolve().as_uri()]
-    if hasattr(os, "geteuid") and os.geteuid() == 0:
-        args.insert(1, "--no-sandbox")     # Chromium refuses to run as root with its sandbox
-    env = dict(os.environ, HOME=str(png.parent))
-    return subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=env)
-
-
 @pytest.mark.skipif(browser() is None, reason="no Chromium or Chrome binary found (chromium, chromium-browser, "
                                                "google-chrome): apt-get install chromium")
 def test_headless_chromium_renders_the_report(run, tmp_path):
