@@ -189,8 +189,8 @@ def cmd_experiment(args) -> int:
                              resume=args.resume, force=args.force, progress=not args.no_progress,
                              workers=args.workers)
     print(res.table1_markdown())
-    print(f"{len(res.rows)} throws in {time.perf_counter() - t0:.1f} s; Table 1, Fig. 9, traces and settings "
-          f"in {res.folder}/")
+    print(f"{len(res.rows)} throws in {time.perf_counter() - t0:.1f} s; report.html, Table 1, Fig. 9, traces and "
+          f"settings in {res.folder}/")
     return 0
 
 
@@ -216,7 +216,7 @@ def cmd_campaign(args) -> int:
                            resume=args.resume, force=args.force, progress=not args.no_progress, fmi_version=args.fmi)
     dt = time.perf_counter() - t0
     print(f"{len(res.rows)} throws ({len(res.spec.points)} points x {len(res.spec.controllers)} controllers x "
-          f"{res.spec.throws_per_point}) in {dt:.1f} s; results.parquet, summary.csv"
+          f"{res.spec.throws_per_point}) in {dt:.1f} s; report.html, results.parquet, summary.csv"
           f"{', figures' if res.figures else ''} in {res.folder}/")
     return 0
 

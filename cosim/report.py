@@ -213,9 +213,11 @@ def _pyplot():
 
 
 # --- figures -----------------------------------------------------------------------------------------
-def flights_figure(flights: list, geom, path: Path, note: str = "") -> Path:
+def flights_figure(flights: list, geoms, path: Path, note: str = "") -> Path:
     """The flight paths of throws (label, controller, cosim.animate.Flight) with the plane, the
-    mark and each hit point."""
+    mark and each hit point; `geoms`: the cosim.animate.Geometry of the throws (one, or one per
+    point of a campaign: each distinct mark is drawn)."""
+    geoms = list(geoms) if isinstance(geoms, (list, tuple)) else [geoms]
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
     seen = set()
@@ -229,9 +231,11 @@ def flights_figure(flights: list, geom, path: Path, note: str = "") -> Path:
             ax.plot([fl.hit[1]], [fl.hit[2]], "x", color=colour, ms=6)
         elif fl.end is not None:
             ax.plot([fl.end[1]], [fl.end[2]], "v", color=colour, ms=6)
-    ax.axvline(geom.x_e, ls="--", color="0.3", lw=1.0, label=f"plane x = x_e = {geom.x_e:g} m")
-    ax.plot([geom.x_e], [geom.y_e], "P", color="k", ms=11, mfc="gold", label=f"mark ({geom.x_e:g}, {geom.y_e:g}) m")
-    r = geom.l1 + geom.l2
+    for x_e in sorted({g.x_e for g in geoms}):
+        ax.axvline(x_e, ls="--", color="0.3", lw=1.0, label=f"plane x = x_e = {x_e:g} m")
+    for x_e, y_e in sorted({(g.x_e, g.y_e) for g in geoms}):
+        ax.plot([x_e], [y_e], "P", color="k", ms=11, mfc="gold", label=f"mark ({x_e:g}, {y_e:g}) m")
+    r = max(g.l1 + g.l2 for g in geoms)
     ax.plot([0], [0], "ks", ms=5, label="shoulder")
     ax.add_patch(plt.Circle((0, 0), r, fill=False, ls=":", color="0.6", lw=0.8))
     ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
@@ -323,9 +327,10 @@ def campaign_errors_figure(rows, spec, path: Path) -> Path:
 
 
 def _flights(traces: list[tuple[str, str, Path]], scenario_of):
-    """(label, controller, Flight) of each trace that reads; traces of another form are skipped."""
+    """(label, controller, Flight) of each trace that reads, and the geometries they were judged
+    with; a trace of another form is skipped (the page lists it all the same)."""
     from cosim import animate
-    out = []
+    out, geoms = [], []
     for label, controller, path in traces[:MAX_FLIGHTS]:
         try:
             trace = animate.load_trace(path)
@@ -333,7 +338,9 @@ def _flights(traces: list[tuple[str, str, Path]], scenario_of):
             out.append((label, controller, animate.flight_of(trace, geom)))
         except (ValueError, OSError):
             continue
-    return out
+        if geom not in geoms:
+            geoms.append(geom)
+    return out, geoms
 
 
 # --- the experiment's page -------------------------------------------------------------------------
@@ -350,8 +357,8 @@ def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
     traces = [(f"{c}_{r['throw'] + 1:02d}", c, trace_path(folder, c, r["throw"])) for c in names
               for r in sorted((r for r in rows if r["controller"] == c), key=lambda r: r["throw"])]
     traces = [t for t in traces if t[2].is_file()]
-    flights = _flights(traces, lambda _path: scenario)
-    flights_png = flights_figure(flights, geom, folder / "flights.png")
+    flights, _ = _flights(traces, lambda _path: scenario)
+    flights_png = flights_figure(flights, [geom], folder / "flights.png")
 
     done, total = len(rows), n * len(names)
     stats = []
@@ -434,11 +441,10 @@ def campaign_report(folder: Path, rows: list, spec, summary: list, figures: list
         def scenario_of(path):
             m = animate.CAMPAIGN_TRACE.match(path.name)
             return point_scenario(int(m.group(1)))
-        flights = _flights(traces, scenario_of)
+        flights, geoms = _flights(traces, scenario_of)
         if flights:
-            geom = animate.Geometry.of(point_scenario(0))
             note = f" (the first {MAX_FLIGHTS})" if len(traces) > MAX_FLIGHTS else ""
-            flights_png = flights_figure(flights, geom, fig_dir / "flights.png", note=note)
+            flights_png = flights_figure(flights, geoms, fig_dir / "flights.png", note=note)
     done, total = len(rows), spec.n_throws
     keys = ", ".join(spec.keys)
     overview = (f"<p>{_status(done, total, 'campaign')}: {len(spec.points)} points ({spec.kind} over {esc(keys)}) × "
