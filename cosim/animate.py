@@ -426,7 +426,7 @@ class Scene:
         hit = fl.hit
         self.hit_marker, = b.plot([hit[1]] if hit else [], [hit[2]] if hit else [], "X", color="C3", ms=11, mec="k",
                                   zorder=7, label="hit point")
-        self.hit_label = b.text(hit[1] + 0.04 if hit else 0, hit[2] if hit else 0,
+        self.hit_label = b.text(hit[1] + 0.09 if hit else 0, hit[2] if hit else 0,
                                 f"hit y = {hit[2]:.3f} m" if hit else "", fontsize=8, va="center", zorder=7)
         self.hit_label.set_visible(False)
         handles, _ = b.get_legend_handles_labels()
@@ -599,11 +599,11 @@ def animate(trace, geom: Geometry, out: str | Path, *, stride: int = DEFAULT_STR
     from matplotlib import animation as mpl_animation
     scene = Scene(trace, geom, stride=stride, fps=fps, belt_exaggeration=belt_exaggeration, title=title,
                   flight=flight)
-    scene.freeze(dpi)
     writer = mpl_animation.writers[writer_name](fps=fps)
     tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp{out.suffix}")
     try:
         with writer.saving(scene.fig, str(tmp), dpi):
+            scene.freeze(dpi)          # after the writer's setup (ffmpeg may round the figure to even pixels)
             for i in range(len(scene)):
                 scene.draw(i)
                 writer.grab_frame()

@@ -245,6 +245,24 @@ def test_an_mp4_without_ffmpeg_is_refused_naming_what_is_allowed(tmp_path, capsy
     assert "--animate" in err and "t.mp4" in err and "ffmpeg" in err and ".gif" in err
 
 
+def _has_ffmpeg() -> bool:
+    from matplotlib import animation as mpl_animation
+    return mpl_animation.writers.is_available("ffmpeg")
+
+
+@pytest.mark.skipif(not _has_ffmpeg(), reason="ffmpeg not installed (apt-get install ffmpeg): .mp4 is refused then")
+def test_an_mp4_where_ffmpeg_is_installed_has_the_frames_of_its_stride(throw, geom, tmp_path):
+    import shutil
+    import subprocess
+    out = tmp_path / "throw.mp4"
+    anim = animate.animate(throw, geom, out, stride=30, dpi=45)     # 450 x 207: ffmpeg rounds to even pixels
+    assert out.read_bytes()[4:8] == b"ftyp"
+    if shutil.which("ffprobe"):
+        probe = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+                                "stream=nb_read_frames", "-of", "csv=p=0", str(out)], capture_output=True, text=True)
+        assert int(probe.stdout.strip()) == anim.frames == _expected_frames(len(throw.data), 30, True)
+
+
 def test_too_many_frames_are_refused_with_the_stride_that_would_do(throw, geom, tmp_path, monkeypatch):
     monkeypatch.setattr(animate, "MAX_FRAMES", 50)
     with pytest.raises(ValueError) as info:
