@@ -354,15 +354,13 @@ PLANT_COLUMNS = (("theta1", "rad"), ("theta2", "rad"), ("rotor2_angle", "rad"), 
                  ("release_instant", "s"))
 # release_instant: PlantState.release_time, the instant the object left the hand; -1 while it is
 # held (the convention of the FMU's t_release, so that traces stay free of NaN and compare bitwise)
-_STATE_FIELD = {"release_instant": "release_time"}
 NOT_RELEASED = -1.0
+_STATE_FIELDS = tuple(name for name, _ in PLANT_COLUMNS[:-1])
 
 
 def _plant_row(state) -> list[float]:
-    row = []
-    for name, _ in PLANT_COLUMNS:
-        v = getattr(state, _STATE_FIELD.get(name, name))
-        row.append(NOT_RELEASED if v is None else float(v))
+    row = [float(getattr(state, name)) for name in _STATE_FIELDS]
+    row.append(NOT_RELEASED if state.release_time is None else float(state.release_time))
     return row
 
 
