@@ -298,21 +298,22 @@ def flight_of(trace, geom: Geometry) -> Flight:
     fl.t, fl.x, fl.y = t[k:n_rec], P[k:n_rec, 0], P[k:n_rec, 1]
     carried = []
     if outcome is None:      # the trace ends in the air: carry the flight on from its last sample
-        p, v, t0 = P[-1].copy(), V[-1].copy(), float(t[-1])
+        p, v, t_last = P[-1].copy(), V[-1].copy(), float(t[-1])
         h = geom.Ts
-        n_max = int(math.ceil((geom.flight_time_max + h - (t0 - t_rel)) / h)) + 1   # the plant's own bound
-        for _ in range(max(n_max, 1)):
+        n_max = max(1, int(math.ceil((geom.flight_time_max - (t_last - t_rel)) / h)) + 2)   # the plant's own bound
+        for j in range(n_max):
+            t0 = t_last + j * h
             p1, v1 = _ballistic_step(p, v, h, geom.g, geom.drag_k)
             event = flight_event(p, v, p1, v1, t0, h, geom.x_e, geom.floor_y, away)
             if event is not None:
                 outcome, end = event[0], (float(event[1]), float(event[2][0]), float(event[2][1]))
                 break
-            t0 += h
             p, v = p1, v1
-            carried.append((t0, p[0], p[1]))
-            if t0 - t_rel > geom.flight_time_max:
-                outcome, end = "timeout", carried.pop()
+            carried.append((t0 + h, float(p[0]), float(p[1])))
+            if t0 + h - t_rel > geom.flight_time_max:
                 break
+        if outcome is None:
+            outcome, end = "timeout", carried.pop()
         fl.end_carried = True
     if outcome == "landed" and away:
         outcome = "away"

@@ -104,6 +104,24 @@ def test_the_hit_marker_is_where_the_plant_found_the_object_crossing_the_plane(t
     assert 0 < (x_last - geom.x_e) < abs(xdot) * geom.Ts
 
 
+def test_a_trace_cut_in_the_air_is_carried_on_to_the_plants_hit(throw, geom):
+    """Cut three samples after the release (as t_max would), the flight is carried on ballistically
+    at the sample period, one frame per sample, to the hit the plant found (exact: a parabola)."""
+    k = int(np.argmax(throw.column("released") > 0.5))
+    cut = _truncated(throw, k + 3)
+    fl = animate.flight_of(cut, geom)
+    assert fl.outcome == "hit" and fl.end_carried
+    assert fl.hit[2] == pytest.approx(throw.flight["y_hit"], abs=1e-12)
+    frames = animate.frames_of(cut, fl, 1)
+    n_after = len(throw.data) - (k + 3)        # the samples the master recorded after the cut
+    assert [f.phase for f in frames].count("carried") == n_after
+    assert len(frames) == k + 3 + n_after + 1
+    # the carried samples are where the trace has them
+    carried = fl.carried
+    assert np.allclose(carried[:, 1], throw.column("object_x")[k + 3:], atol=1e-12)
+    assert np.allclose(carried[:, 2], throw.column("object_y")[k + 3:], atol=1e-12)
+
+
 def test_the_hand_opens_at_the_recorded_release_instant(throw, geom):
     flight = animate.flight_of(throw, geom)
     assert flight.release_instant == pytest.approx(throw.flight["release_time"], abs=1e-15)
