@@ -406,7 +406,7 @@ def write_reports(folder: Path, rows, spec: CampaignSpec, point_scenario=None) -
     write_text(folder / "summary.csv", summary_csv(summ, spec))
     figs = figures(summ, spec, folder / "figures")
     from cosim.report import campaign_report
-    campaign_report(folder, rows, spec, summ, figs, point_scenario or _point_scenarios(folder, spec))
+    campaign_report(folder, rows, spec, figs, point_scenario or _point_scenarios(folder, spec))
     return rows, summ, figs
 
 

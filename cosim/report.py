@@ -404,7 +404,7 @@ def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
                                          f"{len(flights)} throws with a trace, the mark and the hit points")))
     sections.append(("settings", "Settings", settings_section(folder / "settings.toml")))
     sections.append(("traces", "Traces", _traces_body(folder, traces)))
-    html_text = page("Throwing robot: the paper experiment", esc(f"run folder {folder.name}; settings from "
+    html_text = page("Throwing robot: the experiment of Table 1", esc(f"run folder {folder.name}; settings from "
                                                                  f"settings.toml"), sections)
     write_text(folder / REPORT, html_text)
     return folder / REPORT
@@ -422,7 +422,7 @@ def _traces_body(folder: Path, traces) -> str:
 
 
 # --- the campaign's page ---------------------------------------------------------------------------
-def campaign_report(folder: Path, rows: list, spec, summary: list, figures: list, point_scenario) -> Path:
+def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenario) -> Path:
     """figures/errors.png (and figures/flights.png with traces) and report.html of a campaign's
     run folder. point_scenario(i): the scenario of point i (for the flight geometry)."""
     from cosim import animate
