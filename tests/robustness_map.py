@@ -331,10 +331,51 @@ def heat_map(points: list[PointResult], grid: Grid, path: Path, belt_mode: str =
             if r == len(rows) - 1:
                 ax.set_xlabel("object (g)", fontsize=7)
     fig.colorbar(image, ax=axes, shrink=0.6, label="proposed mean |e| (m); numbers in cm")
-    fig.suptitle(f"Proposed controller, mean |e| over {grid.throws} throws (red frame: > {TARGET_M} m "
-                 f"or > nominal + {MARGIN_M} m); {belt_note(belt_mode, calibrations)}", fontsize=9)
+    import textwrap
+    title = (f"Proposed controller, mean |e| over {grid.throws} throws (red frame: > {TARGET_M} m "
+             f"or > nominal + {MARGIN_M} m); {belt_note(belt_mode, calibrations)}")
+    fig.suptitle("\n".join(textwrap.wrap(title, 30 * ncol + 20)), fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def write_calibrations(calibrations: dict, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["belt_Nm_per_rad", "object_mass_kg", "model_scale", "belt_stiffness_calibrated"])
+        for (belt, mass, scale), k in sorted(calibrations.items()):
+            w.writerow([belt, mass, scale, repr(float(k))])
+
+
+def read_results(out: Path) -> tuple[list[PointResult], dict | None]:
+    """The points of robustness.csv in `out` (and calibrations.csv when there is one): what
+    --replot draws again without running a throw."""
+    path = out / "robustness.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"--replot: no {path} (run the map into --out first)")
+    points: dict = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            key = (float(r["belt_Nm_per_rad"]), float(r["object_mass_kg"]), float(r["model_scale"]),
+                   float(r["gain_factor"]), r["mark"])
+            s = {k: (float(v) if k in ("mean_abs_m", "mean_m", "std_m", "share_within_5cm") else int(v))
+                 for k, v in r.items() if k in FIELDS[6:]}
+            points.setdefault(key, PointResult(*key)).by_controller[r["controller"]] = s
+    calibrations = None
+    cal = out / "calibrations.csv"
+    if cal.is_file():
+        with open(cal, newline="") as f:
+            calibrations = {(float(r["belt_Nm_per_rad"]), float(r["object_mass_kg"]), float(r["model_scale"])):
+                            float(r["belt_stiffness_calibrated"]) for r in csv.DictReader(f)}
+    return list(points.values()), calibrations
+
+
+def grid_of(points: list[PointResult], throws: int) -> Grid:
+    def axis(name):
+        return tuple(sorted({getattr(p, name) for p in points}))
+    return Grid(belts_Nm_per_rad=axis("belt"), object_masses_kg=axis("mass"), model_scales=axis("scale"),
+                gain_factors=axis("gain"), marks=tuple(m for m in MARKS if m in {p.mark for p in points}),
+                throws=throws)
 
 
 def main(argv=None) -> int:
@@ -354,14 +395,30 @@ def main(argv=None) -> int:
     belt.add_argument("--belt-calibrated", action="store_true",
                       help="the observer is given the belt stiffness cosim calibrate-belt finds on each "
                            "robot (belt, object, nominal model)")
+    ap.add_argument("--replot", action="store_true",
+                    help="draw robustness.md and robustness.png again from --out's robustness.csv (no throws)")
     args = ap.parse_args(argv)
     belt_mode = "known" if args.belt_known else "calibrated" if args.belt_calibrated else "default"
+    if args.replot:
+        out = Path(args.out)
+        points, calibrations = read_results(out)
+        if belt_mode == "calibrated" and calibrations is None:
+            raise SystemExit(f"--replot --belt-calibrated: no {out / 'calibrations.csv'}")
+        throws = max(s["throws"] for p in points for s in p.by_controller.values())
+        grid = grid_of(points, throws)
+        (out / "robustness.md").write_text(markdown(points, grid, belt_mode, calibrations))
+        heat_map(points, grid, out / "robustness.png", belt_mode, calibrations)
+        print(f"{len(points)} points drawn again into {out}/robustness.md and robustness.png")
+        return 0
     grid = QUICK if args.quick else Grid()
     if args.throws is not None:
         grid = Grid(**{**grid.__dict__, "throws": args.throws})
     out = Path(args.out)
     t0 = time.perf_counter()
     calibrations = belt_calibrations(grid) if belt_mode == "calibrated" else None
+    if calibrations is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        write_calibrations(calibrations, out / "calibrations.csv")
     points = run_map(grid, out, workers=args.workers, resume=args.resume, force=args.force,
                      progress=not args.no_progress, controller=dict(args.controller),
                      belt_mode=belt_mode, calibrations=calibrations)

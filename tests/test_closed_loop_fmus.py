@@ -105,7 +105,7 @@ def test_jacobi_with_output_delay_1_over_the_ten_disturbed_throws(fmus, params):
     """The paper experiment's ten disturbance realisations (seed 1: friction, payload, latency,
     2^17-count encoders with noise) in the Gauss-Seidel loop and in the compensated Jacobi loop.
     Measured: no saturated sample in either, every throw releases at the same instant in both,
-    |e - e_GS| at most 5.2 mm (mean 2.8 mm). Bounds: no saturation, all hit, each within 1 cm."""
+    |e - e_GS| at most 7.0 mm (mean 4.1 mm). Bounds: no saturation, all hit, each within 1 cm."""
     ctl, _ = params
     for i, (gs, jac) in enumerate(_ten_disturbed(fmus, ctl)):
         assert gs.hit and jac.hit, i

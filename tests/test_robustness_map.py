@@ -37,6 +37,16 @@ def test_a_calibrated_map_of_one_point_runs_and_says_which_belt_the_observer_had
     assert f"200 -> {k:.0f}-{k:.0f}" in md
     toml = (tmp_path / "campaigns" / "kd1_paper_belt200_m10g_x1.toml").read_text()
     assert f"belt_stiffness = {k!r}" in toml
+    # --replot draws the same table again from the files the map wrote, without a throw
+    rm.write_csv(points, tmp_path / "robustness.csv")
+    rm.write_calibrations(calibrations, tmp_path / "calibrations.csv")
+    assert rm.main(["--replot", "--belt-calibrated", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "robustness.md").read_text() == md
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    again, cal_again = rm.read_results(tmp_path)
+    assert cal_again == calibrations and again[0].by_controller["proposed"]["mean_abs_m"] == pro["mean_abs_m"]
+    with pytest.raises(FileNotFoundError, match="no .*robustness.csv"):
+        rm.read_results(tmp_path / "nothing")
 
 
 def test_calibrated_campaigns_are_one_per_robot_with_its_own_calibration(tmp_path, fmu_file):

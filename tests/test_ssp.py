@@ -119,8 +119,8 @@ def test_libcosim_runs_the_ssp_and_hits_within_2_cm_of_the_gauss_seidel_throw(
         ssp, fmu_file, gauss_seidel):
     """libcosim 0.11.2 loads the SSP (default parameter set: the first bound set of each
     component, so output_delay = 1 reads back), steps it at the default experiment's 6 ms for
-    1.2 s. Measured: no saturated sample, hit, e = -0.0242 m against the Gauss-Seidel throw's
-    -0.0269 m. Bounds: no saturation, |e - e_GS| <= 1 cm."""
+    1.2 s. Measured: no saturated sample, hit, e = -0.0252 m against the Gauss-Seidel throw's
+    -0.0275 m. Bounds: no saturation, |e - e_GS| <= 1 cm."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp)
     assert r["time_ns"] == STEPS * 6_000_000
@@ -131,7 +131,7 @@ def test_libcosim_runs_the_ssp_and_hits_within_2_cm_of_the_gauss_seidel_throw(
 
 def test_libcosim_without_the_compensation_shows_the_failure_it_fixes(ssp_uncompensated):
     """The same SSP with output_delay = 0: the torque one sample late makes the controller
-    unstable. Measured: 119 of 200 samples saturated, the object crosses the target plane 1.27 m
+    unstable. Measured: 109 of 200 samples saturated, the object crosses the target plane 0.85 m
     above the mark; bounds: at least 100 saturated, no hit within 0.5 m of the mark."""
     pytest.importorskip("libcosimpy")
     r = _libcosim_run(ssp_uncompensated)
@@ -155,8 +155,8 @@ def test_ecos_runs_the_ssp_with_the_named_parameter_set(ssp, ssp_uncompensated, 
                                                         gauss_seidel, compensated):
     """Ecos (ecospy 0.7.2) loads the SSP; the set is applied only when named at init
     (`init(parameter_set="paper")`; without it output_delay keeps the FMU's 0). Measured as in
-    libcosim: with the set, no saturation and e = -0.0242 m; with output_delay = 0, 119 of 200
-    saturated and the object 1.27 m above the mark."""
+    libcosim: with the set, no saturation and e = -0.0252 m; with output_delay = 0, 109 of 200
+    saturated and the object 0.85 m above the mark."""
     ecospy = _ecos()
     sim = ecospy.EcosSimulation(ssp_path=str(ssp if compensated else ssp_uncompensated),
                                 step_size=0.006)
@@ -188,7 +188,7 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_ze
     (cosim.ssp.fmpy_parameter_set builds it from the SSP). Its connections start at 0: at the
     first step the controller sees zero encoders (the belt observer starts 4.4 mrad off, the
     preload twist) and the plant gets 0 N m. Measured: no saturated sample, a hit at
-    e = -0.0247 m (libcosim -0.0242 m). The run equals tests/two_fmus.py's Jacobi loop
+    e = -0.0262 m (libcosim -0.0252 m). The run equals tests/two_fmus.py's Jacobi loop
     with zero_start (same saturation count, target error to 1e-12), so the difference to libcosim
     is that start, nothing else."""
     from fmpy.ssp.simulation import simulate_ssp
