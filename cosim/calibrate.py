@@ -239,7 +239,12 @@ def write_calibrated(config, calibration: BeltCalibration, path: Path, fmu: str 
     scenario = api.scenario_of(config, api.controller_fmu(2, fmu))
     tables = scenario.tables()
     tables["controller"]["belt_stiffness"] = float(calibration.stiffness)
+    note = ""
+    if calibration.model_scale != 1.0:
+        note = (f"# the belt observer explained the encoders best with the nominal rigid model x"
+                f"{calibration.model_scale:g}: the nominal model may be that far off (not changed here)\n")
     text = (f"# settings with the belt stiffness calibrated by `cosim calibrate-belt` "
-            f"(from {scenario.source}; {calibration.throws} nominal throws)\n\n" + tomli_w.dumps(tables))
+            f"(from {scenario.source}; {calibration.throws} nominal throws)\n" + note + "\n"
+            + tomli_w.dumps(tables))
     master.atomic_write(Path(path), lambda f: f.write(text.encode()))
     return Path(path)

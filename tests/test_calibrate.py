@@ -111,7 +111,7 @@ def test_a_range_beyond_what_the_observer_can_model_is_refused_naming_it(fmu_fil
 
 
 @pytest.mark.parametrize("belt, mass", [(80.0, 0.01), (80.0, 0.1), (1000.0, 0.1)])
-def test_with_a_wrong_nominal_model_the_fitted_model_scale_keeps_the_belt_right(fmu_file, belt, mass):
+def test_with_a_wrong_nominal_model_the_fitted_model_scale_keeps_the_belt_right(fmu_file, belt, mass, tmp_path):
     """The nominal model at half the truth (nominal_model.scale = 0.5), the object 10 or 100 g: with
     the observer's rigid model fixed to the nominal one (model_scales = (1,)) the soft belt comes
     out 70-110 % too stiff (measured 135-165 N m/rad for 80), because the observer explains the
@@ -124,6 +124,10 @@ def test_with_a_wrong_nominal_model_the_fitted_model_scale_keeps_the_belt_right(
     assert min(fitted.scale_scan, key=lambda f: f[2])[0] == 2.0
     assert "2 x the nominal model" in fitted.report()
     if belt == 80.0:
+        from cosim.calibrate import write_calibrated
+        text = write_calibrated(cfg, fitted, tmp_path / "cal.toml", fmu=fmu_file).read_text()
+        assert "nominal rigid model x2" in text and load_scenario(tmp_path / "cal.toml").controller[
+            "belt_stiffness"] == fitted.stiffness
         fixed = calibrate_belt(cfg, model_scales=(1.0,), fmu=fmu_file)
         assert fixed.stiffness > 1.5 * belt and fixed.model_scale == 1.0 and len(fixed.scale_scan) == 1
 
