@@ -28,7 +28,7 @@ add_custom_command(
   COMMENT "generating variables.c/h and the model descriptions from variables.py")
 
 set(MODEL_SOURCES model.c validate.c instance.c release.c plan_check.c plan_grid.c planner.c
-    control.c predictor.c observer.c linalg.c adapt_setup.c lookahead.c observer_setup.c
+    control.c predictor.c observer.c linalg.c adapt_setup.c lookahead.c observer_setup.c belt_bank.c
     ${GEN_DIR}/variables.c)
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})

@@ -33,13 +33,13 @@ README = SRC_DIR / "README.md"
 # hand-written model files (no FMI header) and the generated ones; then one shell per version
 MODEL_SOURCES = ["model.c", "validate.c", "instance.c", "release.c", "plan_check.c", "plan_grid.c",
                  "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c", "adapt_setup.c",
-                 "lookahead.c", "observer_setup.c"]
+                 "lookahead.c", "observer_setup.c", "belt_bank.c"]
 GENERATED_SOURCES = ["variables.c"]
 GENERATED_HEADERS = ["variables.h"]
 SHELL = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
 HEADERS = ["status.h", "model.h", "instance.h", "release.h", "plan_check.h", "plan_grid.h", "planner.h",
            "control.h", "predictor.h", "observer.h", "linalg.h", "adapt_setup.h", "lookahead.h",
-           "observer_setup.h"]
+           "observer_setup.h", "belt_bank.h"]
 # what the generated files are made from (cosim.fmu.is_stale looks at these too)
 TABLE_FILES = [SRC_DIR / "variables.py", SRC_DIR / "codegen.py", REPO / "cosim" / "data" / "paper.toml"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",

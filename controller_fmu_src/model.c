@@ -168,6 +168,33 @@ static void observer_stop(ModelInstance *comp, long long k, const char *why) {
                  d->phi[1][1], d->rotor2_inertia);
 }
 
+/* belt_identify in modes 1 and 2 (output_delay = 0): the bank of candidate belts, designed with
+   the observer's rigid model m, started from y; the observer's state is its active one's. */
+static Status bank_init(ModelInstance *comp, const FlexModel *m, const double y[OBS_MAX_MEAS]) {
+    ModelData *d = &comp->d;
+    char why[300];
+    memset(&d->bank, 0, sizeof d->bank);
+    d->bank_on = 0;
+    d->belt_identified = d->belt_stiffness;
+    if (!d->belt_identify || d->mode == 0 || d->output_delay != 0)
+        return StatusOK;
+    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    const int valid = bank_start(&d->bank, m, c, d->Ts, d->obs_gain.n_meas, d->belt_identify_lo,
+                                 d->belt_identify_hi, d->belt_identify_points, y, d->omega_m);
+    if (valid < 3) {
+        snprintf(why, sizeof why, "only %d of the %d candidate belts in [%.6g, %.6g] N m/rad can "
+                 "be modelled by the belt observer (at most %d RK4 substeps per sample, a valid "
+                 "link inertia); lower belt_identify_hi or set belt_identify = 0", valid,
+                 d->belt_identify_points, d->belt_identify_lo, d->belt_identify_hi,
+                 FLEX_MAX_SUBSTEPS);
+        return fail(comp, "belt_identify_hi", d->belt_identify_hi, why);
+    }
+    d->bank_on = 1;
+    memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
+    d->belt_identified = d->bank.k[d->bank.active];
+    return StatusOK;
+}
+
 /* The belt observer's rigid model and gain (observer_setup.c) and its start at the measurement
    of exitInitializationMode. */
 static Status observer_init(ModelInstance *comp) {
@@ -178,6 +205,8 @@ static Status observer_init(ModelInstance *comp) {
     d->obs_on = 0;
     d->obs_warned = 0;
     d->obs_fallback = 0;
+    d->bank_on = 0;
+    d->belt_identified = d->belt_stiffness;
     d->obs_nis = 0.0;
     d->obs_innovation = 0.0;
     d->obs_traj.n = 0;
@@ -197,7 +226,7 @@ static Status observer_init(ModelInstance *comp) {
     observer_measurement(d, y);
     observer_start(&m, d->obs_gain.n_meas, y, d->omega_m, d->obs_x);
     d->obs_on = 1;
-    return StatusOK;
+    return bank_init(comp, &m, y);
 }
 
 /* This sample's measurement into the observer; an overflow (absurd measurements) stops it. */
@@ -205,6 +234,18 @@ static void observer_update(ModelInstance *comp, long long k) {
     ModelData *d = &comp->d;
     double y[OBS_MAX_MEAS];
     observer_measurement(d, y);
+    if (d->bank_on) {
+        if (!bank_correct(&d->bank, y)) {
+            observer_stop(comp, k, "every candidate of the belt identification overflowed with "
+                          "the measurements");
+            return;
+        }
+        memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
+        d->belt_identified = d->bank.k[d->bank.active];
+        d->obs_nis += OBS_INNOVATION_ALPHA * (d->bank.nis[d->bank.active] - d->obs_nis);
+        d->obs_innovation = sqrt(d->obs_nis);
+        return;
+    }
     const double nis = observer_correct(&d->obs_gain, y, d->obs_x);
     for (int i = 0; i < OBS_NX; i++) {
         if (!isfinite(d->obs_x[i]) || !isfinite(nis)) {
@@ -224,6 +265,15 @@ static void observer_propagate(ModelInstance *comp, long long k) {
     if (!d->obs_on)
         return;
     observer_propagation_model(d, &m);
+    if (d->bank_on) {
+        if (bank_propagate(&d->bank, &m, d->ctl.tau, d->Ts, &d->obs_traj)) {
+            memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
+            return;
+        }
+        observer_stop(comp, k, "the identified belt's model is not valid with the current "
+                      "estimates, or its state overflowed");
+        return;
+    }
     if (!flex_propagate(&m, d->obs_x, d->ctl.tau, d->Ts, &d->obs_traj))
         observer_stop(comp, k, "its model is not valid with the current estimates, or its "
                       "state overflowed");

@@ -6,6 +6,7 @@
 
 #include <stddef.h>
 
+#include "belt_bank.h"
 #include "control.h"
 #include "lookahead.h"
 #include "observer.h"
@@ -26,6 +27,9 @@ typedef struct {
     double belt_stiffness, belt_damping, rotor2_inertia;  /* the observer's belt model */
     int observer_model;           /* ObserverModel: its rigid model (observer_setup.h) */
     int release_error_dynamics;   /* 0 Eq. 20; 1 the loop of the law in use (predictor.h) */
+    int belt_identify;            /* 1: the bank of belt observers (belt_bank.h) */
+    double belt_identify_lo, belt_identify_hi;  /* N m/rad, its candidate range */
+    int belt_identify_points;     /* its candidates */
     int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
@@ -78,6 +82,9 @@ typedef struct {
     int obs_fallback;             /* 1: the start estimates could not carry it: nominal */
     double obs_nis;               /* its normalised innovation squared, low-passed */
     double obs_innovation;        /* output: sqrt(obs_nis), the innovations' rms per design sd */
+    BeltBank bank;                /* belt_identify: the candidates; obs_x is its active one's */
+    int bank_on;
+    double belt_identified;       /* output: the belt of the observer the predictions use */
 } ModelData;
 
 typedef struct ModelInstance ModelInstance;

@@ -141,6 +141,11 @@ static int model_problem(const ModelData *d, char *msg, size_t len) {
     if (!(d->phi0[0][1] * d->phi0[1][1] > m12 * m12))
         return param_problem(msg, len, "phi1_M12_0", d->phi0[0][0], "the initial inertia matrix "
                              "must be positive definite: M11 M22 > M12^2");
+    if (d->belt_identify && !(d->belt_identify_hi >= 2.0 * d->belt_identify_lo)) {
+        snprintf(why, sizeof why, "must be at least twice belt_identify_lo = %.12g (the range "
+                 "of the candidate belts)", d->belt_identify_lo);
+        return param_problem(msg, len, "belt_identify_hi", d->belt_identify_hi, why);
+    }
     return 0;
 }
 
@@ -388,6 +393,51 @@ static int gains_equal(const ObserverGain *a, const ObserverGain *b) {
     return same;
 }
 
+/* The bank of belt observers: on exactly when the parameters say, its candidates the grid of
+   belt_identify_lo/hi/points, flags 0 or 1, states and sums finite, the active candidate valid
+   and the observer's state and belt_identified its own. (The candidates' gains are checked for
+   finiteness only: designing them again would cost a millisecond per state.) */
+static int bank_problem(const ModelData *d, char *msg, size_t len) {
+    const BeltBank *b = &d->bank;
+    const int want = d->belt_identify && d->mode >= 1 && d->output_delay == 0;
+    if (flag_problem("bank_on", d->bank_on, 1, msg, len))
+        return 1;
+    if (d->bank_on != want)
+        PROBLEM("field bank_on = %d is not what belt_identify, mode and output_delay say",
+                d->bank_on);
+    if (!d->bank_on) {
+        if (d->belt_identified != d->belt_stiffness)
+            PROBLEM("field belt_identified = %g is not belt_stiffness without the bank",
+                    d->belt_identified);
+        return 0;
+    }
+    if (b->n != d->belt_identify_points || b->active < 0 || b->active >= b->n || !b->ok[b->active]
+        || b->samples < 0 || b->samples > BANK_MAX_SAMPLES)
+        PROBLEM("field bank (n = %d, active = %d, samples = %d) is not a bank of "
+                "belt_identify_points = %d candidates with a valid active one", b->n, b->active,
+                b->samples, d->belt_identify_points);
+    for (int i = 0; i < b->n; i++) {
+        const double k = d->belt_identify_lo
+                         * pow(d->belt_identify_hi / d->belt_identify_lo, (double)i / (b->n - 1));
+        if (b->k[i] != k || flag_problem("bank.ok", b->ok[i], 1, msg, len))
+            PROBLEM("field bank.k[%d] = %g or bank.ok[%d] = %d is not the candidate grid", i,
+                    b->k[i], i, b->ok[i]);
+        if (!b->ok[i])
+            continue;
+        int finite = isfinite(b->sum[i]) && b->sum[i] >= 0.0 && isfinite(b->nis[i]);
+        for (int j = 0; j < OBS_NX; j++)
+            finite &= isfinite(b->x[i][j]) != 0;
+        for (int j = 0; j < OBS_NX * OBS_MAX_MEAS; j++)
+            finite &= isfinite(b->gain[i].K[j / OBS_MAX_MEAS][j % OBS_MAX_MEAS]) != 0;
+        if (!finite)
+            PROBLEM("field bank candidate %d has a state, gain or sum that is not finite", i);
+    }
+    if (memcmp(d->obs_x, b->x[b->active], sizeof d->obs_x) != 0 ||
+        d->belt_identified != b->k[b->active])
+        PROBLEM("field obs_x or belt_identified is not the active bank candidate's");
+    return 0;
+}
+
 /* The observer's state, gain and dense output: finite, sized as link_state_source says, its
    rigid model and gain the ones exitInitializationMode designs. */
 static int observer_problem(const ModelData *d, char *msg, size_t len) {
@@ -417,6 +467,8 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         if (!isfinite(d->obs_x[i]))
             PROBLEM("field obs_x[%d] = %g is not finite", i, d->obs_x[i]);
     }
+    if (bank_problem(d, msg, len))
+        return 1;
     const int covers = t->n == 0 || fabs(t->n * t->h - d->Ts) <= 1e-12;
     if (t->n < 0 || t->n > FLEX_MAX_SUBSTEPS || !covers)
         PROBLEM("field obs_traj (%d substeps of %g s) does not cover one sample", t->n, t->h);

@@ -309,6 +309,21 @@ ROWS: list[Var] = [
         "two-tap filter with gain 1 at rest, 1 - 2 b at half the sample rate and a delay of b Ts; "
         "it stops the sample-to-sample torque chatter of high PD gains on a stiff belt (with "
         "adapt_robust, mode >= 1); 0 = this sample's rates (the paper's)", min=0.0, max=0.5),
+    # the belt identified in the throw (docs/design.md section 6.6)
+    par("belt_identify", I, "", 1, "belt_identify", "Belt identification in the throw: 1 a bank of "
+        "belt observers over belt_identify_points candidate stiffnesses, the release prediction using "
+        "the one whose innovations are smallest so far (modes 1 and 2, link_state_source >= 1, "
+        "output_delay = 0); 0 the observer with belt_stiffness only", min=0, max=1),
+    par("belt_identify_lo", R, "N.m/rad", 40.0, "belt_identify_lo", "Softest candidate belt of the "
+        "identification", min=0.0, max=1e6, gt=True),
+    par("belt_identify_hi", R, "N.m/rad", 4000.0, "belt_identify_hi", "Stiffest candidate belt of the "
+        "identification (candidates the observer cannot model, more than 32 RK4 substeps per sample, "
+        "are left out)", min=0.0, max=1e6, gt=True),
+    par("belt_identify_points", I, "", 21, "belt_identify_points", "Candidate belts of the "
+        "identification, geometric from belt_identify_lo to belt_identify_hi", min=3, max=32),
+    out("belt_identified", R, "N.m/rad", "belt_identified", "The belt stiffness of the observer the "
+        "predictions use: the identified candidate (belt_identify = 1), else belt_stiffness; frozen at "
+        "the release"),
 ]
 
 

@@ -110,7 +110,7 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
         raise ValueError("calibrate_belt: " + "; ".join(errors))
     path = api.controller_fmu(fmi_version, fmu)
     scenario = api.scenario_of(config, path)
-    params = scenario.controller_parameters({"mode": 0})
+    params = scenario.controller_parameters({"mode": 0, "belt_identify": 0})
     if int(params.get("link_state_source", 1)) == 0:
         params["link_state_source"] = 1          # the observer must run to report its innovations
     logs = []

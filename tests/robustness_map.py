@@ -22,13 +22,16 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
     python tests/robustness_map.py --belt-calibrated # ... given the belt cosim calibrate-belt finds
     python tests/robustness_map.py --controller adapt_nu=4   # an FMU parameter at every point
 
-Without --belt-known the controllers keep the FMU's default belt model (belt_stiffness 400 N m/rad)
-at every belt: the belt observer then models the wrong belt (docs/design.md section 6.5). With it,
-each (gains, mark) pair is one campaign per belt, with [controller] belt_stiffness = that belt.
+Without --belt-known or --belt-calibrated the controllers run the FMU's defaults at every belt:
+the belt is not known to them, and the proposed controller identifies it in each throw
+(belt_identify = 1, docs/design.md section 6.6; `--controller belt_identify=0` shows the belt
+observer left at its default 400 N m/rad). With --belt-known each (gains, mark) pair is one
+campaign per belt, with [controller] belt_stiffness = that belt and belt_identify = 0.
 With --belt-calibrated each point is a campaign of its own, belt_stiffness the value
 cosim.calibrate.calibrate_belt finds on that robot (its belt, its object, the controller's
 nominal model at that scale; two throws of the nominal compensator at the paper's gains and mark,
-before the map runs): what a user who calibrates the robot with its payload gets.
+before the map runs; belt_identify = 0): what a user who calibrates the robot with its payload
+gets.
 """
 from __future__ import annotations
 
@@ -121,8 +124,9 @@ def campaign_toml(grid: Grid, gain: float, mark: str, controller: dict | None = 
     observer is given `belt_model` (its belt_stiffness; default: the belt itself)."""
     (x_e, y_e), (x_r, y_r) = MARKS[mark]["mark"], MARKS[mark]["release"]
     settings = dict(controller or {})
-    if belt is not None:
+    if belt is not None:       # the observer is given this belt: no identification in the throw
         settings["belt_stiffness"] = float(belt if belt_model is None else belt_model)
+        settings.setdefault("belt_identify", 0)
     extra = [f"{k} = {_toml_value(v)}" for k, v in settings.items()]
     plant = [] if belt is None else ["[plant]", f"belt_stiffness_Nm_per_rad = {float(belt)!r}"]
     belts = [] if belt is not None else [
@@ -266,7 +270,8 @@ def belt_note(belt_mode: str, calibrations: dict | None = None) -> str:
         vals = ", ".join(f"{b:g} -> {min(ks):.0f}-{max(ks):.0f}" for b, ks in sorted(per_belt.items()))
         return ("the belt observer given the belt stiffness calibrated on each robot (its object and "
                 f"nominal model; cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
-    return "the belt observer at its default belt_stiffness, 400 N m/rad, at every belt"
+    return ("the belt not given to the controller (belt_identify, belt_stiffness as the run's "
+            "settings say; by default identified in the throw)")
 
 
 def markdown(points: list[PointResult], grid: Grid, belt_mode: str = "default",

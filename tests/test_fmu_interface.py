@@ -30,17 +30,18 @@ PARAMETERS_REAL = ["Ts", "l1", "l2", "g", "x_e", "y_e", "t_t", "t_c", "T_dec", "
                    *[f"{n}_nom" for n in ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                                           "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")],
                    "adapt_nu", "adapt_dead_zone", "adapt_s_filter", "adapt_leakage", "release_rate_filter",
-                   "adapt_rate_blend"]
+                   "adapt_rate_blend", "belt_identify_lo", "belt_identify_hi"]
 PARAMETERS_INT = ["mode", "n_est_stop", "n_mod_before", "n_mod_after", "release_on_grid", "release_subsample",
                   "link_state_source", "adapt_regressor", "output_delay", "observer_model",
-                  "release_error_dynamics"]
+                  "release_error_dynamics", "belt_identify", "belt_identify_points"]
 PARAMETERS_BOOL = ["adapt_robust", "adapt_projection", "adapt_skip_saturated", "adapt_init_fallback"]
 INPUTS = ["theta1_m", "theta2_m", "omega1_m", "omega2_m", "theta2_l"]
 OUTPUTS = {"Real": ["tau1", "tau2", "qd1", "qd2", "qd1_dot", "qd2_dot", "qd1_ddot", "qd2_ddot",
                     "e1", "e2", "e1_dot", "e2_dot", "tau_f1", "tau_f2",
                     "phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
                     "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2", "e_y_pred", "t_R", "t_release",
-                    "release_delay", "theta1_obs", "theta2_obs", "omega1_obs", "omega2_obs", "obs_innovation"],
+                    "release_delay", "theta1_obs", "theta2_obs", "omega1_obs", "omega2_obs", "obs_innovation",
+                    "belt_identified"],
            "Integer": ["stage", "sat_count", "adapt_skipped"], "Boolean": ["release", "saturated", "estimating"]}
 CALCULATED = {"Real": ["t_r_plan", "t_f_plan", "theta1_r", "theta2_r", "omega1_r", "omega2_r", "t_S1", "t_S2",
                        "t_start1", "t_start2", "tau_plan_max1", "tau_plan_max2", "t_t_plan", "t_c_plan"],
@@ -67,7 +68,10 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             "release_rate_filter": 0.01, "adapt_rate_blend": 0.25,
             # the belt observer's rigid model: the current estimates; the predictor's error
             # dynamics: the loop of the law in use
-            "observer_model": 0, "release_error_dynamics": 1}
+            "observer_model": 0, "release_error_dynamics": 1,
+            # the belt identified in the throw: 21 candidates from 40 to 4000 N m/rad
+            "belt_identify": 1, "belt_identify_lo": 40.0, "belt_identify_hi": 4000.0,
+            "belt_identify_points": 21}
 BOOL_DEFAULTS = {"adapt_robust": True, "adapt_projection": True, "adapt_skip_saturated": True,
                  "adapt_init_fallback": True}
 

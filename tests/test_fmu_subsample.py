@@ -202,8 +202,8 @@ def test_belt_observer_tracks_the_true_link_2_state_on_the_default_belt(fmu_file
     and encoder noise, 0.2-0.3 rad/s rms). The observer's rigid model is the current estimates
     (observer_model = 0), with the robust law (its normalised step keeps the inertia estimates
     near the physical ones within the throw, docs/design.md section 7.4) and with the paper's
-    law."""
-    result, _ = cosim_throw(fmu_file, law, throw_index=throw)
+    law. The observer is given the belt (belt_identify = 0; the identification is the next test)."""
+    result, _ = cosim_throw(fmu_file, {**law, "belt_identify": 0}, throw_index=throw)
     c = result.column
     k = int(np.flatnonzero(c("release"))[0])
     s, w = slice(10, k + 1), slice(k - 4, k + 1)
@@ -216,6 +216,27 @@ def test_belt_observer_tracks_the_true_link_2_state_on_the_default_belt(fmu_file
     assert rms(err_w[s]) < 0.06 and np.max(np.abs(err_w[s])) < 0.15
     assert rms(err_w[w]) < 0.03
     assert rms(enc_w[s]) > 4 * rms(err_w[s])
+
+
+@pytest.mark.parametrize("throw", [0, 1])
+def test_the_belt_identified_in_the_throw_tracks_the_link_as_well_on_the_default_belt(fmu_file, throw):
+    """The same throws with the FMU's defaults (belt_identify = 1, 21 candidates from 40 to
+    4000 N m/rad): belt_identified starts at the candidate nearest belt_stiffness (400) and may
+    move to a neighbour of the grid (measured: 504 N m/rad for some samples of throw 0), never
+    further; over the last 5 samples before the release the link-2 rate is as close to the truth
+    as with the belt given (0.016-0.017 rad/s rms, bound 0.03), the angle within 1 mrad; the
+    identified belt is frozen from the release on."""
+    result, _ = cosim_throw(fmu_file, {}, throw_index=throw)
+    c = result.column
+    k = int(np.flatnonzero(c("release"))[0])
+    s, w = slice(10, k + 1), slice(k - 4, k + 1)
+    ident = c("belt_identified")
+    assert ident[0] == pytest.approx(400.0, rel=1e-12)
+    assert set(np.round(ident[s])) <= {318.0, 400.0, 504.0}
+    assert np.all(ident[k:] == ident[k])
+    err_w = c("omega2_obs") - c("omega2")
+    assert math.sqrt(np.mean(err_w[w] ** 2)) < 0.03
+    assert np.max(np.abs(c("theta2_obs")[w] - c("theta2")[w])) < 1e-3
 
 
 def test_link_encoder_input_is_read_only_with_link_state_source_2(fmu_file, t_c_grid):

@@ -15,6 +15,8 @@ def test_campaign_files_give_the_observer_the_belt_the_mode_says(tmp_path, fmu_f
         path.write_text(rm.campaign_toml(grid, 1.0, "paper", None, belt, model))
         spec, base, per_point = load_campaign(path, fmu_file)[:3]
         assert base.controller.get("belt_stiffness") == want
+        # given a belt, the observer keeps it; without one it identifies the belt in the throw
+        assert base.controller.get("belt_identify") == (None if belt is None else 0)
         if belt is not None:
             assert base.plant.belt_stiffness_Nm_per_rad == belt
     with pytest.raises(ValueError, match="belt_mode = 'guess'"):

@@ -1,0 +1,110 @@
+#include "belt_bank.h"
+
+#include <math.h>
+#include <string.h>
+
+static void with_belt(const FlexModel *base, double k, FlexModel *m) {
+    *m = *base;
+    m->k_belt = k;
+}
+
+int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, int n_meas,
+               double lo, double hi, int n, const double y[OBS_MAX_MEAS], const double rates[2]) {
+    char why[400];
+    int valid = 0;
+    double best = HUGE_VAL;
+    memset(b, 0, sizeof *b);
+    if (n < 2 || n > BANK_MAX || !(lo > 0.0) || !(hi > lo))
+        return 0;
+    b->n = n;
+    for (int i = 0; i < n; i++) {
+        FlexModel m;
+        b->k[i] = lo * pow(hi / lo, (double)i / (double)(n - 1));
+        with_belt(base, b->k[i], &m);
+        b->ok[i] = observer_gain(&m, cos_elbow, Ts, n_meas, &b->gain[i], why, sizeof why)
+                   && flex_substeps(&m, Ts) > 0;
+        if (!b->ok[i])
+            continue;
+        observer_start(&m, n_meas, y, rates, b->x[i]);
+        valid++;
+        const double dist = fabs(log(b->k[i] / base->k_belt));
+        if (dist < best) {
+            best = dist;
+            b->active = i;
+        }
+    }
+    return valid;
+}
+
+int bank_choose(const BeltBank *b) {
+    double smallest = HUGE_VAL;
+    int is_min[BANK_MAX] = { 0 };
+    for (int i = 1; i + 1 < b->n; i++) {
+        if (!b->ok[i] || !b->ok[i - 1] || !b->ok[i + 1])
+            continue;
+        is_min[i] = b->sum[i] <= b->sum[i - 1] && b->sum[i] < b->sum[i + 1];
+        if (is_min[i] && b->sum[i] < smallest)
+            smallest = b->sum[i];
+    }
+    for (int i = 1; i + 1 < b->n; i++) {
+        if (is_min[i] && b->sum[i] <= BANK_MIN_RATIO * smallest)
+            return i;
+    }
+    return b->active;
+}
+
+/* The valid candidate nearest to index i (the lower one on a tie); -1 if none. */
+static int nearest_valid(const BeltBank *b, int i) {
+    for (int d = 0; d < b->n; d++) {
+        if (i - d >= 0 && b->ok[i - d])
+            return i - d;
+        if (i + d < b->n && b->ok[i + d])
+            return i + d;
+    }
+    return -1;
+}
+
+int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]) {
+    int left = 0;
+    for (int i = 0; i < b->n; i++) {
+        if (!b->ok[i])
+            continue;
+        double x[OBS_NX];
+        memcpy(x, b->x[i], sizeof x);
+        const double nis = observer_correct(&b->gain[i], y, x);
+        int finite = isfinite(nis);
+        for (int j = 0; j < OBS_NX; j++)
+            finite &= isfinite(x[j]) != 0;
+        if (!finite || !isfinite(b->sum[i] + nis)) {
+            b->ok[i] = 0;
+            continue;
+        }
+        memcpy(b->x[i], x, sizeof x);
+        b->nis[i] = nis;
+        if (b->samples >= BANK_SKIP)
+            b->sum[i] += nis;
+        left++;
+    }
+    if (left == 0)
+        return 0;
+    if (b->samples < BANK_MAX_SAMPLES)
+        b->samples++;
+    if (b->samples >= BANK_SKIP + BANK_WAIT)
+        b->active = bank_choose(b);
+    if (!b->ok[b->active])
+        b->active = nearest_valid(b, b->active);
+    return 1;
+}
+
+int bank_propagate(BeltBank *b, const FlexModel *base, const double tau[2], double dt,
+                   FlexTrajectory *traj) {
+    for (int i = 0; i < b->n; i++) {
+        if (!b->ok[i])
+            continue;
+        FlexModel m;
+        with_belt(base, b->k[i], &m);
+        if (!flex_propagate(&m, b->x[i], tau, dt, i == b->active ? traj : NULL))
+            b->ok[i] = 0;
+    }
+    return b->ok[b->active];
+}

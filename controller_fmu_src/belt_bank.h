@@ -1,0 +1,52 @@
+/* Belt identification in the throw (docs/design.md section 6.6): a bank of belt observers, one
+   per candidate belt stiffness on a geometric grid, all fed the same encoders and torques; the
+   release prediction uses the candidate whose innovations explain the encoders best so far
+   (the softest local minimum of their sum, as cosim calibrate-belt chooses). Plain C on plain
+   structs. */
+#ifndef THROW_BELT_BANK_H
+#define THROW_BELT_BANK_H
+
+#include "observer.h"
+
+#define BANK_MAX 32          /* candidates at most (parameter belt_identify_points) */
+#define BANK_SKIP 10         /* samples left out of the sums at the start (observer transient) */
+#define BANK_WAIT 20         /* summed samples before the first choice (before: the nearest one
+                                to belt_stiffness) */
+#define BANK_MIN_RATIO 1.25  /* a local minimum counts within this factor of the smallest one */
+#define BANK_MAX_SAMPLES 1000000000 /* the count of corrections stops here (it gates the rest) */
+
+typedef struct {
+    int n;                          /* candidates (0: no bank) */
+    int active;                     /* the candidate the predictions use */
+    int samples;                    /* corrections done (the first BANK_SKIP not summed) */
+    double k[BANK_MAX];             /* N m/rad, the candidate belts */
+    int ok[BANK_MAX];               /* 0: its model cannot be designed or its state overflowed */
+    ObserverGain gain[BANK_MAX];
+    double x[BANK_MAX][OBS_NX];
+    double sum[BANK_MAX];           /* sum of its normalised innovations squared */
+    double nis[BANK_MAX];           /* its normalised innovation squared, this sample */
+} BeltBank;
+
+/* The candidates lo * (hi/lo)^(i/(n-1)), i = 0..n-1, each an observer of the flexible model base
+   with that belt, started from the measurement y and rates; a candidate whose gain cannot be
+   designed or whose belt mode needs more than FLEX_MAX_SUBSTEPS is left out (ok = 0). The active
+   one is the valid candidate nearest base->k_belt (in log). Returns the number of valid ones. */
+int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, int n_meas,
+               double lo, double hi, int n, const double y[OBS_MAX_MEAS], const double rates[2]);
+
+/* Every valid candidate takes the measurement y; from the BANK_SKIP-th correction on its
+   normalised innovation squared is summed, and once BANK_WAIT samples are summed the active
+   candidate is chosen anew in every sample (bank_choose). A candidate whose state or innovation
+   overflows drops out. Returns 0 when no candidate is left. */
+int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]);
+
+/* The softest valid candidate at an interior local minimum of the sums within BANK_MIN_RATIO of
+   the smallest such minimum; the current active one when there is none. */
+int bank_choose(const BeltBank *b);
+
+/* Every valid candidate over dt with tau held (the rigid model of base, its own belt); the
+   active one writes its dense output to traj. Returns 0 when the active one failed. */
+int bank_propagate(BeltBank *b, const FlexModel *base, const double tau[2], double dt,
+                   FlexTrajectory *traj);
+
+#endif
