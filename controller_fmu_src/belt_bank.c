@@ -89,8 +89,11 @@ int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]) {
         return 0;
     if (b->samples < BANK_MAX_SAMPLES)
         b->samples++;
-    if (b->samples >= BANK_SKIP + BANK_WAIT)
-        b->active = bank_choose(b);
+    if (b->samples >= BANK_SKIP + BANK_WAIT) {
+        const int c = bank_choose(b);
+        if (c != b->active && b->sum[c] < (1.0 - BANK_HYSTERESIS) * b->sum[b->active])
+            b->active = c;
+    }
     if (!b->ok[b->active])
         b->active = nearest_valid(b, b->active);
     return 1;

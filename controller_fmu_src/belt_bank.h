@@ -13,6 +13,7 @@
 #define BANK_WAIT 20         /* summed samples before the first choice (before: the nearest one
                                 to belt_stiffness) */
 #define BANK_MIN_RATIO 1.25  /* a local minimum counts within this factor of the smallest one */
+#define BANK_HYSTERESIS 0.1  /* the choice moves only to a sum this much below the active one's */
 #define BANK_MAX_SAMPLES 1000000000 /* the count of corrections stops here (it gates the rest) */
 
 typedef struct {
@@ -36,8 +37,9 @@ int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, 
 
 /* Every valid candidate takes the measurement y; from the BANK_SKIP-th correction on its
    normalised innovation squared is summed, and once BANK_WAIT samples are summed the active
-   candidate is chosen anew in every sample (bank_choose). A candidate whose state or innovation
-   overflows drops out. Returns 0 when no candidate is left. */
+   candidate moves to the one bank_choose names when that one's sum is below (1 - BANK_HYSTERESIS)
+   times the active one's (so that near-equal neighbours do not take turns). A candidate whose
+   state or innovation overflows drops out. Returns 0 when no candidate is left. */
 int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]);
 
 /* The softest valid candidate at an interior local minimum of the sums within BANK_MIN_RATIO of

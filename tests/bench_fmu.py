@@ -57,7 +57,7 @@ static void measure(ModelData *d, const double in[5]) {
     d->theta2_l = in[4];
 }
 
-/* argv: reps, t_c, release_subsample, release_latency, link_state_source; stdin: the inputs of
+/* argv: reps, t_c, release_subsample, release_latency, link_state_source, belt_identify; stdin: the inputs of
    a co-simulated throw, 5 per line (theta1_m, theta2_m, omega1_m, omega2_m, theta2_l). */
 int main(int argc, char **argv) {
     static double in[MAX_SAMPLES][5];
@@ -65,7 +65,7 @@ int main(int argc, char **argv) {
     while (n_in < MAX_SAMPLES && scanf("%lf %lf %lf %lf %lf", &in[n_in][0], &in[n_in][1],
                                       &in[n_in][2], &in[n_in][3], &in[n_in][4]) == 5)
         n_in++;
-    if (argc != 6) { fprintf(stderr, "usage: reps t_c subsample latency source < inputs\n"); return 2; }
+    if (argc != 7) { fprintf(stderr, "usage: reps t_c subsample latency source identify < inputs\n"); return 2; }
     const int reps = atoi(argv[1]);
     ModelInstance comp;
     memset(&comp, 0, sizeof comp);
@@ -75,6 +75,7 @@ int main(int argc, char **argv) {
     comp.d.release_subsample = atoi(argv[3]);
     comp.d.release_latency = atof(argv[4]);
     comp.d.link_state_source = atoi(argv[5]);
+    comp.d.belt_identify = atoi(argv[6]);
     comp.d.state = InitializationMode;
     measure(&comp.d, in[0]);
     double t_init = now_ns();
@@ -112,9 +113,10 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
-# the C driver's configurations: release_subsample, release_latency, link_state_source
-CONFIGS = {"the paper's predictor": (0, 0.0, 0), "all three (the FMU's defaults)": (1, 0.002, 1),
-           "all three, link encoder input": (1, 0.002, 2)}
+# the C driver's configurations: release_subsample, release_latency, link_state_source, belt_identify
+CONFIGS = {"the paper's predictor": (0, 0.0, 0, 0), "all three (the FMU's defaults)": (1, 0.002, 1, 0),
+           "all three, link encoder input": (1, 0.002, 2, 0),
+           "all three + belt_identify = 1": (1, 0.002, 1, 1)}
 
 
 def recorded_inputs(fmu: Path, t_c: float) -> str:
@@ -220,10 +222,11 @@ def main() -> int:
         ordinary = statistics.median(r[0] for r in runs)
         window = statistics.median(r[1] for r in runs)
         init_us = statistics.median(r[4] for r in runs)
-        worst = max(worst, ordinary, window)
+        if not config[3]:      # the goal is the FMU's defaults and the link encoder; the bank is extra
+            worst = max(worst, ordinary, window)
         print(f"  {label:32s} ordinary {ordinary:7.1f} ns, release window ({runs[0][3]} samples) "
               f"{window:7.1f} ns, exitInitialization {init_us:7.1f} us{'' if runs[0][5] or not config[2] else ' (observer off!)'}")
-    print(f"  goal < 2000 ns per sample: {'met' if worst < 2000 else 'NOT met'}")
+    print(f"  goal < 2000 ns per sample (without belt_identify): {'met' if worst < 2000 else 'NOT met'}")
     high, raw = bench_fmpy(fmu, t_c)
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
     print(f"  FMU2Slave methods:        {high:8.2f} us")

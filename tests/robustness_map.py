@@ -23,9 +23,8 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
     python tests/robustness_map.py --controller adapt_nu=4   # an FMU parameter at every point
 
 Without --belt-known or --belt-calibrated the controllers run the FMU's defaults at every belt:
-the belt is not known to them, and the proposed controller identifies it in each throw
-(belt_identify = 1, docs/design.md section 6.6; `--controller belt_identify=0` shows the belt
-observer left at its default 400 N m/rad). With --belt-known each (gains, mark) pair is one
+the belt observer keeps its default 400 N m/rad; `--controller belt_identify=1` lets the proposed
+controller identify the belt in each throw instead (docs/design.md section 6.6). With --belt-known each (gains, mark) pair is one
 campaign per belt, with [controller] belt_stiffness = that belt and belt_identify = 0.
 With --belt-calibrated each point is a campaign of its own, belt_stiffness the value
 cosim.calibrate.calibrate_belt finds on that robot (its belt, its object, the controller's
@@ -270,8 +269,9 @@ def belt_note(belt_mode: str, calibrations: dict | None = None) -> str:
         vals = ", ".join(f"{b:g} -> {min(ks):.0f}-{max(ks):.0f}" for b, ks in sorted(per_belt.items()))
         return ("the belt observer given the belt stiffness calibrated on each robot (its object and "
                 f"nominal model; cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
-    return ("the belt not given to the controller (belt_identify, belt_stiffness as the run's "
-            "settings say; by default identified in the throw)")
+    return ("the belt not given to the controller (belt_stiffness and belt_identify as the run's "
+            "settings say: by default the observer keeps 400 N m/rad; belt_identify = 1 identifies it "
+            "in the throw)")
 
 
 def markdown(points: list[PointResult], grid: Grid, belt_mode: str = "default",

@@ -13,13 +13,15 @@ from cosim.master import ControllerError
 from cosim.scenario import load_scenario
 
 GRID = 40.0 * 100.0 ** (np.arange(21) / 20.0)      # the default candidates, 40 to 4000 N m/rad
-SKIP, WAIT, MIN_RATIO = 10, 20, 1.25                # belt_bank.h
+SKIP, WAIT, MIN_RATIO, HYSTERESIS = 10, 20, 1.25, 0.1    # belt_bank.h
 ALPHA = 0.1                                         # OBS_INNOVATION_ALPHA, observer.h
 
 
 def _throw(fmu_file, plant: dict, controller: dict | None = None, throw_index=0):
+    """A proposed throw with the belt identified (belt_identify = 1 unless `controller` says)."""
     scenario = load_scenario(overrides={"plant": plant})
-    params = scenario.controller_parameters({**runner.PRESETS["proposed"], **(controller or {})})
+    params = scenario.controller_parameters({**runner.PRESETS["proposed"], "belt_identify": 1,
+                                             **(controller or {})})
     with master.ControllerFMU(fmu_file) as ctl:
         r = master.run_throw(ctl, runner.make_plant(scenario, scenario.experiment.seed, throw_index), params)
     return r, params
@@ -39,8 +41,9 @@ def test_the_bank_chooses_what_single_observers_of_each_candidate_say(fmu_file):
     belt_stiffness = that candidate (before the release the torques do not depend on the
     observer). The normalised innovations squared of each (recovered from obs_innovation, the
     low-passed root) summed from sample 10, and the softest interior minimum within 25 % of the
-    smallest, give the bank's belt_identified in every sample from the 30th to the release; before
-    that it is the candidate nearest belt_stiffness."""
+    smallest, taken when its sum is 10 % below the active candidate's, give the bank's
+    belt_identified in every sample from the 30th to the release; before that it is the candidate
+    nearest belt_stiffness."""
     r, params = _throw(fmu_file, {"belt_stiffness_Nm_per_rad": 80.0})
     ident = r.column("belt_identified")
     k_rel = int(np.flatnonzero(r.column("release"))[0])
@@ -60,7 +63,9 @@ def test_the_bank_chooses_what_single_observers_of_each_candidate_say(fmu_file):
     active, checked = nearest, 0
     for j in range(SKIP + WAIT - 1, k_rel):
         sums = nis[:, SKIP:j + 1].sum(axis=1)
-        active = _softest_minimum(list(sums), active)
+        choice = _softest_minimum(list(sums), active)
+        if sums[choice] < (1.0 - HYSTERESIS) * sums[active]:
+            active = choice
         assert ident[j] == pytest.approx(GRID[active], rel=1e-12), j
         checked += 1
     assert checked >= 20 and ident[k_rel - 1] == pytest.approx(GRID[3], rel=1e-12)   # 79.6 N m/rad
@@ -69,15 +74,16 @@ def test_the_bank_chooses_what_single_observers_of_each_candidate_say(fmu_file):
 @pytest.mark.parametrize("belt", [80.0, 150.0, 200.0, 1000.0])
 def test_an_unknown_belt_is_found_within_a_grid_step_and_the_hit_follows(fmu_file, belt):
     """The plant's belt unknown to the controller (belt_stiffness 400), three fresh throws of the
-    disturbed plant: with the defaults the belt identified by the release is within a grid step
-    (26 %) of the plant's (measured: 80, 159, 200, 1005 N m/rad in every throw). On the soft belts
+    disturbed plant: with belt_identify = 1 the belt identified by the release is within a grid step
+    (26 %) of the plant's (measured: 80, 159, 200 N m/rad in every throw, 798 or 1005 for 1000:
+    the hysteresis keeps a neighbour whose sum is within 10 %). On the soft belts
     the hit follows: mean |e| 3.3-3.8 mm with the bank against 18-49 mm with belt_identify = 0
     (the observer keeping 400); at 1000 N m/rad both are within a few mm."""
     on, off = [], []
     for t in range(3):
         r, _ = _throw(fmu_file, {"belt_stiffness_Nm_per_rad": belt}, throw_index=t)
         k_rel = int(np.flatnonzero(r.column("release"))[0])
-        assert abs(math.log(r.column("belt_identified")[k_rel] / belt)) <= math.log(1.26) / 2 + 0.01, t
+        assert abs(math.log(r.column("belt_identified")[k_rel] / belt)) <= math.log(1.26) + 0.01, t
         on.append(abs(r.target_error))
         r0, _ = _throw(fmu_file, {"belt_stiffness_Nm_per_rad": belt}, {"belt_identify": 0}, throw_index=t)
         assert np.all(r0.column("belt_identified") == 400.0)

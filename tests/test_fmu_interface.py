@@ -69,8 +69,8 @@ DEFAULTS = {"mode": 2, "Ts": 0.006, "l1": 0.304, "l2": 0.304, "g": 9.81, "x_e": 
             # the belt observer's rigid model: the current estimates; the predictor's error
             # dynamics: the loop of the law in use
             "observer_model": 0, "release_error_dynamics": 1,
-            # the belt identified in the throw: 21 candidates from 40 to 4000 N m/rad
-            "belt_identify": 1, "belt_identify_lo": 40.0, "belt_identify_hi": 4000.0,
+            # the belt identified in the throw: off; 21 candidates from 40 to 4000 N m/rad
+            "belt_identify": 0, "belt_identify_lo": 40.0, "belt_identify_hi": 4000.0,
             "belt_identify_points": 21}
 BOOL_DEFAULTS = {"adapt_robust": True, "adapt_projection": True, "adapt_skip_saturated": True,
                  "adapt_init_fallback": True}

@@ -220,13 +220,13 @@ def test_belt_observer_tracks_the_true_link_2_state_on_the_default_belt(fmu_file
 
 @pytest.mark.parametrize("throw", [0, 1])
 def test_the_belt_identified_in_the_throw_tracks_the_link_as_well_on_the_default_belt(fmu_file, throw):
-    """The same throws with the FMU's defaults (belt_identify = 1, 21 candidates from 40 to
+    """The same throws with the belt identified (belt_identify = 1, 21 candidates from 40 to
     4000 N m/rad): belt_identified starts at the candidate nearest belt_stiffness (400) and may
     move to a neighbour of the grid (measured: 504 N m/rad for some samples of throw 0), never
     further; over the last 5 samples before the release the link-2 rate is as close to the truth
     as with the belt given (0.016-0.017 rad/s rms, bound 0.03), the angle within 1 mrad; the
     identified belt is frozen from the release on."""
-    result, _ = cosim_throw(fmu_file, {}, throw_index=throw)
+    result, _ = cosim_throw(fmu_file, {"belt_identify": 1}, throw_index=throw)
     c = result.column
     k = int(np.flatnonzero(c("release"))[0])
     s, w = slice(10, k + 1), slice(k - 4, k + 1)
