@@ -140,16 +140,11 @@ def find_settings(trace_path: str | Path) -> Path:
 def scenario_for_trace(trace_path: str | Path, config: str | Path | None = None):
     """The scenario a trace was run with: `config` if given, else the run folder's settings
     (find_settings). A campaign file gives the trace's point (its file name p00012_...)."""
-    import tomllib
-    from cosim.scenario import SettingsError, load_scenario
+    from cosim.scenario import SettingsError, load_scenario, read_toml
     path = Path(config) if config is not None else find_settings(trace_path)
     if not path.is_file():
         raise FileNotFoundError(f"--config {path}: no such file")
-    with open(path, "rb") as f:
-        try:
-            data = tomllib.load(f)
-        except tomllib.TOMLDecodeError as exc:
-            raise SettingsError(str(path), [f"not valid TOML: {exc}"]) from None
+    data = read_toml(path)
     if "campaign" not in data:
         return load_scenario(path)
     from cosim.campaign import parse_campaign, point_tables

@@ -39,7 +39,7 @@ import numpy as np
 
 from cosim import runner
 from cosim.runs import RunFolder, write_text
-from cosim.scenario import TABLES, SettingsError, check_bool, check_number, load_scenario
+from cosim.scenario import TABLES, SettingsError, check_bool, check_number, load_scenario, read_toml
 
 CAMPAIGN_KEYS = ("controllers", "throws_per_point", "seed", "traces", "grid", "sample")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "sd"),
@@ -228,11 +228,7 @@ def load_campaign(path, fmu_path: Path):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"campaign file not found: {path}")
-    with open(path, "rb") as f:
-        try:
-            data = tomllib.load(f)
-        except tomllib.TOMLDecodeError as exc:
-            raise SettingsError(str(path), [f"not valid TOML: {exc}"]) from None
+    data = read_toml(path)
     errors: list[str] = []
     spec = parse_campaign(data.pop("campaign", None), errors) if "campaign" in data else None
     if spec is None and not errors:

@@ -223,7 +223,9 @@ def check_with_fmu(scenario: Scenario, fmu_path, presets=None) -> None:
 
 
 # --- loading --------------------------------------------------------------------------------------
-def _read_toml(path: Path) -> dict:
+def read_toml(path: Path) -> dict:
+    """The tables of a TOML file; SettingsError naming the file when it is not valid TOML or
+    cannot be read."""
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -303,14 +305,14 @@ def load_scenario(path: str | Path | None = None, model_description=None, *, ove
     every problem at once."""
     from plant import Disturbance, PlantConfig
 
-    data = _read_toml(PAPER_TOML)
+    data = read_toml(PAPER_TOML)
     source = "paper defaults"
     errors: list[str] = []
     if path is not None:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"scenario file not found: {path}")
-        data = _merge(data, _read_toml(path), errors)
+        data = _merge(data, read_toml(path), errors)
         source = str(path)
     if overrides:
         data = _merge(data, overrides, errors)

@@ -24,16 +24,22 @@ J_L = rigid_parameters(CONFIG)["M22"] - J_R          # link 2 + hand + object ab
 BELT_D = CONFIG.belt_damping_Nms_per_rad
 
 
-def spectral_radius(k: float, kd: float, kp: float) -> float:
-    """Largest |eigenvalue| of the sampled loop x(k+1) = (Ad - Bd K) x(k), x = [th_m, w_m, th_L, w_L]."""
+def sampled_belt(k: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ad, Bd of the rotor-belt-link model, x = [th_m, w_m, th_L, w_L], the torque on the rotor held
+    over one sample (zero-order hold)."""
     d = BELT_D
     A = np.array([[0, 1, 0, 0], [-k / J_R, -d / J_R, k / J_R, d / J_R],
                   [0, 0, 0, 1], [k / J_L, d / J_L, -k / J_L, -d / J_L]])
     B = np.array([0.0, 1.0 / J_R, 0.0, 0.0])
     M = np.zeros((5, 5))
     M[:4, :4], M[:4, 4] = A, B
-    E = expm(M * TS)                                 # zero-order hold over one sample
-    Ad, Bd = E[:4, :4], E[:4, 4]
+    E = expm(M * TS)
+    return E[:4, :4], E[:4, 4]
+
+
+def spectral_radius(k: float, kd: float, kp: float) -> float:
+    """Largest |eigenvalue| of the sampled loop x(k+1) = (Ad - Bd K) x(k), x = [th_m, w_m, th_L, w_L]."""
+    Ad, Bd = sampled_belt(k)
     K = np.array([kp, kd, 0.0, 0.0])
     return float(np.max(np.abs(np.linalg.eigvals(Ad - np.outer(Bd, K)))))
 
@@ -76,14 +82,7 @@ def test_nominal_feedback_is_stable_where_the_paper_law_is_not(k):
 def blended_radius(k: float, kd: float, kp: float, b: float) -> float:
     """spectral_radius with the rate of the feedback blended over two samples, as adapt_rate_blend
     does: tau = -kp th_m - kd ((1 - b) w_m(k) + b w_m(k-1)); state [th_m, w_m, th_L, w_L, w_m(k-1)]."""
-    d = BELT_D
-    A = np.array([[0, 1, 0, 0], [-k / J_R, -d / J_R, k / J_R, d / J_R],
-                  [0, 0, 0, 1], [k / J_L, d / J_L, -k / J_L, -d / J_L]])
-    B = np.array([0.0, 1.0 / J_R, 0.0, 0.0])
-    M = np.zeros((5, 5))
-    M[:4, :4], M[:4, 4] = A, B
-    E = expm(M * TS)
-    Ad, Bd = E[:4, :4], E[:4, 4]
+    Ad, Bd = sampled_belt(k)
     Z = np.zeros((5, 5))
     Z[:4, :4] = Ad - np.outer(Bd, [kp, kd * (1.0 - b), 0.0, 0.0])
     Z[:4, 4] = -Bd * kd * b

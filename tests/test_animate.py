@@ -142,6 +142,17 @@ def test_the_hand_opens_at_the_recorded_release_instant(throw, geom):
 
 
 # --- traces without a release or a hit -------------------------------------------------------------
+def _last_frame_says(trace, geom, stride: int, text: str) -> None:
+    """The last frame of the trace's animation shows the message `text` and no hit marker."""
+    scene = animate.Scene(trace, geom, stride=stride)
+    try:
+        scene.draw(len(scene) - 1)
+        assert scene.message.get_visible() and text in scene.message.get_text()
+        assert not scene.hit_marker.get_visible()
+    finally:
+        scene.close()
+
+
 def test_a_trace_that_never_released_animates_with_the_message(throw, geom, tmp_path):
     k = int(np.argmax(throw.column("released") > 0.5))
     short = _truncated(throw, k - 5)          # cut before the release
@@ -152,13 +163,7 @@ def test_a_trace_that_never_released_animates_with_the_message(throw, geom, tmp_
     assert anim.frames == _expected_frames(k - 5, 10, False)
     with Image.open(out) as im:
         assert im.n_frames == anim.frames
-    scene = animate.Scene(short, geom, stride=10)
-    try:
-        scene.draw(len(scene) - 1)
-        assert scene.message.get_visible() and animate.NO_RELEASE in scene.message.get_text()
-        assert not scene.hit_marker.get_visible()
-    finally:
-        scene.close()
+    _last_frame_says(short, geom, 10, animate.NO_RELEASE)
 
 
 def test_a_real_throw_stopped_before_its_release_says_so(fmu_file, geom, tmp_path):
@@ -182,13 +187,7 @@ def test_a_throw_that_never_reaches_the_plane_animates_with_the_message(fmu_file
     # the plant's drag law at the sample period: equal to 1e-6 m)
     assert fl.end[2] == pytest.approx(geom.floor_y, abs=1e-12)
     assert fl.end[1] == pytest.approx(throw.flight["end_x"], abs=1e-6)
-    scene = animate.Scene(throw, geom, stride=40)
-    try:
-        scene.draw(len(scene) - 1)
-        assert scene.message.get_visible() and animate.NO_PLANE in scene.message.get_text()
-        assert not scene.hit_marker.get_visible()
-    finally:
-        scene.close()
+    _last_frame_says(throw, geom, 40, animate.NO_PLANE)
 
 
 def test_with_air_drag_the_hit_is_still_the_plants(fmu_file):
