@@ -8,6 +8,10 @@ static void with_belt(const FlexModel *base, double k, FlexModel *m) {
     m->k_belt = k;
 }
 
+double bank_candidate(double lo, double hi, int n, int i) {
+    return lo * pow(hi / lo, (double)i / (double)(n - 1));
+}
+
 int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, int n_meas,
                double lo, double hi, int n, const double y[OBS_MAX_MEAS], const double rates[2]) {
     char why[400];
@@ -19,7 +23,7 @@ int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, 
     b->n = n;
     for (int i = 0; i < n; i++) {
         FlexModel m;
-        b->k[i] = lo * pow(hi / lo, (double)i / (double)(n - 1));
+        b->k[i] = bank_candidate(lo, hi, n, i);
         with_belt(base, b->k[i], &m);
         b->ok[i] = observer_gain(&m, cos_elbow, Ts, n_meas, &b->gain[i], why, sizeof why)
                    && flex_substeps(&m, Ts) > 0;
@@ -69,17 +73,14 @@ int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]) {
     for (int i = 0; i < b->n; i++) {
         if (!b->ok[i])
             continue;
-        double x[OBS_NX];
-        memcpy(x, b->x[i], sizeof x);
-        const double nis = observer_correct(&b->gain[i], y, x);
-        int finite = isfinite(nis);
+        const double nis = observer_correct(&b->gain[i], y, b->x[i]);
+        int finite = isfinite(nis) && isfinite(b->sum[i] + nis);
         for (int j = 0; j < OBS_NX; j++)
-            finite &= isfinite(x[j]) != 0;
-        if (!finite || !isfinite(b->sum[i] + nis)) {
-            b->ok[i] = 0;
+            finite &= isfinite(b->x[i][j]) != 0;
+        if (!finite) {
+            b->ok[i] = 0;      /* dropped: its state is not used (nor checked) again */
             continue;
         }
-        memcpy(b->x[i], x, sizeof x);
         b->nis[i] = nis;
         if (b->samples >= BANK_SKIP)
             b->sum[i] += nis;

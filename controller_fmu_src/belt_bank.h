@@ -28,10 +28,14 @@ typedef struct {
     double nis[BANK_MAX];           /* its normalised innovation squared, this sample */
 } BeltBank;
 
-/* The candidates lo * (hi/lo)^(i/(n-1)), i = 0..n-1, each an observer of the flexible model base
-   with that belt, started from the measurement y and rates; a candidate whose gain cannot be
-   designed or whose belt mode needs more than FLEX_MAX_SUBSTEPS is left out (ok = 0). The active
-   one is the valid candidate nearest base->k_belt (in log). Returns the number of valid ones. */
+/* Candidate i of n on the geometric grid from lo to hi: lo (hi/lo)^(i/(n-1)). */
+double bank_candidate(double lo, double hi, int n, int i);
+
+/* The candidates bank_candidate(lo, hi, n, i), i = 0..n-1, each an observer of the flexible
+   model base with that belt, started from the measurement y and rates; a candidate whose gain
+   cannot be designed or whose belt mode needs more than FLEX_MAX_SUBSTEPS is left out (ok = 0).
+   The active one is the valid candidate nearest base->k_belt (in log). Returns the number of
+   valid ones. */
 int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, int n_meas,
                double lo, double hi, int n, const double y[OBS_MAX_MEAS], const double rates[2]);
 

@@ -173,13 +173,11 @@ static void observer_stop(ModelInstance *comp, long long k, const char *why) {
 static Status bank_init(ModelInstance *comp, const FlexModel *m, const double y[OBS_MAX_MEAS]) {
     ModelData *d = &comp->d;
     char why[300];
-    memset(&d->bank, 0, sizeof d->bank);
-    d->bank_on = 0;
-    d->belt_identified = d->belt_stiffness;
+    memset(&d->bank, 0, sizeof d->bank);   /* bank_on = 0, belt_identified: observer_init */
     if (!d->belt_identify || d->mode == 0 || d->output_delay != 0)
         return StatusOK;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    const int valid = bank_start(&d->bank, m, c, d->Ts, d->obs_gain.n_meas, d->belt_identify_lo,
+    const int valid = bank_start(&d->bank, m, observer_cos_elbow(d), d->Ts, d->obs_gain.n_meas,
+                                 d->belt_identify_lo,
                                  d->belt_identify_hi, d->belt_identify_points, y, d->omega_m);
     if (valid < 3) {
         snprintf(why, sizeof why, "only %d of the %d candidate belts in [%.6g, %.6g] N m/rad can "
@@ -233,6 +231,7 @@ static Status observer_init(ModelInstance *comp) {
 static void observer_update(ModelInstance *comp, long long k) {
     ModelData *d = &comp->d;
     double y[OBS_MAX_MEAS];
+    double nis;
     observer_measurement(d, y);
     if (d->bank_on) {
         if (!bank_correct(&d->bank, y)) {
@@ -242,15 +241,14 @@ static void observer_update(ModelInstance *comp, long long k) {
         }
         memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
         d->belt_identified = d->bank.k[d->bank.active];
-        d->obs_nis += OBS_INNOVATION_ALPHA * (d->bank.nis[d->bank.active] - d->obs_nis);
-        d->obs_innovation = sqrt(d->obs_nis);
-        return;
-    }
-    const double nis = observer_correct(&d->obs_gain, y, d->obs_x);
-    for (int i = 0; i < OBS_NX; i++) {
-        if (!isfinite(d->obs_x[i]) || !isfinite(nis)) {
-            observer_stop(comp, k, "its state overflowed with the measurements");
-            return;
+        nis = d->bank.nis[d->bank.active];
+    } else {
+        nis = observer_correct(&d->obs_gain, y, d->obs_x);
+        for (int i = 0; i < OBS_NX; i++) {
+            if (!isfinite(d->obs_x[i]) || !isfinite(nis)) {
+                observer_stop(comp, k, "its state overflowed with the measurements");
+                return;
+            }
         }
     }
     d->obs_nis += OBS_INNOVATION_ALPHA * (nis - d->obs_nis);
@@ -285,18 +283,15 @@ static Status lookahead_init(ModelInstance *comp) {
     ModelData *d = &comp->d;
     char msg[400];
     char why[480];
-    FlexModel m;
     if (d->output_delay == 0)
         return StatusOK;
-    observer_flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    if (!observer_gain(&m, c, d->Ts, n_meas, &d->ahead_gain, msg, sizeof msg)) {
+    const int design = lookahead_design(d, &d->ahead_gain, msg, sizeof msg);
+    if (design == 0) {
         snprintf(why, sizeof why, "the prediction of the next sample needs the belt model: %s",
                  msg);
         return fail(comp, "output_delay", 1.0, why);
     }
-    if (flex_substeps(&m, d->Ts) == 0)
+    if (design < 0)
         return fail(comp, "output_delay", 1.0,
                     "the prediction of the next sample needs more than 32 RK4 substeps per "
                     "sample for this belt mode; lower belt_stiffness or Ts");

@@ -18,16 +18,30 @@ void observer_flex_model(const ModelData *d, const double phi[2][N_PHI], FlexMod
     m->J_rotor = d->rotor2_inertia;
 }
 
+double observer_cos_elbow(const ModelData *d) {
+    return cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+}
+
+int observer_n_meas(const ModelData *d) {
+    return d->link_state_source == 2 ? 3 : 2;
+}
+
+int lookahead_design(const ModelData *d, ObserverGain *g, char *msg, size_t len) {
+    FlexModel m;
+    observer_flex_model(d, (const double(*)[N_PHI])d->phi_start, &m);
+    if (!observer_gain(&m, observer_cos_elbow(d), d->Ts, observer_n_meas(d), g, msg, len))
+        return 0;
+    return flex_substeps(&m, d->Ts) > 0 ? 1 : -1;
+}
+
 /* Gain of the rigid model phi: 1; 0 when it is not valid (msg names rotor2_inertia); -1 when the
    belt mode needs too many substeps (msg names belt_stiffness). */
 static int design_with(const ModelData *d, const double phi[2][N_PHI], ObserverGain *g,
                        char *msg, size_t len) {
     FlexModel m;
     char why[400];
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
     observer_flex_model(d, phi, &m);
-    if (!observer_gain(&m, c, d->Ts, n_meas, g, why, sizeof why)) {
+    if (!observer_gain(&m, observer_cos_elbow(d), d->Ts, observer_n_meas(d), g, why, sizeof why)) {
         snprintf(msg, len, "Parameter rotor2_inertia = %.12g: %s", d->rotor2_inertia, why);
         return 0;
     }

@@ -31,6 +31,16 @@ void observer_flex_model(const ModelData *d, const double phi[2][N_PHI], FlexMod
 int observer_design(const ModelData *d, double phi[2][N_PHI], ObserverGain *g, int *fallback,
                     char *msg, size_t len);
 
+/* Where every observer gain of a throw is designed: cos of the elbow angle at the planned release
+   configuration, and the encoders it reads (2, or 3 with link_state_source = 2). */
+double observer_cos_elbow(const ModelData *d);
+int observer_n_meas(const ModelData *d);
+
+/* output_delay = 1: the gain of the prediction's observer (the estimates the throw starts from,
+   belt_stiffness). Returns 1; 0 with msg when the gain cannot be designed; -1 when the belt mode
+   needs more than FLEX_MAX_SUBSTEPS substeps per sample. */
+int lookahead_design(const ModelData *d, ObserverGain *g, char *msg, size_t len);
+
 /* The flexible model of this sample's propagation: the current estimates with
    observer_model = 0 (and no fallback), else the rigid model the throw started with. */
 void observer_propagation_model(const ModelData *d, FlexModel *m);

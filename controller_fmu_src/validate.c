@@ -417,8 +417,7 @@ static int bank_problem(const ModelData *d, char *msg, size_t len) {
                 "belt_identify_points = %d candidates with a valid active one", b->n, b->active,
                 b->samples, d->belt_identify_points);
     for (int i = 0; i < b->n; i++) {
-        const double k = d->belt_identify_lo
-                         * pow(d->belt_identify_hi / d->belt_identify_lo, (double)i / (b->n - 1));
+        const double k = bank_candidate(d->belt_identify_lo, d->belt_identify_hi, b->n, i);
         if (b->k[i] != k || flag_problem("bank.ok", b->ok[i], 1, msg, len))
             PROBLEM("field bank.k[%d] = %g or bank.ok[%d] = %d is not the candidate grid", i,
                     b->k[i], i, b->ok[i]);
@@ -498,7 +497,6 @@ static int delay_problem(const ModelData *d, char *msg, size_t len) {
 static int lookahead_problem(const ModelData *d, char *msg, size_t len) {
     const Lookahead *a = &d->ahead;
     ObserverGain g;
-    FlexModel m;
     char why[400];
     if (flag_problem("ahead.started", a->started, 1, msg, len) ||
         flag_problem("ahead.warned", a->warned, 1, msg, len))
@@ -515,14 +513,7 @@ static int lookahead_problem(const ModelData *d, char *msg, size_t len) {
     }
     if (d->output_delay == 0)
         return 0;
-    memcpy(m.phi, d->phi_start, sizeof m.phi);
-    m.k_belt = d->belt_stiffness;
-    m.d_belt = d->belt_damping;
-    m.J_rotor = d->rotor2_inertia;
-    const double c = cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
-    const int n_meas = d->link_state_source == 2 ? 3 : 2;
-    const int gain_ok = observer_gain(&m, c, d->Ts, n_meas, &g, why, sizeof why);
-    if (!gain_ok || !gains_equal(&g, &d->ahead_gain))
+    if (lookahead_design(d, &g, why, sizeof why) != 1 || !gains_equal(&g, &d->ahead_gain))
         PROBLEM("field ahead_gain is not the prediction's observer gain of the parameters");
     return 0;
 }

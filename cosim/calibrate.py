@@ -131,16 +131,17 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
         grid = np.geomspace(lo_hi[0], lo_hi[1], points)
         _check_range_ends(ctl, params, logs, grid, lo_hi)
         fits = []                                  # (rms, scale, index, values, rms function)
+        scanned = {}                               # scale -> its grid values
         for scale in scales:
             at_scale = params if scale == 1.0 else {**params, "observer_model": 2,
                                                     **{f"{n}_nom": scale * v for n, v in phi0.items()}}
             rms = _cached_rms(ctl, at_scale, logs)
-            values = [rms(float(k)) for k in grid]
+            values = scanned[scale] = [rms(float(k)) for k in grid]
             i = _softest_minimum(values)
             if i is not None:
                 fits.append((values[i], scale, i, values, rms))
-        if not fits:
-            values = [_cached_rms(ctl, params, logs)(float(k)) for k in grid]
+        if not fits:        # name the end of the nominal model's scan (or the first scale's)
+            values = scanned.get(1.0, scanned[scales[0]])
             j = int(np.nanargmin(values)) if any(math.isfinite(v) for v in values) else 0
             end = "low" if j == 0 else "high"
             raise ValueError(f"calibrate_belt: the innovations are smallest at the {end} end of "
