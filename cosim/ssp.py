@@ -32,7 +32,7 @@ PARAMETER_SET = "paper"
 PRESET = "proposed"                     # the controller of the set (cosim.runner.PRESETS): the
                                         # project's defaults; the paper's own law and predictor
                                         # ("paper") saturate in 3 of the 10 disturbed throws
-                                        # with output_delay = 1 (tests/test_closed_loop_fmus.py)
+                                        # with output_delay = 1 (tests/system/test_two_fmus_closed_loop.py)
 PARALLEL_OUTPUT_DELAY = 1               # a Jacobi master applies an output one sample late
 STOP_TIME_S = 1.2                       # the default experiment: a throw and its flight (t_t = 0.8 s)
 FMU_MIME = "application/x-fmu-sharedlibrary"

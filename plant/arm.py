@@ -197,7 +197,7 @@ class ArmPlant:
         """Take another configuration (e.g. the next throw's disturbance realisation) and reset,
         reusing the Exudyn system when only parameter values change (same internal step, same
         friction elements, same drag setting); otherwise it is rebuilt. Either way the next
-        throw is bit-identical to one of ArmPlant(config) (tests/test_plant_interface.py)."""
+        throw is bit-identical to one of ArmPlant(config) (tests/plant/test_plant_interface.py)."""
         old = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
         self._apply(config)
         new = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
@@ -345,7 +345,7 @@ class ArmPlant:
         """Back to the state _build leaves, without rebuilding the system (a rebuild costs ten
         times as much): held-object link data, zero torque and load, initial coordinates, time
         settings, then the solver initialised afresh. Gives bit-identical throws to a new plant
-        (tests/test_plant_interface.py)."""
+        (tests/plant/test_plant_interface.py)."""
         mbs, tree = self._mbs, self._tree
         masses, coms, inertias = self._tree_links(held=True)
         mbs.SetObjectParameter(tree, "linkMasses", masses)

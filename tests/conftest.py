@@ -1,9 +1,19 @@
 """Shared fixtures: the controller FMU, built once per test session (cosim.fmu.build_fmu), and
-one co-simulated throw of the paper scenario whose controller inputs other tests replay."""
+one co-simulated throw of the paper scenario whose controller inputs other tests replay.
+
+The tests live in one folder per room (controller/, plant/, cosim/) plus system/ (packaging,
+other tools, the SSP, the two FMUs in a loop); `python -m pytest tests/plant` runs one room. The
+helpers several rooms share (tests/helpers/) are put on sys.path here."""
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+HELPERS = Path(__file__).resolve().parent / "helpers"
+if str(HELPERS) not in sys.path:
+    sys.path.insert(0, str(HELPERS))
 # the installed pythonfmu, before any test loads the plant FMU: pythonfmu's wrapper puts the
 # FMU's resources first on sys.path, and a later `import pythonfmu` would get the FMU's copy,
 # which cannot build FMUs (plant/README.md, "The plant as an FMU")

@@ -1,0 +1,350 @@
+"""The co-simulation master, the one-call API and the paper experiment, on stepped traces."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import cosim
+from cosim import experiment, master, runner
+from cosim.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def controller(fmu_file):
+    with master.ControllerFMU(fmu_file) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario()
+
+
+@pytest.fixture(scope="module")
+def paper_run(fmu_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    return cosim.run_experiment(out=out, fmu=fmu_file, progress=False)
+
+
+@pytest.fixture(scope="module")
+def run_51(fmu_file, tmp_path_factory):
+    """The experiment with the release on the sample nearest the plan (51 samples, t_c moved):
+    there the paper's law completes its ten throws."""
+    out = tmp_path_factory.mktemp("paper51")
+    config = out / "grid51.toml"
+    config.write_text("[controller]\nrelease_on_grid = 1\nt_r_target = 0.0\n")
+    return cosim.run_experiment(config, out=out / "run", fmu=fmu_file, progress=False)
+
+
+def _ran(rows):
+    """The rows of throws that ran (a refused throw has no flight)."""
+    return [r for r in rows if r["flight_status"] != "refused"]
+
+
+def _undisturbed(scenario, controller, name):
+    params = scenario.controller_parameters(runner.PRESETS[name])
+    return master.run_throw(controller, runner.make_plant(scenario, None, None), params, t_max=2.0), params
+
+
+def test_undisturbed_proposed_throw_hits_the_mark_within_5cm(controller, scenario):
+    # Nothing perturbed: the only error sources are the 20 % light initial model (which the
+    # estimation corrects), the belt the encoders cannot see and release only at samples (about
+    # 9 mm per ms, docs/paper.md). 5 cm is a quarter of the paper's measured mean error.
+    result, _ = _undisturbed(scenario, controller, "proposed")
+    assert result.flight["status"] == "hit", result.flight
+    assert abs(result.target_error) < 0.05
+
+
+def test_simulate_throw_is_the_same_throw_in_one_call(fmu_file, controller, scenario):
+    """cosim.simulate_throw (one call) gives the trace of the five-call path, bit for bit."""
+    by_hand, _ = _undisturbed(scenario, controller, "proposed")
+    one = cosim.simulate_throw(fmu=fmu_file)
+    assert one.columns == by_hand.columns and np.array_equal(one.data, by_hand.data)
+    assert one.target_error == by_hand.target_error
+
+
+def test_planned_release_time_is_on_the_sample_grid(controller, scenario):
+    result, params = _undisturbed(scenario, controller, "nominal")
+    Ts = params["Ts"]
+    assert abs(result.planned_release_time / Ts - round(result.planned_release_time / Ts)) < 1e-6
+    # the nominal compensator releases at the planned sample, exactly
+    assert result.release_time == pytest.approx(result.planned_release_time, abs=1e-12)
+
+
+def test_release_time_reported_equals_the_release_edge_in_the_trace(controller, scenario):
+    result, _ = _undisturbed(scenario, controller, "proposed")
+    release = result.column("release")
+    edges = np.flatnonzero(np.diff(np.r_[0.0, release]) > 0.5)
+    assert len(edges) == 1, "release must rise exactly once"
+    # the command instant is the edge's sample plus the FMU's release_delay (0 <= delay < Ts)
+    delay = result.column("release_delay")[edges[0]]
+    assert 0.0 <= delay < 0.006
+    assert result.column("time")[edges[0]] + delay == pytest.approx(result.release_time, abs=1e-12)
+    assert result.column("t_release")[-1] == pytest.approx(result.column("time")[edges[0]], abs=1e-12)
+    # the plant commands the release then; the object leaves its mechanical latency later
+    assert result.flight["release_command_time"] == pytest.approx(result.release_time, abs=1e-12)
+    assert result.flight["release_time"] >= result.release_time - 1e-12
+
+
+def test_torque_over_a_sample_comes_from_that_samples_measurement(controller, scenario):
+    # Call order (docs/design.md section 1): the tau recorded in row k was computed from the
+    # inputs recorded in row k. Check it against the PD part: tau_f = KD (e' + Lambda e) with
+    # e = qd - theta_m from the same row.
+    result, params = _undisturbed(scenario, controller, "nominal")
+    e1 = result.column("qd1") - result.column("theta1_m")
+    e1d = result.column("qd1_dot") - result.column("omega1_m")
+    KD1 = controller.get(["KD1"])[0]
+    L1 = controller.get(["Lambda1"])[0]
+    np.testing.assert_allclose(result.column("tau_f1"), KD1 * (e1d + L1 * e1), rtol=1e-12, atol=1e-12)
+
+
+def test_proposed_controller_beats_nominal_over_the_experiment(paper_run):
+    nominal = np.array([r["target_error_m"] for r in paper_run.series("nominal")])
+    proposed = np.array([r["target_error_m"] for r in paper_run.series("proposed")])
+    assert len(nominal) == len(proposed) == 10
+    assert np.all(np.isfinite(nominal)) and np.all(np.isfinite(proposed)), "every throw must reach the mark plane"
+    # "clearly smaller": at most half the nominal mean absolute error (the paper has 0.15 vs 0.29)
+    assert np.mean(np.abs(proposed)) < 0.5 * np.mean(np.abs(nominal))
+
+
+def test_predicted_error_at_release_is_close_to_the_measured_one(paper_run, run_51):
+    # The paper's predicted and measured errors differ by up to 0.22 m (throw 1) and 0.04 m on
+    # average. We ask for 5 cm on average: for our controller over the ten throws of the paper
+    # scenario (its 54 samples), and for the paper's law where it completes them (51 samples).
+    # On the 54 samples the paper's law runs away in throw 6 (the joint-2 loop chatters at its
+    # torque limits, docs/design.md section 7) and its carried estimates are refused from throw 7;
+    # before that it is held to the same 5 cm.
+    for run, name in ((paper_run, "proposed"), (run_51, "proposed"), (run_51, "paper")):
+        rows = run.series(name)
+        assert len(_ran(rows)) == 10, name
+        diff = [abs(r["predicted_error_m"] - r["target_error_m"]) for r in rows]
+        assert np.mean(diff) < 0.05, name
+    paper = paper_run.series("paper")
+    ran = _ran(paper)
+    assert 5 <= len(ran) < 10 and all(r["flight_status"] == "refused" for r in paper[len(ran):])
+    calm = [r for r in ran if r["saturated_samples"] == 0]
+    assert len(calm) >= 5
+    assert np.mean([abs(r["predicted_error_m"] - r["target_error_m"]) for r in calm]) < 0.05
+
+
+def test_the_papers_54_samples_refuse_the_papers_law_and_not_ours(paper_run):
+    """The paper's planned release time (54 samples, t_t moved to 0.822 s): the paper's law drifts
+    until a throw saturates for dozens of samples and the next throws are refused (recorded as
+    "refused" rows, the series goes on); our controller throws all ten within 2 cm."""
+    paper = paper_run.series("paper")
+    assert [r["flight_status"] for r in paper].count("refused") >= 1
+    assert max(r["saturated_samples"] for r in _ran(paper)) > 20
+    ours = np.array([r["target_error_m"] for r in paper_run.series("proposed")])
+    assert np.all(np.isfinite(ours)) and np.max(np.abs(ours)) < 0.02
+
+
+def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenario):
+    """Throw i + 1 of an adaptive controller starts from the final estimates of throw i: redoing
+    throw 2 by hand from the final estimates in throw 1's row gives throw 2's row bit for bit,
+    and starting it from the nominal estimates instead does not."""
+    first, second = paper_run.series("proposed")[:2]
+    carried = {f"{k}_0": first[f"final_{k}"] for k in master.ESTIMATES}
+    plant = lambda: runner.make_plant(scenario, scenario.experiment.seed, 1)
+    redo = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2, **carried}), record=False)
+    assert redo.target_error == second["target_error_m"]
+    assert all(redo.final_estimates[k] == second[f"final_{k}"] for k in master.ESTIMATES)
+    fresh = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2}), record=False)
+    assert fresh.target_error != second["target_error_m"]
+
+
+def test_rerun_with_the_same_seed_is_bit_identical_and_another_seed_differs(controller, scenario):
+    params = scenario.controller_parameters(2)
+    seed = scenario.experiment.seed
+    a = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
+    b = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
+    assert a.shape == b.shape and np.array_equal(a, b)
+    c = master.run_throw(controller, runner.make_plant(scenario, seed + 1, 3), params).data
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_reports_are_written(paper_run, scenario):
+    out = paper_run.folder
+    for name in ("table1.md", "table1.csv", "summary.json", "settings.toml", "fig9.png", "results.parquet"):
+        assert (out / name).stat().st_size > 0, name
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    # one trace per throw that ran (none for a refused throw)
+    n_ran = sum(len(_ran(paper_run.series(c))) for c in ("nominal", "paper", "proposed"))
+    assert n_ran > 2 * scenario.experiment.n_throws
+    assert len(list((out / "traces").glob("*.csv"))) == n_ran
+    # the trace follows fmpy's CSV convention (quoted names, `time` first) and reads back with
+    # fmpy.util.read_csv to the same numbers; its units are in the sidecar
+    from fmpy.util import read_csv
+    path = experiment.trace_path(out, "proposed", 0)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[0] == '"time"' and '"tau1"' in header
+    fm = read_csv(path)
+    back = master.read_trace(path)
+    assert list(fm.dtype.names) == back.columns
+    assert np.array_equal(np.column_stack([fm[n] for n in fm.dtype.names]), back.data)
+    units = json.loads(master.units_path(path).read_text())
+    assert units["time"] == "s" and units["tau1"] in ("N.m", "N m") and units["theta1_m"] == "rad"
+    summary = json.loads((out / "summary.json").read_text())
+    assert math.isfinite(summary["proposed_mean_m"])
+    # settings.toml repeats the run: loading it gives the same controller table
+    again = load_scenario(out / "settings.toml")
+    assert again.controller == scenario.controller and again.facts == scenario.facts
+
+
+def test_results_parquet_has_one_row_per_throw(paper_run):
+    from cosim.results import read_parquet
+    rows = read_parquet(paper_run.folder / "results.parquet")
+    assert len(rows) == 30
+    assert {r["controller"] for r in rows} == {"nominal", "paper", "proposed"}
+    by = {(r["controller"], r["throw"]): r for r in rows}
+    for r in paper_run.rows:
+        stored = by[(r["controller"], r["throw"])]
+        assert stored["flight_status"] == r["flight_status"]
+        # a refused throw's error is NaN in both
+        assert np.array_equal(stored["target_error_m"], r["target_error_m"], equal_nan=True)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[controller]\nfoo = 1\n", ["unknown key 'foo'", "[controller]"]),
+    ("[plant]\nbogus_mass = 1\n", ["unknown key 'bogus_mass'", "[plant]"]),
+    ("[weather]\nwind = 3\n", ["unknown table [weather]"]),
+    ("[experiment]\nt_max = 2000\n", ["experiment.t_max", "2000", "out of range"]),
+    ("[experiment]\nn_throws = 2.5\n", ["experiment.n_throws", "integer"]),
+    ("[controller\nx_r = 1\n", ["not valid TOML"]),
+])
+def test_bad_toml_gives_a_clear_error(tmp_path, fmu_file, text, words):
+    from fmpy import read_model_description
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        load_scenario(path, model_description=read_model_description(str(fmu_file)))
+    for w in words:
+        assert w in str(info.value)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[controller]\nKD1 = -2.0\n", ["KD1", "-2"]),
+    ("[controller]\nt_t = 800\n", ["t_t"]),            # ms written where s is meant
+    ("[controller]\nx_r = 0.7\ny_r = 0.5\n", ["reach"]),  # outside the arm's reach
+    ("[controller]\ntau_max1 = 1.0\n", ["tau_max1"]),    # the plan needs more torque
+])
+def test_controller_settings_the_fmu_refuses_are_reported_at_configuration(tmp_path, fmu_file, text, words):
+    from fmpy import read_model_description
+    from cosim.scenario import check_with_fmu
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        scenario = load_scenario(path, model_description=read_model_description(str(fmu_file)))
+        check_with_fmu(scenario, fmu_file)
+    for w in words:
+        assert w in str(info.value), str(info.value)
+
+
+def test_missing_fmu_file_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="cosim build"):
+        master.ControllerFMU(tmp_path / "nowhere.fmu")
+    with pytest.raises(FileNotFoundError, match="cosim build"):
+        cosim.simulate_throw(fmu=tmp_path / "nowhere.fmu")
+
+
+def test_cli_reports_a_bad_setting_without_a_traceback(tmp_path, capsys, fmu_file):
+    from cosim.cli import main
+    path = tmp_path / "bad.toml"
+    path.write_text("[experiment]\nseed = -4\n")
+    assert main(["throw", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "experiment.seed" in err and "-4" in err and "Traceback" not in err
+
+
+def test_cli_experiment_writes_table_figure_and_traces(tmp_path, capsys, fmu_file):
+    from cosim.cli import main
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--seed", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "| paper | 0.324 | -0.29 ± 0.09" in out
+    for name in ("table1.md", "table1.csv", "fig9.png", "summary.json", "settings.toml", "results.parquet"):
+        assert (tmp_path / name).is_file(), name
+    assert sorted(p.name for p in (tmp_path / "traces").glob("*.csv")) == [
+        "nominal_01.csv", "nominal_02.csv", "paper_01.csv", "paper_02.csv", "proposed_01.csv", "proposed_02.csv"]
+    assert "seed = 5" in (tmp_path / "settings.toml").read_text()
+
+
+def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys, fmu_file):
+    from cosim.cli import main
+    trace = tmp_path / "t.csv"
+    assert main(["throw", "--controller", "nominal", "--trace", str(trace)]) == 0
+    out = capsys.readouterr().out
+    assert "planned release 0.324 s, actual 0.3240 s" in out and "measured" in out
+    assert trace.stat().st_size > 0 and master.units_path(trace).is_file()
+
+
+def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu_file):
+    from cosim.cli import main
+    for v in (2, 3):
+        assert main(["throw", "--fmi", str(v), "--trace", str(tmp_path / f"fmi{v}.csv")]) == 0
+    assert (tmp_path / "fmi2.csv").read_bytes() == (tmp_path / "fmi3.csv").read_bytes()
+
+
+def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
+    # the TOML block of README.md "The commands" must load and pass the FMU's own checks
+    import re
+    from pathlib import Path
+    from fmpy import read_model_description
+    from cosim.scenario import check_with_fmu
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
+    path = tmp_path / "example.toml"
+    path.write_text(block)
+    scenario = load_scenario(path, model_description=read_model_description(str(fmu_file)))
+    check_with_fmu(scenario, fmu_file)
+    assert scenario.controller["KD1"] == 3.0 and scenario.experiment.seed == 7
+    assert scenario.plant.belt_stiffness_Nm_per_rad == 300.0 and scenario.disturbance.latency_sd_s == 0.001
+
+
+def test_a_failing_throw_keeps_the_throws_done_before_it(tmp_path, capsys, fmu_file, monkeypatch):
+    # the fourth throw fails inside the master: the CLI reports it (exit 2) and the three throws
+    # done before it are written (traces, Table 1 rows, summary), not lost; --resume completes it
+    from cosim.cli import main
+    real = master.run_throw
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise master.ControllerError("controller FMU failed at t = 0.1 s (injected)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(master, "run_throw", flaky)
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "nominal throw 2" in err and "injected" in err and "the 3 throws done" in err
+    assert sorted(p.name for p in (tmp_path / "traces").glob("*.csv")) == ["nominal_01.csv", "paper_01.csv", "proposed_01.csv"]
+    rows = (tmp_path / "table1.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[2].split(",")[1] == "nan"
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path), "--resume"]) == 0
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "complete"
+    assert len(list((tmp_path / "traces").glob("*.csv"))) == 6
+
+
+def test_a_throw_the_controller_refuses_is_recorded_and_the_experiment_goes_on(tmp_path, capsys, fmu_file, monkeypatch):
+    # e.g. carried estimates that make the next plan exceed the torque limit: the controller's
+    # refusal is an outcome of that throw (a row "refused", shown in Table 1), not a fault
+    from cosim.cli import main
+    real = master.run_throw
+    calls = {"n": 0}
+
+    def refusing(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise master.ThrowRefused("controller FMU: exitInitializationMode failed (injected)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(master, "run_throw", refusing)
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 0
+    rows = {(r["controller"], r["throw"]): r for r in
+            (json.loads(p.read_text()) for p in (tmp_path / "rows").glob("*.json"))}
+    assert rows[("paper", 1)]["flight_status"] == "refused" and "injected" in rows[("paper", 1)]["error"]
+    assert math.isnan(rows[("paper", 1)]["target_error_m"]) and len(rows) == 6
+    assert "| refused | refused | refused |" in (tmp_path / "table1.md").read_text()
