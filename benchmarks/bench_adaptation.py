@@ -29,7 +29,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from cosim import master  # noqa: E402
-from cosim.master import ESTIMATES, ControllerError, ControllerFMU  # noqa: E402
+from cosim.controller_fmu import ControllerError, ControllerFMU, ESTIMATES  # noqa: E402
 
 FRICTION = ("D1", "F1", "D2", "F2")
 BLOCK = 100
@@ -54,8 +54,8 @@ def bounds(nominal: dict, lo_rel: float, hi_rel: float) -> tuple[np.ndarray, np.
 
 
 def run(n_throws: int, seed: int, paper_law: bool, progress: bool = True) -> dict:
-    from cosim.fmu import build_fmu
-    from cosim.runner import make_plant
+    from cosim.fmus import build_fmu
+    from cosim.tasks import make_plant
     from cosim.scenario import load_scenario
     scenario = load_scenario(overrides={"experiment": {"seed": seed}})
     base = scenario.controller_parameters({"mode": 2, "adapt_robust": not paper_law})   # phi*_nom included

@@ -15,7 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.api import controller_fmu, run_campaign
+from cosim.api import run_campaign
+from cosim.fmus import controller_fmu
 
 
 def campaign_file(folder: Path, throws: int) -> Path:

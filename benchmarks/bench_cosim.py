@@ -12,9 +12,12 @@ import argparse
 import statistics
 import time
 
-from cosim import master, runner
-from cosim.api import controller_fmu
+from cosim import master
+from cosim.fmus import controller_fmu
 from cosim.scenario import load_scenario
+from cosim.controller_fmu import ControllerFMU
+from cosim.presets import PRESETS
+from cosim.tasks import make_plant
 
 
 def main():
@@ -23,9 +26,9 @@ def main():
     args = ap.parse_args()
     import plant as plant_pkg
     scenario = load_scenario()
-    params = scenario.controller_parameters(runner.PRESETS["proposed"])
-    with master.ControllerFMU(controller_fmu()) as controller:
-        plant = runner.make_plant(scenario, None, None)
+    params = scenario.controller_parameters(PRESETS["proposed"])
+    with ControllerFMU(controller_fmu()) as controller:
+        plant = make_plant(scenario, None, None)
         ref = master.run_throw(controller, plant, params)
         n_steps = plant._n                      # internal steps of the co-simulated throw
         tau = list(zip(ref.column("tau1"), ref.column("tau2")))

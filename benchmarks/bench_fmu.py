@@ -23,6 +23,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from cosim.controller_fmu import ControllerFMU, INPUTS
+from cosim.tasks import make_plant
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -123,18 +125,18 @@ def recorded_inputs(fmu: Path, t_c: float) -> str:
     """The measured inputs of throw 0 of the paper experiment's disturbed plant (encoder counts
     and noise) and the plant's true theta2 as the link encoder, one line per sample: what the C
     driver replays."""
-    from cosim import master, runner
+    from cosim import master
     from cosim.scenario import load_scenario
     scenario = load_scenario()
     params = scenario.controller_parameters({"mode": 2, "release_on_grid": 0, "t_c": t_c})
-    with master.ControllerFMU(fmu) as ctl:
-        result = master.run_throw(ctl, runner.make_plant(scenario, 1, 0), params)
-    rows = zip(*(result.column(n) for n in (*master.INPUTS, "theta2")))
+    with ControllerFMU(fmu) as ctl:
+        result = master.run_throw(ctl, make_plant(scenario, 1, 0), params)
+    rows = zip(*(result.column(n) for n in (*INPUTS, "theta2")))
     return "\n".join(" ".join(repr(float(v)) for v in r) for r in rows) + "\n"
 
 
 def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000) -> tuple:
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     b = builder()
     with tempfile.TemporaryDirectory() as tmp:
         gen = Path(tmp) / "generated"
@@ -208,7 +210,7 @@ def bench_init_and_long_step(fmu: Path, reps: int = 7) -> tuple[dict, float]:
 
 
 def main() -> int:
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     from fmu_helpers import scenario_on_grid
 
     fmu = build_fmu()

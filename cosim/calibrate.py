@@ -41,6 +41,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from cosim.controller_fmu import ControllerError, ControllerFMU, ESTIMATES, INPUTS
+from cosim.files import atomic_write
+from cosim import master
+from cosim.fmus import controller_fmu
+from cosim.controller_fmu import checked_scenario
+from cosim.scenario import check_number
+from cosim.tasks import make_plant
 
 SKIP = 10                    # samples at the start left out (the observer's transient)
 MIN_RATIO = 1.25             # a local minimum counts if within this factor of the smallest
@@ -89,8 +96,6 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
     scenario's plant (module doc). config: a scenario (TOML path, tables dict, Scenario or None
     for the paper robot). ValueError naming the argument for settings out of range, and when the
     scan finds no minimum inside the range (the rms still falling at an end)."""
-    from cosim import api, master, runner
-    from cosim.scenario import check_number
     lo_hi = tuple(stiffness_range) if isinstance(stiffness_range, (tuple, list)) else (stiffness_range,)
     errors = [e for e in (check_number("throws", throws, 1, MAX_THROWS, integer=True),
                           check_number("points", points, 5, MAX_POINTS, integer=True)) if e]
@@ -108,15 +113,15 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
         errors += [e for e in (check_number("model_scales", v, 0.1, 10.0) for v in scales) if e]
     if errors:
         raise ValueError("calibrate_belt: " + "; ".join(errors))
-    path = api.controller_fmu(fmi_version, fmu)
-    scenario = api.scenario_of(config, path)
+    path = controller_fmu(fmi_version, fmu)
+    scenario = checked_scenario(config, path)
     params = scenario.controller_parameters({"mode": 0, "belt_identify": 0})
     if int(params.get("link_state_source", 1)) == 0:
         params["link_state_source"] = 1          # the observer must run to report its innovations
     logs = []
-    with master.ControllerFMU(path) as ctl:
+    with ControllerFMU(path) as ctl:
         for i in range(throws):
-            r = master.run_throw(ctl, runner.make_plant(scenario, scenario.experiment.seed, i), params)
+            r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, i), params)
             rel = np.flatnonzero(r.column("release"))
             if rel.size == 0:
                 raise RuntimeError(f"calibrate_belt: nominal throw {i} did not release; the scan needs "
@@ -125,9 +130,9 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
             if k_rel <= SKIP + 5:
                 raise RuntimeError(f"calibrate_belt: nominal throw {i} released at sample {k_rel}, too "
                                    f"early for a scan (needs more than {SKIP + 5})")
-            inputs = np.column_stack([r.column(n) for n in master.INPUTS])[:k_rel + 1]
+            inputs = np.column_stack([r.column(n) for n in INPUTS])[:k_rel + 1]
             logs.append((r.column("time")[:k_rel + 1], inputs, r.column("theta2")[:k_rel + 1]))
-        phi0 = {n: float(params[f"{n}_0"]) for n in master.ESTIMATES}
+        phi0 = {n: float(params[f"{n}_0"]) for n in ESTIMATES}
         grid = np.geomspace(lo_hi[0], lo_hi[1], points)
         _check_range_ends(ctl, params, logs, grid, lo_hi)
         fits = []                                  # (rms, scale, index, values, rms function)
@@ -160,14 +165,13 @@ def calibrate_belt(config=None, *, throws: int = 2, points: int = 15,
 def _cached_rms(ctl, params: dict, logs):
     """k -> the rms of obs_innovation with belt_stiffness = k (each k replayed once); inf where the
     FMU refuses the observer's model (a scaled rigid model it cannot carry)."""
-    from cosim import master
     cache: dict = {}
 
     def rms(k: float) -> float:
         if k not in cache:
             try:
                 cache[k] = _innovation_rms(ctl, {**params, "belt_stiffness": float(k)}, logs)
-            except master.ControllerError:
+            except ControllerError:
                 cache[k] = math.inf
         return cache[k]
     return rms
@@ -176,11 +180,10 @@ def _cached_rms(ctl, params: dict, logs):
 def _check_range_ends(ctl, params: dict, logs, grid, lo_hi) -> None:
     """The FMU must accept both ends of the range with the nominal model (ValueError naming the
     range and the FMU's reason otherwise)."""
-    from cosim import master
     for end in (grid[-1], grid[0]):
         try:
             _innovation_rms(ctl, {**params, "belt_stiffness": float(end)}, logs[:1])
-        except master.ControllerError as exc:
+        except ControllerError as exc:
             why = [m for m in str(exc).splitlines() if "belt_stiffness" in m or "rotor2" in m]
             raise ValueError(f"calibrate_belt: stiffness_range = ({lo_hi[0]:g}, {lo_hi[1]:g}) N m/rad: "
                              f"the controller FMU refuses belt_stiffness = {end:.6g}"
@@ -236,8 +239,7 @@ def write_calibrated(config, calibration: BeltCalibration, path: Path, fmu: str 
     """The complete settings of `config` with [controller] belt_stiffness = the calibrated value,
     written atomically to `path` (a scenario file for --config)."""
     import tomli_w
-    from cosim import api, master
-    scenario = api.scenario_of(config, api.controller_fmu(2, fmu))
+    scenario = checked_scenario(config, controller_fmu(2, fmu))
     tables = scenario.tables()
     tables["controller"]["belt_stiffness"] = float(calibration.stiffness)
     note = ""
@@ -247,5 +249,5 @@ def write_calibrated(config, calibration: BeltCalibration, path: Path, fmu: str 
     text = (f"# settings with the belt stiffness calibrated by `cosim calibrate-belt` "
             f"(from {scenario.source}; {calibration.throws} nominal throws)\n" + note + "\n"
             + tomli_w.dumps(tables))
-    master.atomic_write(Path(path), lambda f: f.write(text.encode()))
+    atomic_write(Path(path), lambda f: f.write(text.encode()))
     return Path(path)

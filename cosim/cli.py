@@ -1,4 +1,4 @@
-"""The `cosim` command line: a thin layer over the library (cosim.api, cosim.design, cosim.fmu).
+"""The `cosim` command line: a thin layer over the library (cosim.api, cosim.maps, cosim.fmus).
 
     cosim build        build the FMUs
     cosim throw        one throw, its trace and its target error
@@ -30,7 +30,7 @@ def add_build(p):
 
 
 def cmd_build(args) -> int:
-    from cosim.fmu import FMI_VERSIONS, build_fmu
+    from cosim.fmus import build_fmu, FMI_VERSIONS
     versions = FMI_VERSIONS if args.fmi == "both" else (int(args.fmi),)
     if args.out is not None and len(versions) > 1:
         raise ValueError("--out needs --fmi 2 or --fmi 3")
@@ -55,7 +55,7 @@ def _common(p):
 
 
 def add_throw(p):
-    from cosim.runner import PRESETS
+    from cosim.presets import PRESETS
     _common(p)
     p.add_argument("--controller", choices=list(PRESETS), default="proposed",
                    help="nominal compensator, adaptive only, the paper's proposed controller, or ours (default)")
@@ -109,8 +109,10 @@ def _write_animation(args, trace, geometry, out: Path, title: str, option: str) 
 
 def cmd_throw(args) -> int:
     from cosim import api
-    fmu = api.controller_fmu(args.fmi)
-    scenario = api.scenario_of(args.config, fmu, seed=args.seed)
+    from cosim.controller_fmu import checked_scenario
+    from cosim.fmus import controller_fmu
+    fmu = controller_fmu(args.fmi)
+    scenario = checked_scenario(args.config, fmu, seed=args.seed)
     trace = Path(args.trace) if args.trace else None
     if trace is not None:
         _writable_file(trace, "--trace")
@@ -127,13 +129,13 @@ def cmd_throw(args) -> int:
         print(f"the object did not reach the mark plane: {f['status']} (ended at x = {f.get('end_x')}, "
               f"y = {f.get('end_y')} m)")
     if trace is not None:
-        from cosim.animate import settings_beside
-        from cosim.runs import write_text
+        from cosim.trace_flight import settings_beside
+        from cosim.files import write_text
         result.write_csv(trace)
         write_text(settings_beside(trace), scenario.to_toml())
         print(f"trace: {trace} (units in {trace.stem}.units.json, settings in {settings_beside(trace).name})")
     if args.animate is not None:
-        from cosim.animate import Geometry
+        from cosim.trace_flight import Geometry
         _write_animation(args, result, Geometry.of(scenario), args.animate, f"{args.controller} throw", "--animate")
     return 0
 
@@ -150,12 +152,12 @@ def add_animate(p):
 
 
 def cmd_animate(args) -> int:
-    from cosim import animate as a
+    from cosim.trace_flight import Geometry, load_trace, scenario_for_trace
     out = args.out if args.out is not None else args.trace.with_suffix(".gif")
     _check_animation(args, out, "--out")
-    trace = a.load_trace(args.trace)
-    scenario = a.scenario_for_trace(args.trace, args.config)
-    _write_animation(args, trace, a.Geometry.of(scenario), out, args.trace.stem, "--out")
+    trace = load_trace(args.trace)
+    scenario = scenario_for_trace(args.trace, args.config)
+    _write_animation(args, trace, Geometry.of(scenario), out, args.trace.stem, "--out")
     return 0
 
 
@@ -223,13 +225,97 @@ def cmd_campaign(args) -> int:
 
 # --- plan ------------------------------------------------------------------------------------------
 def add_plan(p):
-    from cosim import design
-    design.add_arguments(p)
+    from cosim.maps import GRID_MAX, DesignConfig
+    d = DesignConfig()
+    p.add_argument("--x-e", type=float, default=d.x_e, help="mark x_e [m] (default %(default)s)")
+    p.add_argument("--y-e", type=float, default=d.y_e, help="mark y_e [m] (default %(default)s)")
+    p.add_argument("--t-t", type=float, default=d.t_t,
+                   help="total time t_t = t_r + t_f [s] for Figs. 4-6 and the choice (default %(default)s)")
+    p.add_argument("--t-c", type=float, default=d.t_c,
+                   help="t_c = t_r - t_S1, half the release stage [s] (default %(default)s)")
+    p.add_argument("--weight", type=float, default=0.5,
+                   help="weight w of the target error in J = w e_norm + (1 - w) w_norm, in [0, 1] "
+                        "(default %(default)s)")
+    p.add_argument("--snap", type=float, metavar="TS", default=None,
+                   help="move t_c so that the planned t_r is a multiple of the sample period TS [s]")
+    p.add_argument("--grid", type=int, default=d.n, help=f"grid points per axis, 10 to {GRID_MAX} (default %(default)s)")
+    p.add_argument("--tau-max", type=float, nargs=2, default=d.tau_max, metavar=("TAU1", "TAU2"),
+                   help="torque limits [N m] for the feasible domain (default %(default)s; 'inf inf' ignores)")
+    p.add_argument("--theta0", type=float, nargs=2, default=d.theta0, metavar=("TH1", "TH2"),
+                   help="initial joint angles [rad] (default %(default)s)")
+    p.add_argument("--fig7-t-t", type=float, nargs="+", default=[0.7, 0.8], metavar="T_T",
+                   help="t_t values of the Fig. 7 panels (default %(default)s, the paper's)")
+    p.add_argument("--out", default="runs/plan", help="directory for the figures (default %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="only print the choice")
+    p.add_argument("--write-toml", metavar="FILE", default=None,
+                   help="write the choice as a scenario file (mark, start pose, release point, timing)")
+    p.add_argument("--scenario", action="store_true",
+                   help="print the paper scenario's planned release times (p_r = [0.265, 0.54] m)")
+
+
+def _plan_config(args, t_t):
+    from cosim.maps import DesignConfig
+    return DesignConfig(x_e=args.x_e, y_e=args.y_e, t_t=t_t, t_c=args.t_c, n=args.grid,
+                        tau_max=tuple(args.tau_max), theta0=tuple(args.theta0))
+
+
+def _check_plan_args(args) -> None:
+    from cosim import trajectory as P
+    from cosim.scenario import SettingsError, check_number
+    if not 0.0 <= args.weight <= 1.0:
+        raise ValueError(f"--weight {args.weight} must lie in [0, 1] (0: max joint speed only, "
+                         "1: target error only)")
+    errors = [None if args.snap is None else check_number("--snap [s]", args.snap, 1e-4, 1.0)]
+    errors += [check_number("--fig7-t-t [s]", t, 0.0, P.T_MAX, lo_open=True) for t in args.fig7_t_t]
+    if len(args.fig7_t_t) > 6:
+        errors.append(f"--fig7-t-t has {len(args.fig7_t_t)} values; at most 6 panels")
+    errors = [e for e in errors if e]
+    if errors:
+        raise SettingsError("cosim plan", errors)
+    if args.write_toml:
+        _writable_file(Path(args.write_toml), "--write-toml")
+    if not args.no_figures:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out} is a file, not a folder")
 
 
 def cmd_plan(args) -> int:
-    from cosim import design
-    return design.run_from_args(args)
+    from cosim.figures import write_plan_figures
+    from cosim.maps import plan, scenario_report
+    from cosim.scenario import paper_design
+    _check_plan_args(args)
+    if args.scenario:
+        print(scenario_report(Ts=args.snap or paper_design()["Ts"], t_c=args.t_c, x_e=args.x_e, y_e=args.y_e))
+        print()
+    cfg = _plan_config(args, args.t_t)
+    design = plan(cfg, weight=args.weight, snap=args.snap)
+    maps, throw = design.maps, design.plan
+    print(f"cosim plan: mark [{cfg.x_e:g}, {cfg.y_e:g}] m, t_t = {cfg.t_t:g} s, weight w = {args.weight:g} "
+          f"(J = w e_norm + (1 - w) w_norm, each normalised by its min/max over the feasible domain)")
+    print(f"  chosen release point p_r = [{design.x_r:.4f}, {design.y_r:.4f}] m (grid {cfg.n} x {cfg.n}, "
+          f"J = {design.criterion:.4f})")
+    snap_txt = ""
+    if args.snap is not None:
+        snap_txt = f" = {throw.t_r / args.snap:.6f} samples of {args.snap * 1e3:g} ms (t_c snapped)"
+    print(f"  t_c = {throw.t_c:.9f} s, release time t_r = {throw.t_r:.6f} s{snap_txt}, flight t_f = {throw.t_f:.4f} s")
+    print(f"  release angles [{throw.theta_r[0]:.4f}, {throw.theta_r[1]:.4f}] rad, rates "
+          f"[{throw.omega_r[0]:.3f}, {throw.omega_r[1]:.3f}] rad/s, {throw.n_solutions} valid root(s)")
+    e_pos, e_vel = design.sensitivity
+    print(f"  target-error sensitivity: position +-{cfg.shift:g} m -> {e_pos:.3f} m, "
+          f"velocity +-{cfg.vel_scale * 100:g} % -> {e_vel:.3f} m")
+    print(f"  planned peak torque (nominal model, Ts/2 grid) [{throw.tau_max[0]:.2f}, {throw.tau_max[1]:.2f}] N m "
+          f"(limits {cfg.tau_max[0]:g}, {cfg.tau_max[1]:g})")
+    if throw.tau_max[0] > cfg.tau_max[0] or throw.tau_max[1] > cfg.tau_max[1]:
+        print("  warning: the planned torque exceeds tau_max (the FMU would refuse this plan); "
+              "change --snap/--t-c or --weight")
+    if not args.no_figures:
+        write_plan_figures(maps, args.out, args.fig7_t_t, lambda t_t: _plan_config(args, t_t))
+        print(f"  figures written to {args.out}/")
+    if args.write_toml:
+        design.write_toml(args.write_toml)
+        print(f"  throw settings written to {args.write_toml}")
+    return 0
 
 
 # subcommand -> (add its arguments, run it, one-line help)
@@ -252,12 +338,13 @@ def add_calibrate_belt(p):
 
 
 def cmd_calibrate_belt(args) -> int:
-    from cosim import api
+    from cosim.controller_fmu import checked_scenario
+    from cosim.fmus import controller_fmu
     from cosim.calibrate import calibrate_belt, write_calibrated
     if args.write_toml is not None:
         _writable_file(args.write_toml, "--write-toml")
-    fmu = api.controller_fmu(args.fmi)
-    scenario = api.scenario_of(args.config, fmu, seed=args.seed)
+    fmu = controller_fmu(args.fmi)
+    scenario = checked_scenario(args.config, fmu, seed=args.seed)
     cal = calibrate_belt(scenario, throws=args.throws, points=args.points,
                          stiffness_range=tuple(args.range), model_scales=tuple(args.model_scales), fmu=fmu)
     print(cal.report())
@@ -293,7 +380,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cosim.runner import RunInterrupted
+    from cosim.executor import RunInterrupted
     args = make_parser().parse_args(argv)
     try:
         return int(args._run(args) or 0)

@@ -23,18 +23,17 @@ import math
 import tomllib
 from pathlib import Path
 
-import numpy as np
-
-from cosim.runs import write_text
+from cosim.figures import campaign_errors_figure, experiment_errors_figure, flights_figure, MAX_FLIGHTS
+from cosim.files import write_text
+from cosim.store import campaign_trace_path, trace_path
+from cosim.tables import LABELS, SERIES, mean_std
+from cosim.trace import units_path
+from cosim.trace_flight import CAMPAIGN_TRACE, Geometry, flight_of, load_trace
 
 REPORT = "report.html"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MAX_TABLE_ROWS = 2000        # rows of a CSV shown in the page (the file has them all)
 MAX_TRACE_LINKS = 1000       # trace links listed
-MAX_FLIGHTS = 200            # flight paths drawn in flights.png
-MAX_PLOTTED_THROWS = 50_000  # throws drawn in errors.png of a campaign
-COLOURS = {"nominal": "C0", "paper": "C3", "proposed": "C2", "adaptive": "C1"}
-
 CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 0; color: #1d1d1f;
        background: #fafafa; line-height: 1.45; }
@@ -69,7 +68,6 @@ ul.links { columns: 3; font-size: 0.9em; }
 """
 
 
-# --- HTML pieces -----------------------------------------------------------------------------------
 def esc(x) -> str:
     return html.escape(str(x), quote=True)
 
@@ -197,145 +195,15 @@ def _status(done: int, total: int, what: str) -> str:
             f"complete the {what} with <code>--resume</code>")
 
 
-def _savefig(fig, path: Path) -> Path:
-    from cosim.master import atomic_write
-    import matplotlib.pyplot as plt
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
-    plt.close(fig)
-    return path
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-# --- figures -----------------------------------------------------------------------------------------
-def flights_figure(flights: list, geoms, path: Path, note: str = "") -> Path:
-    """The flight paths of throws (label, controller, cosim.animate.Flight) with the plane, the
-    mark and each hit point; `geoms`: the cosim.animate.Geometry of the throws (one, or one per
-    point of a campaign: each distinct mark is drawn)."""
-    geoms = list(geoms) if isinstance(geoms, (list, tuple)) else [geoms]
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
-    seen = set()
-    for label, controller, fl in flights:
-        xs, ys = fl.path()
-        colour = COLOURS.get(controller, "C4")
-        ax.plot(xs, ys, "-", color=colour, lw=0.9, alpha=0.75,
-                label=controller if controller not in seen else None)
-        seen.add(controller)
-        if fl.hit:
-            ax.plot([fl.hit[1]], [fl.hit[2]], "x", color=colour, ms=6)
-        elif fl.end is not None:
-            ax.plot([fl.end[1]], [fl.end[2]], "v", color=colour, ms=6)
-    for x_e in sorted({g.x_e for g in geoms}):
-        ax.axvline(x_e, ls="--", color="0.3", lw=1.0, label=f"plane x = x_e = {x_e:g} m")
-    for x_e, y_e in sorted({(g.x_e, g.y_e) for g in geoms}):
-        ax.plot([x_e], [y_e], "P", color="k", ms=11, mfc="gold", label=f"mark ({x_e:g}, {y_e:g}) m")
-    r = max(g.l1 + g.l2 for g in geoms)
-    ax.plot([0], [0], "ks", ms=5, label="shoulder")
-    ax.add_patch(plt.Circle((0, 0), r, fill=False, ls=":", color="0.6", lw=0.8))
-    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
-           title="flight paths from the release to the plane (x: hit point; v: ended without a hit)" + note)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
-    return _savefig(fig, path)
-
-
-def experiment_errors_figure(rows, n_throws: int, path: Path) -> Path:
-    """Measured (and predicted) target error per throw number for each controller, with the
-    paper's Table 1 values; refused throws marked."""
-    from cosim.experiment import LABELS, PAPER_TABLE1, SERIES
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(10, 4.2), constrained_layout=True)
-    x = np.arange(1, n_throws + 1)
-    ax.plot(x[:len(PAPER_TABLE1["nominal"])], PAPER_TABLE1["nominal"][:n_throws], ":", color="C0", alpha=0.6,
-            label="paper, nominal (Table 1)")
-    ax.plot(x[:len(PAPER_TABLE1["proposed_measured"])], PAPER_TABLE1["proposed_measured"][:n_throws], ":",
-            color="C3", alpha=0.6, label="paper, proposed measured (Table 1)")
-    by = {(r["controller"], r["throw"]): r for r in rows}
-    refused_y = None
-    for name in SERIES:
-        e = np.array([by[(name, i)]["target_error_m"] if (name, i) in by else math.nan for i in range(n_throws)],
-                     dtype=float)
-        if np.isfinite(e).any():
-            ax.plot(x, e, "o-", color=COLOURS[name], ms=4, lw=1.2, label=f"{LABELS[name]}, measured")
-        if name != "nominal":
-            p = np.array([by[(name, i)]["predicted_error_m"] if (name, i) in by else math.nan
-                          for i in range(n_throws)], dtype=float)
-            if np.isfinite(p).any():
-                ax.plot(x, p, "o", mfc="none", color=COLOURS[name], ms=6, label=f"{LABELS[name]}, predicted")
-        ref = [i + 1 for i in range(n_throws) if by.get((name, i), {}).get("flight_status") == "refused"]
-        if ref:
-            refused_y = refused_y if refused_y is not None else 0.0
-            ax.plot(ref, [refused_y] * len(ref), "v", color=COLOURS[name], ms=9, mec="k",
-                    label=f"{LABELS[name]}: refused (plotted at 0)")
-    ax.axhline(0, color="k", lw=0.8)
-    ax.set(xlabel="throw number", ylabel="target error e = y_e - y_hit (m)",
-           title="target error per throw (estimates carried from throw to throw)")
-    ax.set_xticks(x)
-    _clip_to_measured(ax, rows)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return _savefig(fig, path)
-
-
-def _clip_to_measured(ax, rows) -> None:
-    """The y range of the measured errors (and the paper's); a predicted error beyond it is drawn
-    at the edge with its value written beside it."""
-    from cosim.experiment import PAPER_TABLE1
-    ys = [r["target_error_m"] for r in rows] + PAPER_TABLE1["nominal"] + PAPER_TABLE1["proposed_measured"]
-    ys = np.array([y for y in ys if y is not None and math.isfinite(y)] + [0.0])
-    pad = 0.08 * max(float(ys.max() - ys.min()), 0.05)
-    lo, hi = float(ys.min()) - pad, float(ys.max()) + pad
-    for line in ax.get_lines():
-        xd, yd = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
-        for xv, yv in zip(xd, yd):
-            if np.isfinite(yv) and not lo <= yv <= hi:
-                edge = hi if yv > hi else lo
-                ax.annotate(f"{yv:+.2f} (off scale)", (xv, edge), xytext=(4, -10 if yv > hi else 4),
-                            textcoords="offset points", fontsize=7, color=line.get_color())
-                ax.plot([xv], [edge], "^" if yv > hi else "v", color=line.get_color(), ms=6)
-    ax.set_ylim(lo, hi)
-
-
-def campaign_errors_figure(rows, spec, path: Path) -> Path:
-    """Each throw's target error over the point number, one colour per controller."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
-    shown = rows[:MAX_PLOTTED_THROWS]
-    nc = max(len(spec.controllers), 1)
-    for j, c in enumerate(spec.controllers):
-        rs = [r for r in shown if r["controller"] == c]
-        px = np.array([r["point"] + (j - (nc - 1) / 2) * 0.5 / nc for r in rs], dtype=float)
-        e = np.array([r["target_error_m"] for r in rs], dtype=float)
-        ok = np.isfinite(e)
-        ax.plot(px[ok], e[ok], ".", color=COLOURS.get(c, f"C{j + 4}"), ms=4, label=c)
-        if (~ok).any():
-            ax.plot(px[~ok], np.zeros((~ok).sum()), "v", color=COLOURS.get(c, f"C{j + 4}"), ms=7, mec="k",
-                    label=f"{c}: refused or no hit (plotted at 0)")
-    ax.axhline(0, color="k", lw=0.8)
-    note = f" (the first {MAX_PLOTTED_THROWS} of {len(rows)} throws)" if len(rows) > MAX_PLOTTED_THROWS else ""
-    ax.set(xlabel="point number", ylabel="target error e = y_e - y_hit (m)",
-           title=f"target error of every throw, by point{note}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    return _savefig(fig, path)
-
-
 def _flights(traces: list[tuple[str, str, Path]], scenario_of):
     """(label, controller, Flight) of each trace that reads, and the geometries they were judged
     with; a trace of another form is skipped (the page lists it all the same)."""
-    from cosim import animate
     out, geoms = [], []
     for label, controller, path in traces[:MAX_FLIGHTS]:
         try:
-            trace = animate.load_trace(path)
-            geom = animate.Geometry.of(scenario_of(path))
-            out.append((label, controller, animate.flight_of(trace, geom)))
+            trace = load_trace(path)
+            geom = Geometry.of(scenario_of(path))
+            out.append((label, controller, flight_of(trace, geom)))
         except (ValueError, OSError):
             continue
         if geom not in geoms:
@@ -343,16 +211,13 @@ def _flights(traces: list[tuple[str, str, Path]], scenario_of):
     return out, geoms
 
 
-# --- the experiment's page -------------------------------------------------------------------------
 def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
     """errors.png, flights.png and report.html of an experiment's run folder, from its rows (the
     finished throws) and the files write_reports has written before (tables, Fig. 9, traces)."""
-    from cosim import animate
-    from cosim.experiment import LABELS, SERIES, mean_std, trace_path
     folder = Path(folder)
     names = tuple(names or SERIES)
     n = scenario.experiment.n_throws
-    geom = animate.Geometry.of(scenario)
+    geom = Geometry.of(scenario)
     errors_png = experiment_errors_figure(rows, n, folder / "errors.png")
     traces = [(f"{c}_{r['throw'] + 1:02d}", c, trace_path(folder, c, r["throw"])) for c in names
               for r in sorted((r for r in rows if r["controller"] == c), key=lambda r: r["throw"])]
@@ -414,18 +279,15 @@ def _traces_body(folder: Path, traces) -> str:
     if not traces:
         return "<p>No traces in this run.</p>"
     paths = [p for _, _, p in traces]
-    from cosim.master import units_path
     return ("<p>One CSV per throw (fmpy's convention, a <code>time</code> column first; the units beside it in "
             "<code>.units.json</code>). Animate one with <code>cosim animate traces/NAME.csv</code>.</p>"
             + links(folder, paths) + "<details><summary>the units files</summary>"
             + links(folder, [units_path(p) for p in paths]) + "</details>")
 
 
-# --- the campaign's page ---------------------------------------------------------------------------
 def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenario) -> Path:
     """figures/errors.png (and figures/flights.png with traces) and report.html of a campaign's
     run folder. point_scenario(i): the scenario of point i (for the flight geometry)."""
-    from cosim import animate
     folder = Path(folder)
     fig_dir = folder / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -433,13 +295,13 @@ def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenari
     traces = []
     if spec.traces and (folder / "traces").is_dir():
         for r in rows:
-            p = folder / "traces" / f"p{r['point']:05d}_{r['controller']}_{r['throw'] + 1:04d}.csv"
+            p = campaign_trace_path(folder, r["point"], r["controller"], r["throw"])
             if p.is_file():
                 traces.append((p.stem, r["controller"], p))
     flights_png = None
     if traces:
         def scenario_of(path):
-            m = animate.CAMPAIGN_TRACE.match(path.name)
+            m = CAMPAIGN_TRACE.match(path.name)
             return point_scenario(int(m.group(1)))
         flights, geoms = _flights(traces, scenario_of)
         if flights:

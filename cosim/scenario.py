@@ -9,6 +9,7 @@ values outside their range. All errors of a file are reported at once (`Settings
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -81,7 +82,8 @@ def check_string(name: str, value, max_len: int = 4096) -> str | None:
     return None
 
 
-def _raise_if(errors: list[str], where: str) -> None:
+def raise_if(errors: list[str], where: str) -> None:
+    """SettingsError listing `errors`, if there are any."""
     if errors:
         raise SettingsError(where, errors)
 
@@ -103,7 +105,7 @@ class ExperimentSettings:
         return [e for e in found if e]
 
     def __post_init__(self):
-        _raise_if(self.errors(), "[experiment]")
+        raise_if(self.errors(), "[experiment]")
 
 
 @dataclass
@@ -124,7 +126,7 @@ class NominalModel:
         return [e for e in found if e]
 
     def __post_init__(self):
-        _raise_if(self.errors(), "[nominal_model]")
+        raise_if(self.errors(), "[nominal_model]")
 
     def parameters(self, true_rigid: dict) -> dict:
         return {k: true_rigid[k] * self.factors.get(k, self.scale) for k in RIGID_NAMES}
@@ -203,23 +205,6 @@ def check_controller_table(table: dict, model_description) -> list[str]:
         elif v.type == "Boolean":
             found.append(check_bool(f"controller.{name}", value))
     return [e for e in found if e]
-
-
-def check_with_fmu(scenario: Scenario, fmu_path, presets=None) -> None:
-    """Initialise the controller FMU once per controller preset with the scenario's parameters, so
-    that whatever the FMU refuses (non-positive gains, an infeasible plan, a torque limit the plan
-    exceeds) is reported at configuration with the FMU's own message."""
-    from fmpy import read_model_description
-    from cosim.master import ControllerError, ControllerFMU
-    _raise_if(check_controller_table(scenario.controller, read_model_description(str(fmu_path))), scenario.source)
-    presets = presets or {"nominal": {"mode": 0}, "proposed": {"mode": 2}}
-    with ControllerFMU(fmu_path, instance_name="settings-check") as c:
-        for name, preset in presets.items():
-            params = scenario.controller_parameters(preset)
-            try:
-                c.start_throw(params, (*scenario.start_pose, 0.0, 0.0))
-            except (ControllerError, ValueError) as exc:
-                raise ValueError(f"{scenario.source}: the controller refuses these settings ({name}): {exc}") from None
 
 
 # --- loading --------------------------------------------------------------------------------------
@@ -332,6 +317,39 @@ def load_scenario(path: str | Path | None = None, model_description=None, *, ove
     disturbance = _component(Disturbance, data["disturbance"], "disturbance", errors)
     if model_description is not None:
         errors.extend(check_controller_table(data["controller"], model_description))
-    _raise_if(errors, source)
+    raise_if(errors, source)
     return Scenario(facts=facts, controller=dict(data["controller"]), nominal_model=nominal, plant=plant,
                     disturbance=disturbance, experiment=experiment, source=source)
+
+
+# --- the paper scenario's defaults for the planner and the design maps ---------------------------
+@functools.lru_cache(maxsize=1)
+def _paper_tables() -> dict:
+    with open(PAPER_TOML, "rb") as f:
+        return tomllib.load(f)
+
+
+def paper_design() -> dict:
+    """Mark, arm, gravity, start pose, sample period, release point and timing of the paper scenario
+    (cosim.trajectory keyword names)."""
+    s, c = _paper_tables()["scenario"], _paper_tables()["controller"]
+    return {"x_e": s["mark_x_m"], "y_e": s["mark_y_m"], "l1": s["link1_length_m"], "l2": s["link2_length_m"],
+            "g": s["gravity_m_per_s2"], "theta0": (s["theta1_0_rad"], s["theta2_0_rad"]),
+            "Ts": s["sample_period_s"], "x_r": c["x_r"], "y_r": c["y_r"], "t_t": c["t_t"], "t_c": c["t_c"]}
+
+
+@functools.lru_cache(maxsize=1)
+def paper_nominal_phi() -> tuple:
+    """The paper scenario's nominal rigid model in the planner's order
+    a = [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2] (the nominal compensator's parameters)."""
+    e = load_scenario().nominal_estimates()
+    return tuple(float(e[k]) for k in ("phi1_M12_0", "phi1_M11_0", "phi1_Mg1_0", "phi1_D1_0", "phi1_F1_0",
+                                       "phi2_M22_0", "phi2_Mg2_0", "phi2_D2_0", "phi2_F2_0"))
+
+
+@functools.lru_cache(maxsize=1)
+def controller_defaults() -> dict:
+    """The controller FMU's parameter start values by name, from its variable table
+    (controller_fmu_src/variables.py)."""
+    from controller_fmu_src.variables import load
+    return {v.name: v.start for v in load() if v.causality == "parameter"}

@@ -24,12 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from cosim.fmu import fmu_dir
+from cosim.fmus import fmu_dir
 
 SSP_NAME = "ThrowingRobot"
 CONTROLLER, PLANT = "controller", "plant"
 PARAMETER_SET = "paper"
-PRESET = "proposed"                     # the controller of the set (cosim.runner.PRESETS): the
+PRESET = "proposed"                     # the controller of the set (cosim.presets): the
                                         # project's defaults; the paper's own law and predictor
                                         # ("paper") saturate in 3 of the 10 disturbed throws
                                         # with output_delay = 1 (tests/system/test_two_fmus_closed_loop.py)
@@ -59,7 +59,7 @@ SSP_TYPES = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "
 
 
 def ssp_path() -> Path:
-    """Where `cosim build` writes the SSP (beside the controller FMUs, cosim.fmu.fmu_dir)."""
+    """Where `cosim build` writes the SSP (beside the controller FMUs, cosim.fmus.fmu_dir)."""
     return fmu_dir() / f"{SSP_NAME}.ssp"
 
 
@@ -108,7 +108,7 @@ def paper_parameters(scenario=None, controller: str = PRESET) -> tuple[dict, dic
     facts, initial estimates of the nominal model, design, t_c on the sample grid), the plant's
     every PlantConfig field of the scenario's plant and its start pose."""
     import dataclasses
-    from cosim.runner import PRESETS
+    from cosim.presets import PRESETS
     from cosim.scenario import load_scenario
     scenario = scenario or load_scenario()
     if controller not in PRESETS:
@@ -240,7 +240,7 @@ def build_ssp(out: Path | None = None, *, controller_fmu: Path | None = None,
     parameters on top. Returns the path."""
     if output_delay not in (0, 1) or isinstance(output_delay, bool):
         raise ValueError(f"build_ssp: output_delay = {output_delay!r}; allowed: 0 or 1 (samples)")
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     if not (isinstance(stop_time_s, (int, float)) and 0.0 < stop_time_s <= 60.0):
         raise ValueError(f"stop_time_s = {stop_time_s!r} must be in (0, 60] s")
     out = Path(out or ssp_path())

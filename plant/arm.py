@@ -381,7 +381,7 @@ class ArmPlant:
         (twist = Mg2 cos(theta2) / k, as when a servo holds the arm at rest), so a torque
         tau = (Mg1 cos th1, Mg2 cos th2) keeps it at rest; False starts with zero twist.
         """
-        from .config import rigid_parameters
+        from .rigid import rigid_parameters
         c = self.config
         th1, th2 = float(q0[0]), float(q0[1])
         if not (math.isfinite(th1) and math.isfinite(th2)):

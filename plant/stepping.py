@@ -81,7 +81,7 @@ def _elbow_grid():
 
 def flexible_mass_matrix(config, elbow_angle: float, held: bool = True) -> np.ndarray:
     """3x3 mass matrix in the absolute coordinates (theta1, theta2, phi_m2), kg m^2."""
-    from .config import rigid_parameters
+    from .rigid import rigid_parameters
     p = rigid_parameters(config, held)
     c = math.cos(elbow_angle)
     return np.array([[p["M11"], p["M12"] * c, 0.0],

@@ -34,8 +34,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from cosim import master, runner  # noqa: E402
+from cosim import master# noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
+from cosim.controller_fmu import ControllerFMU, ThrowRefused
+from cosim.tasks import make_plant
 
 SCENARIOS = {
     "paper scenario": ({}, 0.002),
@@ -58,15 +60,15 @@ def configurations(latency: float) -> dict:
     }
 
 
-def series(ctl: master.ControllerFMU, scenario, extra: dict, n_throws: int, seed: int) -> np.ndarray:
+def series(ctl: ControllerFMU, scenario, extra: dict, n_throws: int, seed: int) -> np.ndarray:
     """(predicted, measured) target error of n_throws throws, estimates carried over; NaN rows for
     a refused throw (the next throw starts from the same estimates)."""
     params = scenario.controller_parameters({"mode": 2, **extra})
     out = []
     for i in range(n_throws):
         try:
-            result = master.run_throw(ctl, runner.make_plant(scenario, seed, i), params, record=False)
-        except master.ThrowRefused:
+            result = master.run_throw(ctl, make_plant(scenario, seed, i), params, record=False)
+        except ThrowRefused:
             out.append((math.nan, math.nan))
             continue
         out.append((result.predicted_error, result.target_error))
@@ -106,13 +108,13 @@ def main(argv=None) -> int:
     if not 2 <= args.throws <= 1000:
         parser.error(f"--throws {args.throws}: allowed 2 .. 1000")
     if args.fmu is None:
-        from cosim.fmu import build_fmu
+        from cosim.fmus import build_fmu
         args.fmu = build_fmu()
     t0 = time.perf_counter()
     head = " | ".join(f"{law}: mean abs(e) (m) | std e (m) | mean abs(pred - meas) (m) | refused" for law in LAWS)
     lines = [f"| scenario / predictor | {head} |", "|---|" + "---|" * (4 * len(LAWS))]
     n = 0
-    with master.ControllerFMU(args.fmu, instance_name="ablation") as ctl:
+    with ControllerFMU(args.fmu, instance_name="ablation") as ctl:
         for title, (tables, latency) in SCENARIOS.items():
             if args.nearest_sample:
                 controller = {**tables.get("controller", {}), "release_on_grid": 1, "t_r_target": 0.0}

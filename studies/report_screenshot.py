@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "tests" / "helpers"))
 
 from browser import screenshot  # noqa: E402
+from cosim.trace_flight import Geometry, load_trace, scenario_for_trace
 
 
 def main(argv=None) -> int:
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
         if args.throw_gif is not None:
             from cosim import animate
             trace = run / "traces" / "proposed_01.csv"
-            anim = animate.animate(animate.load_trace(trace), animate.Geometry.of(animate.scenario_for_trace(trace)),
+            anim = animate.animate(load_trace(trace), Geometry.of(scenario_for_trace(trace)),
                                    args.throw_gif, stride=2, dpi=80, title="proposed throw 1 of the paper experiment")
             print(f"{anim.path}: {anim.frames} frames, {anim.path.stat().st_size / 1e6:.2f} MB")
     finally:

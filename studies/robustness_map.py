@@ -161,7 +161,7 @@ def run_map(grid: Grid, out: Path, *, workers: int | None = None, resume: bool =
     controller's belt_stiffness set to the plant's belt ("known"), or one per point with it set to
     `calibrations[(belt, mass, scale)]` ("calibrated": see belt_calibrations)."""
     from cosim.api import run_campaign
-    from cosim.results import read_parquet
+    from cosim.store import read_parquet
     if belt_mode not in BELT_MODES:
         raise ValueError(f"belt_mode = {belt_mode!r}; allowed: {', '.join(BELT_MODES)}")
     if belt_mode == "calibrated" and calibrations is None:

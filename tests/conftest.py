@@ -1,4 +1,4 @@
-"""Shared fixtures: the controller FMU, built once per test session (cosim.fmu.build_fmu), and
+"""Shared fixtures: the controller FMU, built once per test session (cosim.fmus.build_fmu), and
 one co-simulated throw of the paper scenario whose controller inputs other tests replay.
 
 The tests live in one folder per room (controller/, plant/, cosim/) plus system/ (packaging,
@@ -23,7 +23,7 @@ import plant  # noqa: F401  (likewise: the project's package, not the FMU's copy
 
 @pytest.fixture(scope="session")
 def fmu_file():
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     return build_fmu()
 
 
@@ -40,7 +40,8 @@ class RecordedThrow:
 @pytest.fixture(scope="session")
 def recorded_throw(fmu_file):
     """One undisturbed throw of the proposed controller, co-simulated with fmpy and the plant."""
-    from cosim.master import INPUTS, ControllerFMU, run_throw
+    from cosim.controller_fmu import ControllerFMU, INPUTS
+    from cosim.master import run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
     scenario = load_scenario()

@@ -8,9 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from cosim import master, runner
-from cosim.master import ControllerError
+from cosim import master
+from cosim.controller_fmu import ControllerError
 from cosim.scenario import load_scenario
+from cosim.controller_fmu import ControllerFMU, INPUTS
+from cosim.presets import PRESETS
+from cosim.tasks import make_plant
 
 GRID = 40.0 * 100.0 ** (np.arange(21) / 20.0)      # the default candidates, 40 to 4000 N m/rad
 SKIP, WAIT, MIN_RATIO, HYSTERESIS = 10, 20, 1.25, 0.1    # belt_bank.h
@@ -20,10 +23,10 @@ ALPHA = 0.1                                         # OBS_INNOVATION_ALPHA, obse
 def _throw(fmu_file, plant: dict, controller: dict | None = None, throw_index=0):
     """A proposed throw with the belt identified (belt_identify = 1 unless `controller` says)."""
     scenario = load_scenario(overrides={"plant": plant})
-    params = scenario.controller_parameters({**runner.PRESETS["proposed"], "belt_identify": 1,
+    params = scenario.controller_parameters({**PRESETS["proposed"], "belt_identify": 1,
                                              **(controller or {})})
-    with master.ControllerFMU(fmu_file) as ctl:
-        r = master.run_throw(ctl, runner.make_plant(scenario, scenario.experiment.seed, throw_index), params)
+    with ControllerFMU(fmu_file) as ctl:
+        r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, throw_index), params)
     return r, params
 
 
@@ -47,10 +50,10 @@ def test_the_bank_chooses_what_single_observers_of_each_candidate_say(fmu_file):
     r, params = _throw(fmu_file, {"belt_stiffness_Nm_per_rad": 80.0})
     ident = r.column("belt_identified")
     k_rel = int(np.flatnonzero(r.column("release"))[0])
-    inputs = np.column_stack([r.column(n) for n in master.INPUTS])[:k_rel]
+    inputs = np.column_stack([r.column(n) for n in INPUTS])[:k_rel]
     times = r.column("time")[:k_rel]
     nis = np.empty((len(GRID), k_rel))
-    with master.ControllerFMU(fmu_file) as ctl:
+    with ControllerFMU(fmu_file) as ctl:
         for i, k in enumerate(GRID):
             ctl.start_throw({**params, "belt_identify": 0, "belt_stiffness": float(k)}, inputs[0])
             low = np.empty(k_rel)

@@ -25,7 +25,7 @@ TYPE3 = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 @pytest.fixture(scope="module")
 def fmu3_file():
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     return build_fmu(fmi_version=3)
 
 
@@ -107,7 +107,7 @@ def test_archive_has_fmi3_binary_and_sources(fmu3_file, tmp_path):
     """binaries/x86_64-linux/ThrowController.so, sources/ with the model files, the generated ones
     and the FMI 3 shell (not the FMI 2 one), a buildDescription.xml listing exactly those .c
     files, and the model description the generator writes."""
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     generated = builder().generate(tmp_path / "gen")
     with zipfile.ZipFile(fmu3_file) as z:
         names = set(z.namelist())

@@ -39,7 +39,7 @@ def readme_rows() -> list[dict]:
 
 
 def xml_rows(fmi3: bool) -> list[dict]:
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     from fmu_helpers import fmu_xml
     root = fmu_xml(build_fmu(fmi_version=3 if fmi3 else 2))
     out = []
@@ -109,6 +109,6 @@ def test_readme_strict_ranges_are_the_setters_strict_ones():
 def test_readme_variable_tables_are_generated_from_the_table():
     """The part of README.md between the markers is exactly what `build_fmu.py --readme` writes;
     a stale README (a table row changed, the README not regenerated) fails here."""
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     assert builder().readme_text() == (SRC / "README.md").read_text(), \
         "controller_fmu_src/README.md is stale: run `python controller_fmu_src/build_fmu.py --readme`"

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.fmu import build_fmu, fmu_path
-from cosim.master import ControllerError, ControllerFMU, run_throw
+from cosim.fmus import build_fmu, fmu_path
+from cosim.controller_fmu import ControllerError, ControllerFMU
+from cosim.master import run_throw
 from cosim.scenario import load_scenario
 from plant import ArmPlant
 

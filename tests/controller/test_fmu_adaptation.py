@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from cosim import master
-from cosim.master import ESTIMATES, INPUTS, ControllerError, ControllerFMU
-from cosim.runner import make_plant
+from cosim.controller_fmu import ControllerError, ControllerFMU, ESTIMATES, INPUTS
+from cosim.tasks import make_plant
 from cosim.scenario import load_scenario
 from fmu_helpers import TRUE_PHI, Controller, closed_loop, init_error, predict, rises_once, scenario_on_grid
 
@@ -234,7 +234,7 @@ def test_paper_scenario_proposed_not_worse_than_the_paper_law(fmu_file):
     the release extensions) is not worse (measured 0.0049 m). On the paper scenario's own 54
     samples the paper's law runs away in throw 6 (96 saturated samples) and throw 7 is refused;
     ours throws all ten, mean |e| 0.0049 m (below 0.01 m: the ablation's goal)."""
-    from cosim.runner import PRESETS
+    from cosim.presets import PRESETS
     sc = load_scenario(overrides={"controller": {"release_on_grid": 1, "t_r_target": 0.0}})
     paper, _ = carried_series(fmu_file, sc, PRESETS["paper"], 10)
     robust, _ = carried_series(fmu_file, sc, {"mode": 2}, 10)

@@ -21,7 +21,7 @@ def c_files() -> list[Path]:
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> dict:
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     return builder().generate(tmp_path_factory.mktemp("gen"))
 
 

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 import plant
-from cosim import master, runner
+from cosim import master
 from cosim.scenario import load_scenario
+from cosim.controller_fmu import ControllerFMU
+from cosim.tasks import make_plant
 from fmu_helpers import ESTIMATES, TRUE_PHI, Controller, init_error
 
 # the paper robot's M22 (link 2 and the rotor of motor 2, 0.051 kg m^2); the nominal model is 20 % light
@@ -21,9 +23,9 @@ def carried(fmu, scenario, controller: dict, n: int, seed: int = 1):
     """n proposed throws with the estimates carried (the experiment's disturbance)."""
     params = scenario.controller_parameters({"mode": 2, **controller})
     out = []
-    with master.ControllerFMU(fmu) as c:
+    with ControllerFMU(fmu) as c:
         for i in range(n):
-            r = master.run_throw(c, runner.make_plant(scenario, seed, i), params)
+            r = master.run_throw(c, make_plant(scenario, seed, i), params)
             out.append(r)
             params.update({f"{k}_0": v for k, v in r.final_estimates.items()})
     return out
@@ -69,8 +71,8 @@ def test_carried_estimates_that_cannot_carry_the_observer_start_it_on_the_nomina
             c.step([c.get("qd1"), c.get("qd2") + 0.01, c.get("qd1_dot"), c.get("qd2_dot")])
         assert abs(c.get("theta2_obs") - c.get("qd2") - 0.01) > 1e-4
         assert "belt observer stops" not in c.log_text()
-    with master.ControllerFMU(fmu_file) as ctl:
-        r = master.run_throw(ctl, runner.make_plant(sc, 1, 2), params)
+    with ControllerFMU(fmu_file) as ctl:
+        r = master.run_throw(ctl, make_plant(sc, 1, 2), params)
     assert r.flight["status"] == "hit" and abs(r.target_error) < 0.1
 
 
@@ -116,9 +118,9 @@ def innovation_rms(fmu, belt: float, model_belt: float, throws: int = 3) -> floa
                                   "controller": {"belt_stiffness": model_belt}})
     params = sc.controller_parameters({"mode": 0})
     values = []
-    with master.ControllerFMU(fmu) as c:
+    with ControllerFMU(fmu) as c:
         for i in range(throws):
-            r = master.run_throw(c, runner.make_plant(sc, 1, i), params)
+            r = master.run_throw(c, make_plant(sc, 1, i), params)
             k = int(np.flatnonzero(r.column("release"))[0])
             values.append(r.column("obs_innovation")[10:k + 1])
     return float(np.sqrt(np.mean(np.concatenate(values) ** 2)))

@@ -11,8 +11,8 @@ import re
 import numpy as np
 import pytest
 
-from cosim import planner as P
-from cosim.fmu import build_fmu
+from cosim import trajectory as P
+from cosim.fmus import build_fmu
 from fmu_helpers import Controller
 
 TS = 0.006
@@ -28,10 +28,11 @@ def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k)
     release at k Ts exactly; the log says where the release was put. The paper's law keeps the
     planned sample in this undisturbed throw (the robust law's tracking differs, so may its
     release sample: test_fmu_adaptation.py)."""
-    from cosim.master import ControllerFMU, run_throw
+    from cosim.controller_fmu import ControllerFMU
+    from cosim.master import run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
-    from cosim.runner import PRESETS
+    from cosim.presets import PRESETS
     scenario = load_scenario()
     params = {**scenario.controller_parameters(PRESETS["paper"]), **extra}
     with ControllerFMU(build_fmu(fmi_version=version)) as ctl:
@@ -145,7 +146,7 @@ def test_release_on_grid_0_plans_as_given_and_warns_off_grid(fmu_file):
 def test_a_cosim_plan_toml_gives_the_fmu_the_chosen_plan(tmp_path, fmu_file):
     """`cosim plan --write-toml` settings over the paper defaults: the FMU plans with the chosen
     t_t and t_c (release_on_grid = 0 in the file), not moved to the paper's t_r_target."""
-    from cosim.design import write_toml
+    from cosim.maps import write_toml
     from cosim.scenario import load_scenario
     plan = P.plan_on_grid(0.25, 0.55, Ts=TS, t_t=0.8, t_c=0.03)
     write_toml(tmp_path / "choice.toml", plan, Ts=TS)

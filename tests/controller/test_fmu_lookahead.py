@@ -101,7 +101,7 @@ def test_a_model_that_cannot_propagate_gives_the_measurement_and_restarts(so):
 def test_output_delay_outside_0_1_is_refused_naming_it(fmu_file):
     """setInteger(output_delay = 2) is an error whose message names the parameter, the value and
     the allowed range; the instance stays usable (a valid value is taken afterwards)."""
-    from cosim.master import ControllerError, ControllerFMU
+    from cosim.controller_fmu import ControllerError, ControllerFMU
     from cosim.scenario import load_scenario
     params = load_scenario().controller_parameters({"mode": 2})
     with ControllerFMU(fmu_file) as ctl:

@@ -12,7 +12,7 @@ import tempfile
 import numpy as np
 import pytest
 
-from cosim import planner as P
+from cosim import trajectory as P
 
 N_SETTINGS = 300
 TOL = 1e-9
@@ -30,7 +30,7 @@ def fmu(request):
     try:
         path = request.getfixturevalue("fmu_file")
     except pytest.FixtureLookupError:
-        from cosim.fmu import build_fmu        # no conftest fixture: build it here
+        from cosim.fmus import build_fmu  # no conftest fixture: build it here
         path = build_fmu()
     except Exception as exc:                    # the builder failed (no compiler, ...)
         pytest.skip(f"controller FMU could not be built: {type(exc).__name__}: {exc}")

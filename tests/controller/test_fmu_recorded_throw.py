@@ -104,7 +104,7 @@ def replay(fmu_file: Path, mode: int) -> tuple[dict, np.ndarray, list[str], np.n
 
 @pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
 def fmu_any(request):
-    from cosim.fmu import build_fmu
+    from cosim.fmus import build_fmu
     return build_fmu(fmi_version=request.param)
 
 

@@ -82,7 +82,7 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     sample (error dynamics propagated, reference taken then). The FMU's t_R and e_y_pred in the
     window equal the numpy predictor's. At the release sample the 3 ms move the predicted hit by
     2-4 cm, about 9 mm per ms of release timing (README)."""
-    from cosim.planner import plan_throw
+    from cosim.trajectory import plan_throw
     latency = 0.003
     params = dict(WRONG, **dict(PAPER, release_latency=latency), mode=2, t_c=t_c_grid)
     for n in ESTIMATES:

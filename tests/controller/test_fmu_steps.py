@@ -20,7 +20,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from cosim.fmu import build_fmu
+from cosim.fmus import build_fmu
 
 DATA = Path(__file__).resolve().parent / "data"
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")

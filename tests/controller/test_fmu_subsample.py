@@ -11,6 +11,8 @@ import pytest
 from fmu_helpers import ESTIMATES, TRUE_PHI, Controller, closed_loop, scenario_on_grid
 from fmu_helpers import rigid_arm_rk4 as rk4
 from test_fmu_release import predict
+from cosim.controller_fmu import ControllerFMU
+from cosim.tasks import make_plant
 
 PAPER = {"release_subsample": 0, "release_latency": 0.0, "link_state_source": 0}
 TRUE = {n + "_0": v for n, v in zip(ESTIMATES, TRUE_PHI.ravel())}
@@ -133,7 +135,7 @@ def test_modes_0_and_1_release_at_the_planned_instant_with_the_latency_in_the_pr
     and the robust law, Eq. 20 with release_error_dynamics = 0; numpy's predict with the latency,
     to 1e-9 m; exact rates, release_rate_filter = 0); without release_subsample they release at
     the sample round(t_r / Ts) with delay 0."""
-    from cosim.planner import plan_throw
+    from cosim.trajectory import plan_throw
     t_c, L = 0.03, 0.003
     base = dict(WRONG, mode=mode, t_c=t_c, release_latency=L, link_state_source=0, **EXACT_RATES)
     r = rigid_throw(fmu_file, dict(base, release_subsample=1), latency=L)
@@ -154,12 +156,12 @@ def test_modes_0_and_1_release_at_the_planned_instant_with_the_latency_in_the_pr
 
 
 def cosim_throw(fmu_file, controller: dict, plant: dict | None = None, throw_index=None):
-    from cosim import master, runner
+    from cosim import master
     from cosim.scenario import load_scenario
     scenario = load_scenario(overrides={"plant": plant or {}})
     params = scenario.controller_parameters({"mode": 2, **controller})
-    with master.ControllerFMU(fmu_file) as ctl:
-        plant_ = runner.make_plant(scenario, scenario.experiment.seed, throw_index)
+    with ControllerFMU(fmu_file) as ctl:
+        plant_ = make_plant(scenario, scenario.experiment.seed, throw_index)
         return master.run_throw(ctl, plant_, params), plant_
 
 

@@ -11,7 +11,7 @@ import tomllib
 import pytest
 from fmpy import read_model_description
 
-from cosim.fmu import builder
+from cosim.fmus import builder
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from scipy.linalg import expm, solve_discrete_are
 from scipy.optimize import brentq, minimize_scalar
 
 import cmaths as cm
-from cosim.planner import plan_throw, reference
+from cosim.trajectory import plan_throw, reference
 
 T_C = 0.024684857839036          # s: t_r = 0.306 s = 51 samples in the paper scenario at t_t = 0.8 s
 TS = 0.006

@@ -14,8 +14,8 @@ from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
 
 import pytest
 
-from cosim.fmu import build_fmu
-from cosim.master import ControllerFMU
+from cosim.fmus import build_fmu
+from cosim.controller_fmu import ControllerFMU
 
 VR = {"tau1": 50, "stage": 77, "release": 52, "theta1_m": 46}
 

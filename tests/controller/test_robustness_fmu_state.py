@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from cosim.fmu import build_fmu
-from cosim.master import ControllerFMU
+from cosim.fmus import build_fmu
+from cosim.controller_fmu import ControllerFMU
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +148,7 @@ def layout(tmp_path_factory):
     """Offsets and sizes of ModelData fields, from the C compiler (generated headers)."""
     import shutil
     import subprocess
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         pytest.skip("no C compiler")

@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.fmu import build_fmu
-from cosim.master import INPUTS, ControllerFMU, run_throw
+from cosim.fmus import build_fmu
+from cosim.controller_fmu import ControllerFMU, INPUTS
+from cosim.master import run_throw
 from cosim.scenario import load_scenario
 from plant import ArmPlant
 
@@ -34,7 +35,7 @@ CC = shutil.which("gcc") or shutil.which("cc")
 
 def _model_sources(out_dir: Path, fmi_version: int) -> tuple[list[str], list[str]]:
     """The FMU's C files (the generated variables.c into out_dir) and include flags."""
-    from cosim.fmu import builder
+    from cosim.fmus import builder
     b = builder()
     gen = out_dir / "generated"
     b.generate(gen)

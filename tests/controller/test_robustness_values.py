@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from cosim.fmu import build_fmu
-from cosim.master import INPUTS, ControllerError, ControllerFMU
+from cosim.fmus import build_fmu
+from cosim.controller_fmu import ControllerError, ControllerFMU, INPUTS
 from cosim.scenario import load_scenario
 
 SRC = Path(__file__).resolve().parents[2] / "controller_fmu_src"

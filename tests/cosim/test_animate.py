@@ -13,8 +13,9 @@ from PIL import Image
 import cosim
 from cosim import animate
 from cosim.cli import main
-from cosim.master import ThrowResult, read_trace
+from cosim.trace import read_trace, ThrowResult
 from cosim.scenario import load_scenario
+from cosim.trace_flight import Geometry, NO_PLANE, NO_RELEASE, flight_of, settings_beside
 
 DRAG = {"plant": {"air_drag": True, "drag_coefficient": 10.0, "object_diameter_m": 0.1}}
 
@@ -26,7 +27,7 @@ def paper():
 
 @pytest.fixture(scope="module")
 def geom(paper):
-    return animate.Geometry.of(paper)
+    return Geometry.of(paper)
 
 
 @pytest.fixture(scope="module")
@@ -38,10 +39,10 @@ def throw(fmu_file):
 @pytest.fixture(scope="module")
 def traced(throw, tmp_path_factory):
     """The throw's trace on disk with its settings beside it, as `cosim throw --trace` leaves it."""
-    from cosim.runs import write_text
+    from cosim.files import write_text
     path = tmp_path_factory.mktemp("trace") / "throw.csv"
     throw.write_csv(path)
-    write_text(animate.settings_beside(path), load_scenario().to_toml())
+    write_text(settings_beside(path), load_scenario().to_toml())
     return path
 
 
@@ -59,7 +60,7 @@ def _truncated(throw, n: int) -> ThrowResult:
 @pytest.mark.parametrize("stride", [1, 2, 7, 50])
 def test_one_frame_per_sample_or_per_stride_then_the_hit(throw, geom, stride):
     n = len(throw.data)
-    flight = animate.flight_of(throw, geom)
+    flight = flight_of(throw, geom)
     frames = animate.frames_of(throw, flight, stride)
     assert len(frames) == _expected_frames(n, stride, True)
     t = throw.column("time")
@@ -109,7 +110,7 @@ def test_a_trace_cut_in_the_air_is_carried_on_to_the_plants_hit(throw, geom):
     at the sample period, one frame per sample, to the hit the plant found (exact: a parabola)."""
     k = int(np.argmax(throw.column("released") > 0.5))
     cut = _truncated(throw, k + 3)
-    fl = animate.flight_of(cut, geom)
+    fl = flight_of(cut, geom)
     assert fl.outcome == "hit" and fl.end_carried
     assert fl.hit[2] == pytest.approx(throw.flight["y_hit"], abs=1e-12)
     frames = animate.frames_of(cut, fl, 1)
@@ -123,7 +124,7 @@ def test_a_trace_cut_in_the_air_is_carried_on_to_the_plants_hit(throw, geom):
 
 
 def test_the_hand_opens_at_the_recorded_release_instant(throw, geom):
-    flight = animate.flight_of(throw, geom)
+    flight = flight_of(throw, geom)
     assert flight.release_instant == pytest.approx(throw.flight["release_time"], abs=1e-15)
     t = throw.column("time")
     k = flight.release_row
@@ -157,28 +158,28 @@ def test_a_trace_that_never_released_animates_with_the_message(throw, geom, tmp_
     k = int(np.argmax(throw.column("released") > 0.5))
     short = _truncated(throw, k - 5)          # cut before the release
     out = tmp_path / "held.gif"
-    with pytest.warns(animate.AnimationWarning, match=animate.NO_RELEASE):
+    with pytest.warns(animate.AnimationWarning, match=NO_RELEASE):
         anim = animate.animate(short, geom, out, stride=10, dpi=30)
     assert anim.flight.outcome == "held" and math.isnan(anim.target_error)
     assert anim.frames == _expected_frames(k - 5, 10, False)
     with Image.open(out) as im:
         assert im.n_frames == anim.frames
-    _last_frame_says(short, geom, 10, animate.NO_RELEASE)
+    _last_frame_says(short, geom, 10, NO_RELEASE)
 
 
 def test_a_real_throw_stopped_before_its_release_says_so(fmu_file, geom, tmp_path):
     short = cosim.simulate_throw(fmu=fmu_file, t_max=0.1)     # the master stops at 0.1 s
     assert not (short.column("released") > 0.5).any()
-    with pytest.warns(animate.AnimationWarning, match=animate.NO_RELEASE):
+    with pytest.warns(animate.AnimationWarning, match=NO_RELEASE):
         anim = animate.animate(short, geom, tmp_path / "short.gif", stride=5, dpi=30)
-    assert anim.flight.message.startswith(animate.NO_RELEASE)
+    assert anim.flight.message.startswith(NO_RELEASE)
 
 
 def test_a_throw_that_never_reaches_the_plane_animates_with_the_message(fmu_file, tmp_path):
     """A light, large object in dense drag stalls and falls to the floor before the plane."""
     throw = cosim.simulate_throw(DRAG, fmu=fmu_file)
     assert throw.flight["status"] == "landed"
-    geom = animate.Geometry.of(load_scenario(overrides=DRAG))
+    geom = Geometry.of(load_scenario(overrides=DRAG))
     with pytest.warns(animate.AnimationWarning, match="object did not reach x = x_e"):
         anim = animate.animate(throw, geom, tmp_path / "landed.gif", stride=40, dpi=30)
     fl = anim.flight
@@ -187,14 +188,14 @@ def test_a_throw_that_never_reaches_the_plane_animates_with_the_message(fmu_file
     # the plant's drag law at the sample period: equal to 1e-6 m)
     assert fl.end[2] == pytest.approx(geom.floor_y, abs=1e-12)
     assert fl.end[1] == pytest.approx(throw.flight["end_x"], abs=1e-6)
-    _last_frame_says(throw, geom, 40, animate.NO_PLANE)
+    _last_frame_says(throw, geom, 40, NO_PLANE)
 
 
 def test_with_air_drag_the_hit_is_still_the_plants(fmu_file):
     config = {"plant": {"air_drag": True}}
     throw = cosim.simulate_throw(config, fmu=fmu_file)
-    geom = animate.Geometry.of(load_scenario(overrides=config))
-    fl = animate.flight_of(throw, geom)
+    geom = Geometry.of(load_scenario(overrides=config))
+    fl = flight_of(throw, geom)
     assert fl.outcome == "hit" and fl.hit[2] == pytest.approx(throw.flight["y_hit"], abs=1e-9)
 
 
@@ -295,6 +296,6 @@ def test_cosim_throw_animates_the_throw_it_ran_and_keeps_the_trace(tmp_path, cap
     assert main(["throw", "--trace", str(trace), "--animate", str(gif), "--stride", "40", "--dpi", "30"]) == 0
     out = capsys.readouterr().out
     assert "animation:" in out and gif.is_file() and trace.is_file()
-    assert animate.settings_beside(trace).is_file()
+    assert settings_beside(trace).is_file()
     with Image.open(gif) as im:
         assert im.n_frames == _expected_frames(len(read_trace(trace).data), 40, True)

@@ -5,9 +5,11 @@ scenario file that the other commands take."""
 import numpy as np
 import pytest
 
-from cosim import master, runner
+from cosim import master
 from cosim.calibrate import _innovation_rms, calibrate_belt
 from cosim.scenario import load_scenario
+from cosim.controller_fmu import ControllerFMU, INPUTS
+from cosim.tasks import make_plant
 
 
 def _plant(belt):
@@ -21,11 +23,11 @@ def test_replayed_readings_give_the_throw_the_fmu_would_have_made_with_that_belt
     co-simulated with belt_stiffness = 150 from the start."""
     sc = load_scenario(overrides=_plant(150.0))
     base = sc.controller_parameters({"mode": 0})
-    with master.ControllerFMU(fmu_file) as ctl:
-        rec = master.run_throw(ctl, runner.make_plant(sc, 1, 0), base)
-        ref = master.run_throw(ctl, runner.make_plant(sc, 1, 0), {**base, "belt_stiffness": 150.0})
-        inputs = np.column_stack([rec.column(n) for n in master.INPUTS])
-        assert np.array_equal(inputs, np.column_stack([ref.column(n) for n in master.INPUTS]))
+    with ControllerFMU(fmu_file) as ctl:
+        rec = master.run_throw(ctl, make_plant(sc, 1, 0), base)
+        ref = master.run_throw(ctl, make_plant(sc, 1, 0), {**base, "belt_stiffness": 150.0})
+        inputs = np.column_stack([rec.column(n) for n in INPUTS])
+        assert np.array_equal(inputs, np.column_stack([ref.column(n) for n in INPUTS]))
         ctl.start_throw({**base, "belt_stiffness": 150.0}, inputs[0])
         innov, tau = [], []
         for j, t in enumerate(rec.column("time")):

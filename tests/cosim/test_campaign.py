@@ -15,8 +15,9 @@ import pytest
 
 import cosim.api as api
 from cosim import campaign
-from cosim.results import read_parquet
+from cosim.store import read_parquet
 from cosim.scenario import SettingsError
+from cosim.campaign_file import load_campaign, parse_campaign, point_seed
 
 ROOT = Path(__file__).resolve().parents[2]
 GRID = """
@@ -156,8 +157,8 @@ def test_an_interrupted_campaign_resumes_to_the_rows_of_an_uninterrupted_one(tmp
 ])
 def test_a_malformed_campaign_is_refused_before_any_throw_naming_the_key(tmp_path, fmu_file, monkeypatch,
                                                                           campaign_table, words):
-    from cosim import runner
-    monkeypatch.setattr(runner, "execute", lambda *a, **k: pytest.fail("a throw ran"))
+    from cosim import executor
+    monkeypatch.setattr(executor, "execute", lambda *a, **k: pytest.fail("a throw ran"))
     path = tmp_path / "bad.toml"
     path.write_text(campaign_table)
     with pytest.raises((SettingsError, ValueError)) as info:
@@ -172,19 +173,19 @@ def test_monte_carlo_points_are_drawn_from_the_campaign_seed():
                                    "plant.belt_stiffness_Nm_per_rad": {"dist": "loguniform", "low": 100.0, "high": 1000.0},
                                    "controller.KD2": {"dist": "choice", "values": [1.0, 2.0]}}}
     errors = []
-    a, b = campaign.parse_campaign(table, errors), campaign.parse_campaign(dict(table), errors)
+    a, b = parse_campaign(table, errors), parse_campaign(dict(table), errors)
     assert not errors and a.points == b.points and len(a.points) == 50
     m = np.array([p["plant.object_mass_kg"] for p in a.points])
     k = np.array([p["plant.belt_stiffness_Nm_per_rad"] for p in a.points])
     assert m.min() >= 0.01 and m.max() <= 0.1 and k.min() >= 100 and k.max() <= 1000
     assert {p["controller.KD2"] for p in a.points} == {1.0, 2.0}
-    other = campaign.parse_campaign({**table, "seed": 4}, errors)
+    other = parse_campaign({**table, "seed": 4}, errors)
     assert other.points != a.points
-    assert campaign.point_seed(3, 0) != campaign.point_seed(3, 1) == campaign.point_seed(3, 1)
+    assert point_seed(3, 0) != point_seed(3, 1) == point_seed(3, 1)
 
 
 def test_the_example_campaign_file_of_the_readme_is_valid(fmu_file):
     """examples/campaign_belt_payload.toml loads with every point checked (not run here)."""
-    spec, base, per_point = campaign.load_campaign(ROOT / "examples" / "campaign_belt_payload.toml", fmu_file)
+    spec, base, per_point = load_campaign(ROOT / "examples" / "campaign_belt_payload.toml", fmu_file)
     assert len(spec.points) == 15 and spec.controllers == ["nominal", "proposed"] and spec.n_throws == 150
     assert {p["plant.object_mass_kg"] for p in spec.points} == {0.01, 0.03, 0.06}

@@ -8,13 +8,17 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim import experiment, master, runner
+from cosim import experiment, master, store
 from cosim.scenario import load_scenario
+from cosim.controller_fmu import ControllerError, ControllerFMU, ESTIMATES, ThrowRefused
+from cosim.presets import PRESETS
+from cosim.tasks import make_plant
+from cosim.trace import read_trace, units_path
 
 
 @pytest.fixture(scope="module")
 def controller(fmu_file):
-    with master.ControllerFMU(fmu_file) as c:
+    with ControllerFMU(fmu_file) as c:
         yield c
 
 
@@ -45,8 +49,8 @@ def _ran(rows):
 
 
 def _undisturbed(scenario, controller, name):
-    params = scenario.controller_parameters(runner.PRESETS[name])
-    return master.run_throw(controller, runner.make_plant(scenario, None, None), params, t_max=2.0), params
+    params = scenario.controller_parameters(PRESETS[name])
+    return master.run_throw(controller, make_plant(scenario, None, None), params, t_max=2.0), params
 
 
 def test_undisturbed_proposed_throw_hits_the_mark_within_5cm(controller, scenario):
@@ -146,11 +150,11 @@ def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenari
     throw 2 by hand from the final estimates in throw 1's row gives throw 2's row bit for bit,
     and starting it from the nominal estimates instead does not."""
     first, second = paper_run.series("proposed")[:2]
-    carried = {f"{k}_0": first[f"final_{k}"] for k in master.ESTIMATES}
-    plant = lambda: runner.make_plant(scenario, scenario.experiment.seed, 1)
+    carried = {f"{k}_0": first[f"final_{k}"] for k in ESTIMATES}
+    plant = lambda: make_plant(scenario, scenario.experiment.seed, 1)
     redo = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2, **carried}), record=False)
     assert redo.target_error == second["target_error_m"]
-    assert all(redo.final_estimates[k] == second[f"final_{k}"] for k in master.ESTIMATES)
+    assert all(redo.final_estimates[k] == second[f"final_{k}"] for k in ESTIMATES)
     fresh = master.run_throw(controller, plant(), scenario.controller_parameters({"mode": 2}), record=False)
     assert fresh.target_error != second["target_error_m"]
 
@@ -158,10 +162,10 @@ def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenari
 def test_rerun_with_the_same_seed_is_bit_identical_and_another_seed_differs(controller, scenario):
     params = scenario.controller_parameters(2)
     seed = scenario.experiment.seed
-    a = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
-    b = master.run_throw(controller, runner.make_plant(scenario, seed, 3), params).data
+    a = master.run_throw(controller, make_plant(scenario, seed, 3), params).data
+    b = master.run_throw(controller, make_plant(scenario, seed, 3), params).data
     assert a.shape == b.shape and np.array_equal(a, b)
-    c = master.run_throw(controller, runner.make_plant(scenario, seed + 1, 3), params).data
+    c = master.run_throw(controller, make_plant(scenario, seed + 1, 3), params).data
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
@@ -177,14 +181,14 @@ def test_reports_are_written(paper_run, scenario):
     # the trace follows fmpy's CSV convention (quoted names, `time` first) and reads back with
     # fmpy.util.read_csv to the same numbers; its units are in the sidecar
     from fmpy.util import read_csv
-    path = experiment.trace_path(out, "proposed", 0)
+    path = store.trace_path(out, "proposed", 0)
     header = path.read_text().splitlines()[0].split(",")
     assert header[0] == '"time"' and '"tau1"' in header
     fm = read_csv(path)
-    back = master.read_trace(path)
+    back = read_trace(path)
     assert list(fm.dtype.names) == back.columns
     assert np.array_equal(np.column_stack([fm[n] for n in fm.dtype.names]), back.data)
-    units = json.loads(master.units_path(path).read_text())
+    units = json.loads(units_path(path).read_text())
     assert units["time"] == "s" and units["tau1"] in ("N.m", "N m") and units["theta1_m"] == "rad"
     summary = json.loads((out / "summary.json").read_text())
     assert math.isfinite(summary["proposed_mean_m"])
@@ -194,7 +198,7 @@ def test_reports_are_written(paper_run, scenario):
 
 
 def test_results_parquet_has_one_row_per_throw(paper_run):
-    from cosim.results import read_parquet
+    from cosim.store import read_parquet
     rows = read_parquet(paper_run.folder / "results.parquet")
     assert len(rows) == 30
     assert {r["controller"] for r in rows} == {"nominal", "paper", "proposed"}
@@ -232,7 +236,7 @@ def test_bad_toml_gives_a_clear_error(tmp_path, fmu_file, text, words):
 ])
 def test_controller_settings_the_fmu_refuses_are_reported_at_configuration(tmp_path, fmu_file, text, words):
     from fmpy import read_model_description
-    from cosim.scenario import check_with_fmu
+    from cosim.controller_fmu import check_settings as check_with_fmu
     path = tmp_path / "bad.toml"
     path.write_text(text)
     with pytest.raises(ValueError) as info:
@@ -244,7 +248,7 @@ def test_controller_settings_the_fmu_refuses_are_reported_at_configuration(tmp_p
 
 def test_missing_fmu_file_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="cosim build"):
-        master.ControllerFMU(tmp_path / "nowhere.fmu")
+        ControllerFMU(tmp_path / "nowhere.fmu")
     with pytest.raises(FileNotFoundError, match="cosim build"):
         cosim.simulate_throw(fmu=tmp_path / "nowhere.fmu")
 
@@ -276,7 +280,7 @@ def test_cli_throw_prints_the_target_error_and_writes_the_trace(tmp_path, capsys
     assert main(["throw", "--controller", "nominal", "--trace", str(trace)]) == 0
     out = capsys.readouterr().out
     assert "planned release 0.324 s, actual 0.3240 s" in out and "measured" in out
-    assert trace.stat().st_size > 0 and master.units_path(trace).is_file()
+    assert trace.stat().st_size > 0 and units_path(trace).is_file()
 
 
 def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu_file):
@@ -291,7 +295,7 @@ def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
     import re
     from pathlib import Path
     from fmpy import read_model_description
-    from cosim.scenario import check_with_fmu
+    from cosim.controller_fmu import check_settings as check_with_fmu
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
     path = tmp_path / "example.toml"
@@ -312,7 +316,7 @@ def test_a_failing_throw_keeps_the_throws_done_before_it(tmp_path, capsys, fmu_f
     def flaky(*args, **kwargs):
         calls["n"] += 1
         if calls["n"] == 4:
-            raise master.ControllerError("controller FMU failed at t = 0.1 s (injected)")
+            raise ControllerError("controller FMU failed at t = 0.1 s (injected)")
         return real(*args, **kwargs)
 
     monkeypatch.setattr(master, "run_throw", flaky)
@@ -338,7 +342,7 @@ def test_a_throw_the_controller_refuses_is_recorded_and_the_experiment_goes_on(t
     def refusing(*args, **kwargs):
         calls["n"] += 1
         if calls["n"] == 5:
-            raise master.ThrowRefused("controller FMU: exitInitializationMode failed (injected)")
+            raise ThrowRefused("controller FMU: exitInitializationMode failed (injected)")
         return real(*args, **kwargs)
 
     monkeypatch.setattr(master, "run_throw", refusing)

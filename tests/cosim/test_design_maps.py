@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from cosim import design as D
-from cosim import planner as P
+from cosim import trajectory as P
 from cosim.cli import main
+from cosim.maps import STATUS_TORQUE, WEIGHTS, compute_maps, scenario_report
 
 
 @pytest.fixture(scope="module")
 def maps():
-    return {tt: D.compute_maps(t_t=tt, t_c=0.05) for tt in (0.7, 0.8)}  # the maps of the paper's Figs. 4-7
+    return {tt: compute_maps(t_t=tt, t_c=0.05) for tt in (0.7, 0.8)}  # the maps of the paper's Figs. 4-7
 
 
 def _tangent_angle_deg(p, v):
@@ -57,7 +57,7 @@ def test_more_weight_on_target_error_moves_the_choice_inside_and_towards_the_mar
     the w = 0.5 and 0.75 points lie >= 4 cm inside the throwable domain.  (At w = 1 the pure
     target error is smallest on the domain's top edge again, near the reach circle.)"""
     m = maps[t_t]
-    pts = [m.choose(w) for w in D.WEIGHTS]
+    pts = [m.choose(w) for w in WEIGHTS]
     cell = m.x[1] - m.x[0]
     d_mark = [math.hypot(x - m.config.x_e, y - m.config.y_e) for x, y, _ in pts]
     assert all(b <= a + 2 * cell for a, b in zip(d_mark, d_mark[1:])), d_mark
@@ -118,7 +118,7 @@ def test_domain_tells_the_failure_kinds_apart(maps):
     m = maps[0.7]
     kinds = set(np.unique(m.status))
     assert {P.STATUS_OK, P.STATUS_UNREACHABLE, P.STATUS_NO_SOLUTION, P.STATUS_CONTRADICTS_TIMING,
-            D.STATUS_TORQUE} <= kinds
+            STATUS_TORQUE} <= kinds
     iy, ix = np.argmin(abs(m.y - 0.54)), np.argmin(abs(m.x - 0.265))
     assert m.status[iy, ix] == P.STATUS_OK
 
@@ -164,7 +164,7 @@ def test_cosim_plan_infeasible_input_exits_2_with_advice(args, pattern, capsys):
 def test_scenario_report_numbers():
     """docs/paper.md section 7: at p_r = [0.265, 0.54], t_c = 0.05 s, t_r = 0.22124 s for t_t = 0.7 s and
     0.30174 s for t_t = 0.8 s (1e-5 s); 54 samples are out of reach of t_c at t_t = 0.8 s."""
-    text = D.scenario_report(t_c=0.05)
+    text = scenario_report(t_c=0.05)
     assert "t_c = 0.0500 s: t_r = 0.221237 s" in text
     assert "t_c = 0.0500 s: t_r = 0.301742 s" in text
     assert "t_r = 54 samples = 0.324 s: no t_c reaches it" in text

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import planner as P
+from cosim import trajectory as P
 
 
 @pytest.mark.parametrize("kw, pattern", [

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim import planner as P
+from cosim import trajectory as P
 
 SCEN = dict(x_e=-2.0, y_e=0.5, t_t=0.8)
 

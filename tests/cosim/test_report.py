@@ -18,8 +18,9 @@ from PIL import Image
 
 import cosim
 import cosim.api as api
-from cosim import experiment, report
+from cosim import experiment, report, store
 from browser import browser, screenshot
+from cosim.trace_flight import Geometry, flight_of, load_trace, scenario_for_trace
 
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
 CAMPAIGN = """
@@ -215,13 +216,12 @@ def test_the_reports_links_to_the_traces_are_relative_and_exist(run, page):
 def test_the_flight_paths_end_on_the_plane_at_the_measured_errors(run):
     """flights.png is drawn from the traces with the animation's flight: its hit points are the
     throws' measured target errors."""
-    from cosim import animate
     from cosim.scenario import load_scenario
-    geom = animate.Geometry.of(load_scenario(run.folder / "settings.toml"))
+    geom = Geometry.of(load_scenario(run.folder / "settings.toml"))
     for r in run.rows:
-        path = experiment.trace_path(run.folder, r["controller"], r["throw"])
+        path = store.trace_path(run.folder, r["controller"], r["throw"])
         if r["flight_status"] == "hit":
-            fl = animate.flight_of(animate.load_trace(path), geom)
+            fl = flight_of(load_trace(path), geom)
             assert geom.y_e - fl.hit[2] == pytest.approx(r["target_error_m"], abs=1e-12)
 
 
@@ -257,8 +257,7 @@ def test_a_campaign_trace_animates_with_its_points_settings(campaign_run, tmp_pa
     from cosim.cli import main
     trace = campaign_run.folder / "traces" / "p00001_proposed_0002.csv"
     assert main(["animate", str(trace), "--out", str(tmp_path / "c.gif"), "--stride", "40", "--dpi", "30"]) == 0
-    from cosim import animate
-    scenario = animate.scenario_for_trace(trace)
+    scenario = scenario_for_trace(trace)
     assert scenario.plant.belt_stiffness_Nm_per_rad == 500.0 and "point 1" in scenario.source
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.runs import LOCK_FILE, RunFolder, RunFolderError
+from cosim.store import LOCK_FILE, RunFolder, RunFolderError
 
 ROOT = Path(__file__).resolve().parents[2]
 THROWS = "12"   # per controller: 36 throws, about 2 s
@@ -88,8 +88,8 @@ def test_a_non_empty_out_is_refused_before_any_throw_unless_resume_or_force(tmp_
 
 
 def test_an_out_that_is_a_file_or_read_only_fails_before_the_first_throw(tmp_path, capsys, fmu_file, monkeypatch):
-    from cosim import master
     ran = []
+    from cosim import master
     monkeypatch.setattr(master, "run_throw", lambda *a, **k: ran.append(1))
     f = tmp_path / "file"
     f.write_text("x")

@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from cosim.cli import main
-from cosim.scenario import SettingsError, load_scenario
+from cosim.scenario import load_scenario, SettingsError
 
 
 def _file(tmp_path, text):
@@ -117,7 +117,7 @@ def test_a_huge_time_in_the_controller_table_is_refused_before_any_throw(tmp_pat
 
 
 def test_the_planner_refuses_a_task_time_it_cannot_grid():
-    from cosim import planner as P
+    from cosim import trajectory as P
     with pytest.raises(ValueError, match="t_t = 1000000.0 s and T_dec = 0.0 s must be at most 60 s"):
         P.plan_throw(0.265, 0.54, t_t=1e6, t_c=0.02)
     with pytest.raises(ValueError, match="T_dec"):

@@ -260,7 +260,7 @@ def predict(r, k, k_last, latency=0.0, plan=None, reference_loop=False):
     the reference is taken at t_n + latency. reference_loop: the error dynamics of a model torque
     on the reference, e'' = -M^-1 KD (e' + Lambda e), instead of Eq. 20 (the FMU's
     release_error_dynamics = 1 with the nominal compensator or the robust law's regressor)."""
-    from cosim.planner import reference
+    from cosim.trajectory import reference
     q, qdot = r["x"][k, :2], r["x"][k, 2:]
     phi = r["phi"][k]
     m12 = 0.5 * (phi[0, 0] + phi[1, 0]) * np.cos(q[1] - q[0])

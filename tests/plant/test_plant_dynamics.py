@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from plant import ArmPlant, PlantConfig, rigid_parameters
-from plant.config import rigid_model_torque
+from plant.rigid import rigid_model_torque
 from plant_helpers import rigid_accel
 
 
@@ -151,8 +151,8 @@ def test_rigid_model_torque_is_vectorised_over_leading_axes():
 
 def test_the_planner_uses_the_plants_rigid_model():
     """cosim.planner.rigid_torque is plant.rigid_model_torque with the FMU's parameter order."""
-    from cosim import planner
+    from cosim import trajectory
     rng = np.random.default_rng(5)
     q, qd, qdd = (rng.uniform(-3, 3, (50, 2)) for _ in range(3))
-    p = dict(zip(planner.PHI_NAMES, planner.NOMINAL_PHI))
-    assert np.array_equal(planner.rigid_torque(q, qd, qdd), rigid_model_torque(p, q, qd, qdd))
+    p = dict(zip(trajectory.PHI_NAMES, trajectory.NOMINAL_PHI))
+    assert np.array_equal(trajectory.rigid_torque(q, qd, qdd), rigid_model_torque(p, q, qd, qdd))

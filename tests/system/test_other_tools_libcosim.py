@@ -27,8 +27,8 @@ from libcosimpy.CosimManipulator import CosimManipulator  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 from libcosimpy.CosimSlave import CosimLocalSlave  # noqa: E402
 
-from cosim.fmu import build_fmu  # noqa: E402
-from cosim.master import INPUTS  # noqa: E402
+from cosim.fmus import build_fmu  # noqa: E402
+from cosim.controller_fmu import INPUTS  # noqa: E402
 
 STEP_NS = 6_000_000  # 6 ms; libcosim counts time in integer nanoseconds
 

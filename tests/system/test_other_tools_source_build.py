@@ -11,8 +11,9 @@ import pytest
 from fmpy import extract
 from fmpy.validation import validate_fmu
 
-from cosim.fmu import build_fmu
-from cosim.master import ControllerFMU, run_throw
+from cosim.fmus import build_fmu
+from cosim.controller_fmu import ControllerFMU
+from cosim.master import run_throw
 from cosim.scenario import load_scenario
 from plant import ArmPlant
 

@@ -8,7 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "studies"))
 import robustness_map as rm  # noqa: E402
-from cosim.campaign import load_campaign  # noqa: E402
+from cosim.campaign_file import load_campaign  # noqa: E402
 
 
 def test_campaign_files_give_the_observer_the_belt_the_mode_says(tmp_path, fmu_file):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.master import INPUTS
+from cosim.controller_fmu import INPUTS
 from cosim.ssp import PRESET, build_plant, paper_parameters
 from two_fmus import run_loop
 

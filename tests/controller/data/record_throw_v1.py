@@ -50,8 +50,9 @@ def _get(slave, v):
 
 
 def record(mode: int) -> tuple[dict, list[str], np.ndarray]:
-    from cosim.fmu import build_fmu
-    from cosim.master import ControllerFMU, run_throw
+    from cosim.fmus import build_fmu
+    from cosim.controller_fmu import ControllerFMU
+    from cosim.master import run_throw
     from cosim.scenario import load_scenario
     from plant import ArmPlant
     fmu = build_fmu()

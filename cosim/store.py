@@ -1,4 +1,4 @@
-"""Result folders that lose nothing: written throw by throw, locked against a second run, marked
+"""The run folder: results that lose nothing, written throw by throw, locked against a second run, marked
 complete or incomplete, resumable.
 
 Layout of a run folder (an experiment's or a campaign's):
@@ -24,12 +24,25 @@ import socket
 import time
 from pathlib import Path
 
-from cosim.master import atomic_write
+from cosim.files import atomic_write, write_text
 
 STATUS_FILE = "run.json"
 SETTINGS_FILE = "settings.toml"
 LOCK_FILE = ".lock"
 ROWS_DIR = "rows"
+
+
+TRACES_DIR = "traces"
+
+
+def trace_path(folder: Path, controller: str, throw: int) -> Path:
+    """The trace of an experiment's throw `throw` (0-based) of a controller: traces/nominal_01.csv ..."""
+    return Path(folder) / TRACES_DIR / f"{controller}_{throw + 1:02d}.csv"
+
+
+def campaign_trace_path(folder: Path, point: int, controller: str, throw: int) -> Path:
+    """The trace of a campaign's throw: traces/p00012_proposed_0003.csv (point, controller, throw + 1)."""
+    return Path(folder) / TRACES_DIR / f"p{point:05d}_{controller}_{throw + 1:04d}.csv"
 
 
 class RunFolderError(ValueError):
@@ -57,10 +70,6 @@ def same_settings(a: str, b: str) -> bool:
     for t in (ta, tb):
         t.get("experiment", {}).pop("out", None)
     return ta == tb
-
-
-def write_text(path: Path, text: str) -> None:
-    atomic_write(Path(path), lambda f: f.write(text.encode()))
 
 
 class RunFolder:
@@ -191,3 +200,23 @@ class RunFolder:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def write_parquet(rows: list[dict], path: Path) -> Path:
+    """One row per throw; the columns are the union of the rows' keys in first-seen order (a key
+    a row lacks is null there)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    columns: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in columns:
+                columns.append(k)
+    table = pa.table({c: [r.get(c) for r in rows] for c in columns})
+    atomic_write(Path(path), lambda f: pq.write_table(table, f))
+    return Path(path)
+
+
+def read_parquet(path: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+    return pq.read_table(path).to_pylist()

@@ -1,10 +1,11 @@
-"""Throwing-trajectory planner (paper Sec. 3, Eq. 15-18), exactly as docs/design.md section 2.
+"""The throwing trajectory (paper Sec. 3, Eq. 15-18), exactly as docs/design.md section 2: the
+Python twin of the controller FMU's planner, used by the design maps and the tests.
 
 Two layers:
 
 * `solve(x_r, y_r, ...)` -- pure numpy, broadcast over arrays of release positions (and of
   any other numeric argument).  It returns a `Batch` of arrays plus a status code per point;
-  the design maps (cosim.design) are built on it.
+  the design maps (cosim.maps) are built on it.
 * `plan_throw(x_r, y_r, ...)` -> `Plan` (frozen dataclass) for one release point, raising
   ValueError with an actionable message when no trajectory exists; `reference(plan, t)` gives
   qd, qd', qd'' and `t_c_for_sample_grid` picks t_c so that t_r falls on the sample grid.
@@ -35,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.paper import design_defaults, nominal_phi
+from cosim.scenario import paper_design, paper_nominal_phi
 
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1
@@ -52,10 +53,10 @@ TOL = 1e-12  # design.md section 2: tolerance on the validity comparisons and fo
 NEWTON_STEPS = 4
 SINGULAR_TOL = 1e-9  # |sin(theta2 - theta1)| below this: stretched/folded arm, treated as unreachable
 
-# Defaults of the keyword arguments: the paper scenario (cosim/data/paper.toml, via cosim.paper).
+# Defaults of the keyword arguments: the paper scenario (cosim/data/paper.toml, via cosim.scenario.paper_design).
 # The rigid-model parameters a = [M12 M11 Mg1 D1 F1 M22 Mg2 D2 F2] of the torque check default to
 # the paper scenario's nominal model (phi=None); pass `phi=` for other values.
-_D = design_defaults()
+_D = paper_design()
 T_MAX = 60.0       # s: upper bound of t_t and T_dec (the torque check's grid grows with them)
 TS_MIN = 1e-4      # s: smallest sample period of the torque check's grid
 
@@ -302,7 +303,7 @@ def rigid_torque(q, qd, qdd, phi=None):
     plant's plant.rigid_model_torque, with phi in the order PHI_NAMES; None: the paper scenario's
     nominal model."""
     from plant import rigid_model_torque
-    phi = nominal_phi() if phi is None else phi
+    phi = paper_nominal_phi() if phi is None else phi
     return rigid_model_torque(dict(zip(PHI_NAMES, (np.asarray(x, float) for x in phi))), q, qd, qdd)
 
 
@@ -542,5 +543,5 @@ def plan_on_grid(x_r, y_r, *, Ts=_D["Ts"], k=None, **kwargs) -> Plan:
 
 def __getattr__(name):
     if name == "NOMINAL_PHI":   # the paper scenario's nominal model, computed on first use
-        return nominal_phi()
+        return paper_nominal_phi()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,7 +1,8 @@
-"""Trajectory design maps (paper Sec. 3, Figs. 4-7) and the `cosim plan` subcommand.
+"""The trajectory design maps (paper Sec. 3, Figs. 4-7) and the release point they choose for a
+mark (`cosim plan`, `cosim.plan`); their figures are cosim.figures.
 
 Everything is computed on a grid of release points with the vectorised planner
-(`cosim.planner.solve`).  Definitions (the paper does not fix them):
+(`cosim.trajectory.solve`).  Definitions (the paper does not fix them):
 
 * Max joint speed (Fig. 5): w_max = max(|omega_r1|, |omega_r2|) of the planned release rates.
 * Position sensitivity (Fig. 6a): the release position is shifted by 0.05 m in each of 16
@@ -25,20 +26,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from cosim import planner as P
-from cosim.paper import controller_defaults, design_defaults
+from cosim import trajectory as P
+from cosim.files import atomic_write
+from cosim.scenario import check_number, controller_defaults, paper_design, SettingsError
 
 STATUS_TORQUE = 4  # map-only status: throwable, but the planned torque exceeds tau_max
 WEIGHTS = (0.0, 0.25, 0.5, 0.75, 1.0)
-
-
-_D = design_defaults()
+_D = paper_design()
 
 
 @dataclass(frozen=True)
@@ -177,7 +176,6 @@ GRID_MAX = 600     # grid points per axis: the maps' arrays grow with n^2 (600: 
 
 
 def _check_config(cfg: DesignConfig):
-    from cosim.scenario import SettingsError, check_number
     errors = [check_number("x_e [m]", cfg.x_e, -1e3, 1e3), check_number("y_e [m]", cfg.y_e, -1e3, 1e3),
               check_number("t_t [s]", cfg.t_t, 0.0, P.T_MAX, lo_open=True),
               None if (isinstance(cfg.t_c, (int, float)) and isinstance(cfg.t_t, (int, float))
@@ -213,149 +211,6 @@ def _no_domain_message(cfg: DesignConfig, b: P.Batch) -> str:
             f"{counts['no real solution']}, contradicting the timing: {counts['contradicts timing']})"
             f": t_t is too short or the mark too far; increase t_t or decrease t_c{hint}")
 
-
-# --------------------------------------------------------------------------------------------
-# figures
-# --------------------------------------------------------------------------------------------
-
-_STATUS_STYLE = [  # (status, colour, label)
-    (P.STATUS_UNREACHABLE, "#dde6f3", "unreachable (|p_r| >= l1 + l2 or stretched arm)"),
-    (P.STATUS_NO_SOLUTION, "#d9d9d9", "no real solution of Eq. 18 (t_f > 0)"),
-    (P.STATUS_CONTRADICTS_TIMING, "#7f7f7f", "solution contradicts timing"),
-    (STATUS_TORQUE, "#f4b183", "throwable, torque above tau_max"),
-    (P.STATUS_OK, "#ffffff", "throwable"),
-]
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _frame(ax, maps: Maps, title: str):
-    c = maps.config
-    r = c.l1 + c.l2
-    a = np.linspace(0, np.pi, 200)
-    ax.plot(r * np.cos(a), r * np.sin(a), color="k", lw=0.6)
-    ax.plot(0, 0, "ks", ms=4)
-    ax.set_xlim(-r, r)
-    ax.set_ylim(0, r)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x_r [m]")
-    ax.set_ylabel("y_r [m]")
-    ax.set_title(title, fontsize=9)
-    ax.annotate(f"mark [{c.x_e:g}, {c.y_e:g}] m", xy=(-r, c.y_e), xytext=(-r + 0.02, c.y_e + 0.02),
-                fontsize=7, arrowprops=dict(arrowstyle="<-", lw=0.6))
-
-
-def _setting(maps: Maps) -> str:
-    c = maps.config
-    return f"t_t = {c.t_t:g} s, t_c = {c.t_c:g} s"
-
-
-def _domain(ax, maps: Maps, torque_hatched=False):
-    """Grey background: the non-throwable parts, as in Fig. 4; torque region coloured or hatched."""
-    from matplotlib.colors import ListedColormap
-    order = [s for s, _, _ in _STATUS_STYLE]
-    idx = np.vectorize(order.index)(maps.status)
-    colours = [col for _, col, _ in _STATUS_STYLE]
-    if torque_hatched:
-        colours[order.index(STATUS_TORQUE)] = "#ffffff"
-    ax.pcolormesh(maps.x, maps.y, idx, cmap=ListedColormap(colours), vmin=-0.5,
-                  vmax=len(order) - 0.5, shading="nearest")
-    if torque_hatched and np.any(maps.status == STATUS_TORQUE):
-        ax.contourf(maps.x, maps.y, (maps.status == STATUS_TORQUE).astype(float), levels=[0.5, 1.5],
-                    colors="none", hatches=["////"])
-        ax.contour(maps.x, maps.y, (maps.status == STATUS_TORQUE).astype(float), levels=[0.5],
-                   colors="#c55a11", linewidths=0.6)
-
-
-def figure4(maps: Maps, path):
-    plt = _plt()
-    from matplotlib.patches import Patch
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    _domain(ax, maps)
-    ax.contour(maps.x, maps.y, maps.status == P.STATUS_OK, levels=[0.5], colors="k", linewidths=0.8)
-    _frame(ax, maps, f"Fig. 4: throwable domain ({_setting(maps)}, tau_max = "
-               f"{maps.config.tau_max[0]:g}/{maps.config.tau_max[1]:g} N m)")
-    ax.legend(handles=[Patch(facecolor=col, edgecolor="k", lw=0.4, label=lab)
-                       for s, col, lab in _STATUS_STYLE],
-              fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-
-
-def _contour_map(maps: Maps, values, levels, path, title, label, mark_min=False):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    _domain(ax, maps, torque_hatched=True)
-    v = np.where(np.isin(maps.status, (P.STATUS_OK, STATUS_TORQUE)), values, np.nan)
-    cs = ax.contour(maps.x, maps.y, v, levels=levels, cmap="viridis", linewidths=0.8)
-    ax.clabel(cs, fontsize=6, fmt="%g")
-    title += "; hatched: torque above tau_max"
-    if mark_min:
-        iy, ix = maps.argmin_w_max()
-        ax.plot(maps.x[ix], maps.y[iy], "ko", ms=6)
-        ax.annotate(f"min {values[iy, ix]:.2f} {label}", (maps.x[ix], maps.y[iy]),
-                    xytext=(5, -12), textcoords="offset points", fontsize=7)
-    _frame(ax, maps, title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-
-
-def _levels(values, feasible, n=10):
-    v = values[feasible & np.isfinite(values)]
-    lo, hi = np.nanmin(v), np.nanpercentile(v, 98)
-    from matplotlib.ticker import MaxNLocator
-    lev = MaxNLocator(nbins=n).tick_values(lo, hi)
-    return lev[(lev > lo) & (lev <= hi)]
-
-
-def figure5(maps, path):
-    _contour_map(maps, maps.w_max, _levels(maps.w_max, maps.feasible), path,
-                 f"Fig. 5: max joint speed max(|w1|, |w2|) [rad/s] ({_setting(maps)})", "rad/s",
-                 mark_min=True)
-
-
-def figure6a(maps, path):
-    _contour_map(maps, maps.e_pos, _levels(maps.e_pos, maps.feasible), path,
-                 f"Fig. 6a: worst |e_y| [m], release position shifted {maps.config.shift:g} m "
-                 f"(16 directions)\n({_setting(maps)}, release velocity kept)", "m")
-
-
-def figure6b(maps, path):
-    s = maps.config.vel_scale
-    _contour_map(maps, maps.e_vel, _levels(maps.e_vel, maps.feasible), path,
-                 f"Fig. 6b: worst |e_y| [m], release velocity components scaled by "
-                 f"{1 - s:g}/1/{1 + s:g}\n({_setting(maps)}, release position kept)", "m")
-
-
-def figure7(maps_list, weights, path):
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(maps_list), figsize=(6.0 * len(maps_list), 3.9), squeeze=False)
-    for ax, maps in zip(axes[0], maps_list):
-        _domain(ax, maps, torque_hatched=True)
-        pts = [maps.choose(w) for w in weights]
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], "k-", lw=0.5)
-        for w, (x, y, _) in zip(weights, pts):
-            ax.plot(x, y, "o", ms=5, label=f"w = {w:g}: [{x:.3f}, {y:.3f}]")
-        _frame(ax, maps, f"Fig. 7: release point = argmin J ({_setting(maps)})")
-        ax.legend(fontsize=6, loc="lower left")
-    fig.suptitle("J = w e_norm + (1 - w) w_norm, each criterion normalised to [0, 1] by its min and max "
-                 "over the feasible domain; e_norm = mean of the normalised Fig. 6a and 6b errors",
-                 fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-
-
-# --------------------------------------------------------------------------------------------
-# the paper scenario (docs/paper.md sections 4 and 6)
-# --------------------------------------------------------------------------------------------
 
 PAPER_POINT = (_D["x_r"], _D["y_r"])
 PAPER_T_R = 0.324
@@ -424,126 +279,10 @@ def scenario_report(*, Ts=_D["Ts"], t_c=_D["t_c"], x_e=_D["x_e"], y_e=_D["y_e"])
     return "\n".join(lines)
 
 
-# --------------------------------------------------------------------------------------------
-# `cosim plan` (the command line is cosim.cli; these are its arguments and its work)
-# --------------------------------------------------------------------------------------------
-
-def add_arguments(parser):
-    d = DesignConfig()
-    parser.add_argument("--x-e", type=float, default=d.x_e, help="mark x_e [m] (default %(default)s)")
-    parser.add_argument("--y-e", type=float, default=d.y_e, help="mark y_e [m] (default %(default)s)")
-    parser.add_argument("--t-t", type=float, default=d.t_t,
-                        help="total time t_t = t_r + t_f [s] for Figs. 4-6 and the choice (default %(default)s)")
-    parser.add_argument("--t-c", type=float, default=d.t_c,
-                        help="t_c = t_r - t_S1, half the release stage [s] (default %(default)s)")
-    parser.add_argument("--weight", type=float, default=0.5,
-                        help="weight w of the target error in J = w e_norm + (1 - w) w_norm, in [0, 1] "
-                             "(default %(default)s)")
-    parser.add_argument("--snap", type=float, metavar="TS", default=None,
-                        help="move t_c so that the planned t_r is a multiple of the sample period TS [s]")
-    parser.add_argument("--grid", type=int, default=d.n, help=f"grid points per axis, 10 to {GRID_MAX} (default %(default)s)")
-    parser.add_argument("--tau-max", type=float, nargs=2, default=d.tau_max, metavar=("TAU1", "TAU2"),
-                        help="torque limits [N m] for the feasible domain (default %(default)s; 'inf inf' ignores)")
-    parser.add_argument("--theta0", type=float, nargs=2, default=d.theta0, metavar=("TH1", "TH2"),
-                        help="initial joint angles [rad] (default %(default)s)")
-    parser.add_argument("--fig7-t-t", type=float, nargs="+", default=[0.7, 0.8], metavar="T_T",
-                        help="t_t values of the Fig. 7 panels (default %(default)s, the paper's)")
-    parser.add_argument("--out", default="runs/plan", help="directory for the figures (default %(default)s)")
-    parser.add_argument("--no-figures", action="store_true", help="only print the choice")
-    parser.add_argument("--write-toml", metavar="FILE", default=None,
-                        help="write the choice as a scenario file (mark, start pose, release point, timing)")
-    parser.add_argument("--scenario", action="store_true",
-                        help="print the paper scenario's planned release times (p_r = [0.265, 0.54] m)")
-
-
-def _config_from_args(args, t_t) -> DesignConfig:
-    return DesignConfig(x_e=args.x_e, y_e=args.y_e, t_t=t_t, t_c=args.t_c, n=args.grid,
-                        tau_max=tuple(args.tau_max), theta0=tuple(args.theta0))
-
-
-def _check_args(args) -> None:
-    from cosim.scenario import SettingsError, check_number
-    if not 0.0 <= args.weight <= 1.0:
-        raise ValueError(f"--weight {args.weight} must lie in [0, 1] (0: max joint speed only, "
-                         "1: target error only)")
-    errors = [
-              None if args.snap is None else check_number("--snap [s]", args.snap, 1e-4, 1.0)]
-    errors += [check_number("--fig7-t-t [s]", t, 0.0, P.T_MAX, lo_open=True) for t in args.fig7_t_t]
-    if len(args.fig7_t_t) > 6:
-        errors.append(f"--fig7-t-t has {len(args.fig7_t_t)} values; at most 6 panels")
-    errors = [e for e in errors if e]
-    if errors:
-        raise SettingsError("cosim plan", errors)
-    if args.write_toml:
-        from cosim.cli import _writable_file
-        _writable_file(Path(args.write_toml), "--write-toml")
-    if not args.no_figures:
-        out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out} is a file, not a folder")
-
-
-def run_from_args(args) -> int:
-    _check_args(args)
-    if args.scenario:
-        print(scenario_report(Ts=args.snap or _D["Ts"], t_c=args.t_c, x_e=args.x_e, y_e=args.y_e))
-        print()
-    cfg = _config_from_args(args, args.t_t)
-    maps = compute_maps(cfg)
-    x_r, y_r, J = maps.choose(args.weight)
-    t_c = args.t_c
-    pkw = dict(x_e=cfg.x_e, y_e=cfg.y_e, t_t=cfg.t_t, theta0=cfg.theta0, T_dec=cfg.T_dec,
-               l1=cfg.l1, l2=cfg.l2, g=cfg.g)
-    if args.snap is not None:
-        t_c = P.t_c_for_sample_grid(x_r, y_r, Ts=args.snap, t_c=args.t_c, **pkw)
-    plan = P.plan_throw(x_r, y_r, t_c=t_c, Ts=args.snap or _D["Ts"], **pkw)
-    iy, ix = int(np.argmin(abs(maps.y - y_r))), int(np.argmin(abs(maps.x - x_r)))
-    print(f"cosim plan: mark [{cfg.x_e:g}, {cfg.y_e:g}] m, t_t = {cfg.t_t:g} s, weight w = {args.weight:g} "
-          f"(J = w e_norm + (1 - w) w_norm, each normalised by its min/max over the feasible domain)")
-    print(f"  chosen release point p_r = [{x_r:.4f}, {y_r:.4f}] m (grid {cfg.n} x {cfg.n}, J = {J:.4f})")
-    snap_txt = ""
-    if args.snap is not None:
-        snap_txt = f" = {plan.t_r / args.snap:.6f} samples of {args.snap * 1e3:g} ms (t_c snapped)"
-    print(f"  t_c = {t_c:.9f} s, release time t_r = {plan.t_r:.6f} s{snap_txt}, flight t_f = {plan.t_f:.4f} s")
-    print(f"  release angles [{plan.theta_r[0]:.4f}, {plan.theta_r[1]:.4f}] rad, rates "
-          f"[{plan.omega_r[0]:.3f}, {plan.omega_r[1]:.3f}] rad/s, {plan.n_solutions} valid root(s)")
-    print(f"  target-error sensitivity: position +-{cfg.shift:g} m -> {maps.e_pos[iy, ix]:.3f} m, "
-          f"velocity +-{cfg.vel_scale * 100:g} % -> {maps.e_vel[iy, ix]:.3f} m")
-    print(f"  planned peak torque (nominal model, Ts/2 grid) [{plan.tau_max[0]:.2f}, {plan.tau_max[1]:.2f}] N m "
-          f"(limits {cfg.tau_max[0]:g}, {cfg.tau_max[1]:g})")
-    if plan.tau_max[0] > cfg.tau_max[0] or plan.tau_max[1] > cfg.tau_max[1]:
-        print("  warning: the planned torque exceeds tau_max (the FMU would refuse this plan); "
-              "change --snap/--t-c or --weight")
-    if not args.no_figures:
-        write_figures(maps, args, cfg)
-    if args.write_toml:
-        write_toml(args.write_toml, plan, Ts=args.snap, weight=args.weight)
-        print(f"  throw settings written to {args.write_toml}")
-    return 0
-
-
-def write_figures(maps: Maps, args, cfg: DesignConfig) -> None:
-    os.makedirs(args.out, exist_ok=True)
-    figure4(maps, os.path.join(args.out, "fig4_domain.png"))
-    figure5(maps, os.path.join(args.out, "fig5_max_joint_speed.png"))
-    figure6a(maps, os.path.join(args.out, "fig6a_error_position.png"))
-    figure6b(maps, os.path.join(args.out, "fig6b_error_velocity.png"))
-    panels = []
-    for tt in args.fig7_t_t:
-        try:
-            panels.append(maps if tt == cfg.t_t else compute_maps(_config_from_args(args, tt)))
-        except ValueError as exc:
-            print(f"  Fig. 7: no panel for t_t = {tt:g} s: {exc}")
-    if panels:
-        figure7(panels, WEIGHTS, os.path.join(args.out, "fig7_release_points.png"))
-    print(f"  figures written to {args.out}/")
-
-
 def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
     """The choice as a scenario file: [scenario] mark and start pose (and the sample period, given
     Ts), [controller] release point and timing, usable directly as --config of a throw."""
     import tomli_w
-    from cosim.master import atomic_write
     scenario = {"mark_x_m": plan.x_e, "mark_y_m": plan.y_e, "theta1_0_rad": plan.theta0[0],
                 "theta2_0_rad": plan.theta0[1]}
     if Ts is not None:
@@ -553,3 +292,47 @@ def write_toml(path, plan: P.Plan, *, Ts=None, weight=None):
     text = (f"# written by `cosim plan` (weight {weight}); planned t_r = {plan.t_r:.9f} s\n"
             + tomli_w.dumps({"scenario": scenario, "controller": controller}))
     atomic_write(Path(path), lambda f: f.write(text.encode()))
+
+
+@dataclass(frozen=True)
+class Design:
+    """What `plan` chose: the maps, the release point minimising J(weight) and the throw planned
+    through it (its t_c moved so that t_r lands on the sample grid of `snap`, if given)."""
+    maps: Maps
+    weight: float
+    x_r: float
+    y_r: float
+    criterion: float              # J at the chosen point
+    plan: P.Plan
+    snap: float | None = None     # the sample period t_r was put on (None: t_c as given)
+
+    @property
+    def sensitivity(self) -> tuple[float, float]:
+        """The target error at the chosen point when the release position / velocity shift (m)."""
+        iy, ix = int(np.argmin(abs(self.maps.y - self.y_r))), int(np.argmin(abs(self.maps.x - self.x_r)))
+        return float(self.maps.e_pos[iy, ix]), float(self.maps.e_vel[iy, ix])
+
+    def write_toml(self, path) -> Path:
+        """The choice as a scenario file for --config (write_toml)."""
+        write_toml(path, self.plan, Ts=self.snap, weight=self.weight)
+        return Path(path)
+
+
+def plan(config: DesignConfig | None = None, *, weight: float = 0.5, snap: float | None = None,
+         **overrides) -> Design:
+    """The design maps of a setting (DesignConfig fields as keywords: x_e, y_e, t_t, t_c, n, tau_max,
+    theta0, ...), the release point they choose for `weight` (0: the smallest max joint speed, 1:
+    the smallest target-error sensitivity) and the throw planned through it; with `snap` (a sample
+    period, s) t_c is moved so that the planned release falls on a sample."""
+    cfg = dataclasses.replace(config or DesignConfig(), **overrides)
+    errors = [check_number("weight", weight, 0.0, 1.0), None if snap is None else check_number("snap [s]", snap, 1e-4, 1.0)]
+    errors = [e for e in errors if e]
+    if errors:
+        raise SettingsError("cosim plan", errors)
+    maps = compute_maps(cfg)
+    x_r, y_r, J = maps.choose(weight)
+    kw = dict(x_e=cfg.x_e, y_e=cfg.y_e, t_t=cfg.t_t, theta0=cfg.theta0, T_dec=cfg.T_dec, l1=cfg.l1, l2=cfg.l2,
+              g=cfg.g)
+    t_c = cfg.t_c if snap is None else P.t_c_for_sample_grid(x_r, y_r, Ts=snap, t_c=cfg.t_c, **kw)
+    throw = P.plan_throw(x_r, y_r, t_c=t_c, Ts=snap or _D["Ts"], **kw)
+    return Design(maps, float(weight), x_r, y_r, J, throw, snap)

@@ -1,4 +1,4 @@
-"""Build the controller FMU from its C sources, on demand: ThrowController.fmu (FMI 2.0) or
+"""Building the FMUs: the controller FMU from its C sources, on demand, ThrowController.fmu (FMI 2.0) or
 ThrowController3.fmu (FMI 3.0, `fmi_version=3`).
 
 The sources are the package `controller_fmu_src` (installed with the project, so a wheel or a
@@ -107,6 +107,17 @@ def build_fmu(force: bool = False, out: Path | None = None, cc: str | None = Non
         digest = sources_digest()
         path.parent.mkdir(parents=True, exist_ok=True)
         builder().build(path, cc=cc, verbose=verbose, fmi_version=fmi_version)
-        from cosim.master import atomic_write
+        from cosim.files import atomic_write
         atomic_write(_digest_file(path), lambda f: f.write(digest.encode() + b"\n"))
     return path
+
+
+def controller_fmu(fmi_version: int = 2, fmu: str | Path | None = None) -> Path:
+    """The controller FMU to use: `fmu` if given, else the one built from the sources (built now
+    if missing or stale)."""
+    if fmu is not None:
+        path = Path(fmu)
+        if not path.is_file():
+            raise FileNotFoundError(f"controller FMU not found: {path} (build it with `cosim build`)")
+        return path
+    return build_fmu(fmi_version=fmi_version)

@@ -1,0 +1,314 @@
+"""The controller FMU in fmpy: one instance of ThrowController.fmu (FMI 2.0) or
+ThrowController3.fmu (FMI 3.0), its log captured, a throw started by `start_throw` and sampled by
+`sample` through raw ctypes calls (the master's hot loop), and the check of a scenario's settings
+by the FMU itself (`check_settings`)."""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
+    fmi2CallbackFreeMemoryTYPE, calloc, free
+from fmpy.fmi3 import FMU3Slave
+
+from cosim.presets import PRESETS, SERIES
+from cosim.scenario import Scenario, check_controller_table, load_scenario, raise_if
+
+INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
+LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2
+ESTIMATES = ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
+             "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")
+
+
+class Sample(NamedTuple):
+    """What the master reads after one doStep."""
+    tau1: float                  # N m, held over [t_k, t_k+1)
+    tau2: float
+    release: bool                # the release command (a level: true from the release sample on)
+    release_delay: float         # s in [0, Ts): the hand opens this long after the sample
+
+
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+# variable types of the model description, FMI 2 and FMI 3 spellings
+REAL_TYPES, INT_TYPES, BOOL_TYPES = ("Real", "Float64"), ("Integer", "Int32"), ("Boolean",)
+
+
+def _checked(method):
+    """fmpy's wrapped call as a raw-style function returning the status (fallback)."""
+    def call(component, *args):
+        try:
+            method(component, *args)
+            return 0
+        except FMICallException:
+            return 3
+    return call
+
+
+class ControllerError(RuntimeError):
+    """An FMI call of the controller failed; the message carries the FMU's own log lines."""
+
+
+class ThrowRefused(ControllerError):
+    """The controller refused to start the throw (exitInitializationMode: e.g. the plan with the
+    carried estimates exceeds the torque limit). A legitimate outcome of a throw, not a fault."""
+
+
+class ControllerFMU:
+    """One instance of the controller FMU (FMI 2.0 or 3.0 co-simulation) in fmpy, with its log captured.
+
+    The FMI version is read from the FMU's model description: fmus/ThrowController.fmu (2.0,
+    FMU2Slave) and fmus/ThrowController3.fmu (3.0, FMU3Slave) behave the same. The FMU is unpacked
+    once; `start_throw` resets the instance, sets parameters and initialises it, so many throws
+    reuse one instance (estimates are carried by the caller as parameters).
+    """
+
+    def __init__(self, fmu_path: str | Path, instance_name: str = "controller", tmp_dir: str | Path | None = None):
+        fmu_path = Path(fmu_path)
+        if not fmu_path.is_file():
+            raise FileNotFoundError(f"controller FMU not found: {fmu_path} (build it with `cosim build`)")
+        self.path = fmu_path
+        self.model_description = read_model_description(str(fmu_path))
+        self.fmi_version = int(str(self.model_description.fmiVersion).split(".")[0])
+        if self.fmi_version not in (2, 3):
+            raise ValueError(f"{fmu_path}: FMI {self.model_description.fmiVersion} is not supported (2.0 or 3.0)")
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix="throwctl_", dir=tmp_dir))
+        self.messages: list[str] = []
+        args = dict(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
+                    modelIdentifier=self.model_description.coSimulation.modelIdentifier, instanceName=instance_name)
+        if self.fmi_version == 3:
+            self.slave = FMU3Slave(**args)
+            self.slave.instantiate(loggingOn=False, logMessage=self._log3)
+            names = {"set_real": "fmi3SetFloat64", "do_step": "fmi3DoStep", "get_real": "fmi3GetFloat64",
+                     "get_int": "fmi3GetInt32", "get_bool": "fmi3GetBoolean"}
+            c_int, c_bool = ctypes.c_int32, ctypes.c_bool
+            # doStep's four output arguments, allocated once
+            self._step_out = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
+            self._step_ref = [ctypes.byref(x) for x in self._step_out]
+        else:
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self.slave = FMU2Slave(**args)
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+            names = {"set_real": "fmi2SetReal", "do_step": "fmi2DoStep", "get_real": "fmi2GetReal",
+                     "get_int": "fmi2GetInteger", "get_bool": "fmi2GetBoolean"}
+            c_int, c_bool = ctypes.c_int, ctypes.c_int
+        self._v3 = self.fmi_version == 3
+        self._fresh = True
+        self.Ts = float(self.variables["Ts"].start)
+        # the raw ctypes functions for the hot loop (fmpy's wrappers cost a few us per call)
+        raw = getattr(self.slave, "_functions", {})
+        self._raw = {key: raw.get(name) or _checked(getattr(self.slave, name)) for key, name in names.items()}
+        # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
+        self.has_link_input = LINK_INPUT in self.variables
+        self.has_release_delay = "release_delay" in self.variables
+        self._n_in = 5 if self.has_link_input else 4
+        self._vr_in = self._vr_array(INPUTS + ((LINK_INPUT,) if self.has_link_input else ()))
+        self._u = (ctypes.c_double * self._n_in)()
+        self._n_tau = 3 if self.has_release_delay else 2
+        self._vr_tau = self._vr_array(("tau1", "tau2") + (("release_delay",) if self.has_release_delay else ()))
+        self._tau = (ctypes.c_double * self._n_tau)()
+        self._vr_rel = self._vr_array(("release",))
+        self._rel = (c_bool * 1)()
+        outs = [v for v in self.model_description.modelVariables if v.causality == "output"]
+        self.output_real = [v.name for v in outs if v.type in REAL_TYPES]
+        self.output_int = [v.name for v in outs if v.type in INT_TYPES + BOOL_TYPES]
+        names_i = [n for n in self.output_int if self.variables[n].type in INT_TYPES]
+        names_b = [n for n in self.output_int if self.variables[n].type in BOOL_TYPES]
+        self._vr_out_r = self._vr_array(self.output_real)
+        self._out_r = (ctypes.c_double * len(self.output_real))()
+        self._vr_out_i = self._vr_array(names_i)
+        self._out_i = (c_int * len(self._vr_out_i))()
+        self._vr_out_b = self._vr_array(names_b)
+        self._out_b = (c_bool * len(self._vr_out_b))()
+        self._view_r = np.frombuffer(self._out_r, dtype=np.float64)
+        self._view_i = np.frombuffer(self._out_i, dtype=np.int32 if self._v3 else np.intc)
+        self._view_b = np.frombuffer(self._out_b, dtype=np.bool_ if self._v3 else np.intc)
+        self.output_names = self.output_real + names_i + names_b
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+        self.messages.append(f"[{name}] {category.decode() if category else ''}: {text}")
+
+    def _log3(self, env, status, category, message):  # FMI 3 logMessage: no instance name
+        self._log(env, None, status, category, message)
+
+    def _vr_array(self, names):
+        vrs = [self.variables[n].valueReference for n in names]
+        return (ctypes.c_uint * len(vrs))(*vrs)
+
+    def _call(self, what, fn, *args):
+        n0 = len(self.messages)
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            log = "\n  ".join(self.messages[n0:]) or "(the FMU logged nothing)"
+            raise ControllerError(f"controller FMU: {what} failed: {exc}\n  {log}") from None
+
+    def parameter_names(self) -> list[str]:
+        return [v.name for v in self.model_description.modelVariables if v.causality == "parameter"]
+
+    def set_values(self, values: dict):
+        for name, value in values.items():
+            v = self.variables.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise ValueError(f"unknown controller parameter '{name}'; allowed: {', '.join(self.parameter_names())}")
+            vr = [v.valueReference]
+            s = self.slave
+            if v.type in REAL_TYPES:
+                self._call(f"setting {name} = {value}", s.setFloat64 if self._v3 else s.setReal, vr, [float(value)])
+            elif v.type in INT_TYPES:
+                self._call(f"setting {name} = {value}", s.setInt32 if self._v3 else s.setInteger, vr, [int(value)])
+            elif v.type in BOOL_TYPES:
+                self._call(f"setting {name} = {value}", s.setBoolean, vr, [bool(value)])
+            else:
+                raise ValueError(f"controller parameter '{name}' has unsupported type {v.type}")
+
+    def get(self, names):
+        """Values of any variables by name (Real, Integer, Boolean), in the given order."""
+        out = []
+        for name in names:
+            v = self.variables[name]
+            s = self.slave
+            getter = {"Real": getattr(s, "getReal", None), "Integer": getattr(s, "getInteger", None),
+                      "Float64": getattr(s, "getFloat64", None), "Int32": getattr(s, "getInt32", None),
+                      "Boolean": s.getBoolean}[v.type]
+            out.append(getter([v.valueReference])[0])
+        return out
+
+    # --- a throw ---------------------------------------------------------------------------
+    def start_throw(self, parameters: dict, inputs, start_time: float = 0.0):
+        """Reset, set the parameters and the initial inputs, initialise (the FMU plans here)."""
+        if not self._fresh:
+            self._call("reset", self.slave.reset)
+        self._fresh = False
+        self.messages.clear()
+        if self._v3:
+            self._call("enterInitializationMode", self.slave.enterInitializationMode, None, start_time)
+        else:
+            self._call("setupExperiment", self.slave.setupExperiment, None, start_time)
+            self._call("enterInitializationMode", self.slave.enterInitializationMode)
+        self.set_values(parameters)
+        self.set_values(dict(zip(INPUTS, inputs)))
+        self._call("exitInitializationMode (the FMU plans the throw here)", self.slave.exitInitializationMode)
+        self.Ts = self.get(["Ts"])[0]
+
+    def sample(self, t: float, inputs, link_angle: float = 0.0) -> Sample:
+        """One controller sample at t with the measured inputs (the four motor-encoder values;
+        link_angle goes to the input theta2_l if the FMU has it)."""
+        c, f = self.slave.component, self._raw
+        n_in, n_out = self._n_in, self._n_tau
+        self._u[:4] = inputs
+        if n_in == 5:
+            self._u[4] = link_angle
+        if self._v3:
+            status = max(f["set_real"](c, self._vr_in, n_in, self._u, n_in),
+                         f["do_step"](c, t, self.Ts, True, *self._step_ref),
+                         f["get_real"](c, self._vr_tau, n_out, self._tau, n_out),
+                         f["get_bool"](c, self._vr_rel, 1, self._rel, 1))
+        else:
+            status = max(f["set_real"](c, self._vr_in, n_in, self._u),
+                         f["do_step"](c, t, self.Ts, 1),
+                         f["get_real"](c, self._vr_tau, n_out, self._tau),
+                         f["get_bool"](c, self._vr_rel, 1, self._rel))
+        if status > 1:
+            raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
+                                  f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
+        return Sample(self._tau[0], self._tau[1], bool(self._rel[0]), self._tau[2] if n_out == 3 else 0.0)
+
+    def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
+        """All outputs (in `output_names` order) as floats, written into `into` if given."""
+        c, f = self.slave.component, self._raw
+        nr, ni, nb = len(self._vr_out_r), len(self._vr_out_i), len(self._vr_out_b)
+        if self._v3:
+            status = max(f["get_real"](c, self._vr_out_r, nr, self._out_r, nr),
+                         f["get_int"](c, self._vr_out_i, ni, self._out_i, ni),
+                         f["get_bool"](c, self._vr_out_b, nb, self._out_b, nb))
+        else:
+            status = max(f["get_real"](c, self._vr_out_r, nr, self._out_r),
+                         f["get_int"](c, self._vr_out_i, ni, self._out_i),
+                         f["get_bool"](c, self._vr_out_b, nb, self._out_b))
+        if status > 1:
+            raise ControllerError("controller FMU: reading the outputs failed:\n  " + "\n  ".join(self.messages[-5:]))
+        if into is None:
+            into = np.empty(len(self.output_names))
+        nr, ni = len(self._out_r), len(self._out_i)
+        into[:nr] = self._view_r
+        into[nr:nr + ni] = self._view_i
+        into[nr + ni:] = self._view_b
+        return into
+
+    def close(self):
+        if self.slave is None:
+            return
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - terminate may be illegal in the current state
+            pass
+        try:
+            self.slave.freeInstance()
+        finally:
+            self.slave = None
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def check_settings(scenario: Scenario, fmu_path, presets=None) -> None:
+    """Initialise the controller FMU once per controller preset with the scenario's parameters, so
+    that whatever the FMU refuses (non-positive gains, an infeasible plan, a torque limit the plan
+    exceeds) is reported at configuration with the FMU's own message."""
+    from fmpy import read_model_description
+    raise_if(check_controller_table(scenario.controller, read_model_description(str(fmu_path))), scenario.source)
+    presets = presets or {"nominal": {"mode": 0}, "proposed": {"mode": 2}}
+    with ControllerFMU(fmu_path, instance_name="settings-check") as c:
+        for name, preset in presets.items():
+            params = scenario.controller_parameters(preset)
+            try:
+                c.start_throw(params, (*scenario.start_pose, 0.0, 0.0))
+            except (ControllerError, ValueError) as exc:
+                raise ValueError(f"{scenario.source}: the controller refuses these settings ({name}): {exc}") from None
+
+
+def checked_scenario(config, fmu_path: Path, *, seed: int | None = None, throws: int | None = None,
+                out: str | Path | None = None, check: bool = True) -> Scenario:
+    """The validated scenario of `config`, with the experiment overrides applied; every setting
+    the FMU refuses is reported here, before any throw (ValueError / SettingsError)."""
+    experiment_overrides = {k: v for k, v in (("seed", seed), ("n_throws", throws),
+                                              ("out", None if out is None else str(out))) if v is not None}
+    overrides = {"experiment": experiment_overrides} if experiment_overrides else None
+    md = read_model_description(str(fmu_path))
+    if isinstance(config, Scenario):
+        scenario = load_scenario(overrides=_merge_tables(config.tables(), overrides), model_description=md)
+        scenario.source = config.source
+    elif isinstance(config, dict):
+        scenario = load_scenario(overrides=_merge_tables(config, overrides), model_description=md)
+        scenario.source = "settings given as a dict"
+    else:
+        scenario = load_scenario(config, model_description=md, overrides=overrides)
+    if check:
+        check_settings(scenario, fmu_path, {name: PRESETS[name] for name in SERIES})
+    return scenario
+
+
+def _merge_tables(base: dict, extra: dict | None) -> dict:
+    out = {k: dict(v) for k, v in base.items()}
+    for table, values in (extra or {}).items():
+        out.setdefault(table, {}).update(values)
+    return out

@@ -1,0 +1,232 @@
+"""One throw as a task that any worker can run: a `Series` (n throws of one controller at one
+point, estimates carried between them), the `ThrowTask` of its throw i (picklable: the settings,
+the carried estimates, a reference to the FMU), the plant of a throw (the scenario's with the
+seeded disturbance of that throw), and the row a finished throw leaves (`throw_row`,
+`refused_row`). A worker process builds its FMU wrapper and plant once and reuses them.
+
+Throw i of a series depends on throw i - 1 only through the carried estimates, so results do not
+depend on the number of workers, their order or the engine (cosim.executor).
+"""
+from __future__ import annotations
+
+import atexit
+import hashlib
+import json
+import math
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cosim.controller_fmu import ESTIMATES, ControllerFMU, ThrowRefused
+from cosim import master
+from cosim.scenario import load_scenario
+from cosim.trace import ThrowResult
+
+
+@dataclass(frozen=True)
+class Series:
+    """`n_throws` throws of one controller at one point, estimates carried between them."""
+    point: int
+    controller: str
+    preset: dict
+    seed: int                      # the point's seed: throw i sees the realisation of rng([seed, i])
+    n_throws: int
+    values: dict = field(default_factory=dict)   # the point's varied keys (dotted) -> value
+    record: bool = False           # keep the trace of each throw
+
+    def key(self, throw: int) -> str:
+        return f"p{self.point:05d}-{self.controller}-t{throw:04d}"
+
+
+@dataclass(frozen=True)
+class FmuRef:
+    """The controller FMU for the workers: a path on this machine, and for remote workers its
+    bytes (materialised once per worker process)."""
+    path: str
+    sha256: str
+    data: bytes | None = None
+
+    @classmethod
+    def of(cls, path: Path, ship: bool = False) -> "FmuRef":
+        raw = Path(path).read_bytes()
+        return cls(str(path), hashlib.sha256(raw).hexdigest(), raw if ship else None)
+
+
+@dataclass(frozen=True)
+class ThrowTask:
+    settings: dict                 # the point's complete scenario tables
+    series: Series
+    throw: int                     # 0-based index in the series
+    carried: dict                  # initial estimates carried from the previous throw (FMU names)
+    fmu: FmuRef
+    t_max: float
+
+
+@dataclass
+class TaskResult:
+    key: str
+    row: dict
+    trace: tuple | None = None     # (columns, units, data) when the series records traces
+
+
+_WORKER: dict = {"fmus": {}, "plants": {}, "scenarios": {}, "tmp": None}
+
+
+def _worker_tmp() -> Path:
+    if _WORKER["tmp"] is None:
+        root = os.environ.get("THROWING_ROBOT_TMP")
+        _WORKER["tmp"] = Path(tempfile.mkdtemp(prefix="throw-worker-", dir=root if root and os.path.isdir(root) else None))
+        atexit.register(_worker_cleanup)
+    return _WORKER["tmp"]
+
+
+def _worker_cleanup() -> None:
+    for ctl in _WORKER["fmus"].values():
+        try:
+            ctl.close()
+        except Exception:  # noqa: BLE001 - best effort at exit
+            pass
+    _WORKER["fmus"].clear()
+    _WORKER["plants"].clear()
+    if _WORKER["tmp"] is not None:
+        shutil.rmtree(_WORKER["tmp"], ignore_errors=True)
+        _WORKER["tmp"] = None
+
+
+def worker_init() -> None:
+    """Process-pool worker start: Ctrl-C goes to the client only (which stops the workers);
+    SIGTERM exits cleanly, so the worker's temporary folder is removed."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda *_: (_worker_cleanup(), os._exit(143)))
+
+
+def _controller(ref: FmuRef) -> ControllerFMU:
+    """This worker thread's instance of the FMU (threads of one Dask worker must not share one)."""
+    key = (ref.sha256, threading.get_ident())
+    ctl = _WORKER["fmus"].get(key)
+    if ctl is None:
+        path = Path(ref.path)
+        if ref.data is not None and not (path.is_file() and _sha(path) == ref.sha256):
+            path = _worker_tmp() / f"{ref.sha256[:16]}.fmu"
+            path.write_bytes(ref.data)
+        ctl = ControllerFMU(path, instance_name="campaign", tmp_dir=_worker_tmp())
+        _WORKER["fmus"][key] = ctl
+    return ctl
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _scenario(settings: dict):
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()
+    sc = _WORKER["scenarios"].get(key)
+    if sc is None:
+        if len(_WORKER["scenarios"]) > 256:
+            _WORKER["scenarios"].clear()
+        sc = _WORKER["scenarios"][key] = load_scenario(overrides=settings)
+    return sc
+
+
+def plant_config(scenario, seed: int | None, throw: int | None):
+    """The plant configuration of one throw: the scenario's with the seeded disturbance of throw
+    `throw` of a point with seed `seed` (None: undisturbed). Throw i of every controller at a point
+    sees the same realisation, so the comparison between controllers is paired."""
+    if throw is None or seed is None:
+        return scenario.plant
+    rng = np.random.default_rng([seed, throw])
+    return scenario.disturbance.sample(rng).apply(scenario.plant)
+
+
+def make_plant(scenario, seed: int | None, throw: int | None):
+    """A new plant for one throw (plant_config)."""
+    from plant import ArmPlant
+    return ArmPlant(plant_config(scenario, seed, throw))
+
+
+def _plant(config):
+    """This worker thread's plant, reconfigured for the throw (built once, then reused)."""
+    from plant import ArmPlant
+    key = threading.get_ident()
+    p = _WORKER["plants"].get(key)
+    if p is None:
+        p = _WORKER["plants"][key] = ArmPlant(config)
+    else:
+        p.configure(config)
+    return p
+
+
+def throw_row(series: Series, throw: int, result: ThrowResult) -> dict:
+    """The numbers a campaign keeps of one throw (one Parquet row)."""
+    flight = result.flight
+    row = {"point": series.point, "controller": series.controller, "throw": throw, "seed": series.seed}
+    row.update(series.values)
+    row.update({
+        "planned_release_s": result.planned_release_time,
+        "release_s": result.release_time,
+        "release_instant_s": flight.get("release_time") if flight.get("release_time") is not None else math.nan,
+        "predicted_error_m": result.predicted_error,
+        "target_error_m": result.target_error,
+        "flight_status": flight["status"],
+        "hit": flight["status"] == "hit",
+        "saturated_samples": result.saturated_samples,
+    })
+    row.update({f"final_{k}": float(v) for k, v in result.final_estimates.items()})
+    return row
+
+
+def carried_estimates(series: Series, row: dict) -> dict:
+    """The initial estimates of the next throw: the final ones of this throw, for the adaptive
+    controllers; nothing for the nominal compensator (its model never changes). A refused throw
+    passes on what it was given (nothing: the nominal model)."""
+    if series.preset.get("mode", 2) == 0 or row.get(f"final_{ESTIMATES[0]}") is None:
+        return {}
+    return {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
+
+
+def refused_row(task: ThrowTask, message: str) -> dict:
+    """The row of a throw the controller or the plant refused (on_error = "record")."""
+    s = task.series
+    row = {"point": s.point, "controller": s.controller, "throw": task.throw, "seed": s.seed, **s.values,
+           "planned_release_s": math.nan, "release_s": math.nan, "release_instant_s": math.nan,
+           "predicted_error_m": math.nan, "target_error_m": math.nan, "flight_status": "refused",
+           "hit": False, "saturated_samples": 0}
+    row.update({f"final_{k}": task.carried.get(f"{k}_0") for k in ESTIMATES})
+    row["error"] = message
+    return row
+
+
+@dataclass
+class TaskError:
+    """A throw that failed in a worker: its key and the error (as text, so any error pickles);
+    `refused`: the controller refused to start it (a recorded outcome, not a fault)."""
+    key: str
+    message: str
+    refused: bool = False
+
+
+def run_task_safe(task: ThrowTask):
+    """run_task, with an error returned as a TaskError instead of raised."""
+    try:
+        return run_task(task)
+    except ThrowRefused as exc:
+        return TaskError(task.series.key(task.throw), str(exc), refused=True)
+    except Exception as exc:  # noqa: BLE001 - reported by the client with the throw it belongs to
+        return TaskError(task.series.key(task.throw), f"{type(exc).__name__}: {exc}")
+
+
+def run_task(task: ThrowTask) -> TaskResult:
+    """One throw (runs in a worker, or in this process)."""
+    scenario = _scenario(task.settings)
+    params = scenario.controller_parameters({**task.series.preset, **task.carried})
+    plant = _plant(plant_config(scenario, task.series.seed, task.throw))
+    result = master.run_throw(_controller(task.fmu), plant, params, t_max=task.t_max, record=task.series.record)
+    row = throw_row(task.series, task.throw, result)
+    trace = (result.columns, result.units, result.data) if task.series.record else None
+    return TaskResult(task.series.key(task.throw), row, trace)
