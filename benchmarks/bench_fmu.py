@@ -232,7 +232,7 @@ def main() -> int:
     high, raw = bench_fmpy(fmu, t_c)
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
     print(f"  FMU2Slave methods:        {high:8.2f} us")
-    print(f"  raw ctypes functions:     {raw:8.2f} us   (as cosim.master.ControllerFMU.sample)")
+    print(f"  raw ctypes functions:     {raw:8.2f} us   (as cosim.controller_fmu.ControllerFMU.sample)")
     init, long_step = bench_init_and_long_step(fmu)
     print("fmpy, exitInitializationMode (plan, torque check, preview; median of 7):")
     for mode, label in ((0, "t_t, t_c as given"), (1, "t_c moved onto 51 Ts"), (2, "t_t moved onto 54 Ts")):

@@ -90,7 +90,7 @@ class _Pool:
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if ctx.get_start_method() == "forkserver":
-            ctx.set_forkserver_preload(["cosim.runner", "cosim.master", "plant"])
+            ctx.set_forkserver_preload(["cosim.tasks", "cosim.master", "plant"])
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init)
 
     def submit(self, fn, task):

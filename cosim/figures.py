@@ -214,7 +214,7 @@ MAX_PLOTTED_THROWS = 50_000  # throws drawn in errors.png of a campaign
 
 def flights_figure(flights: list, geoms, path: Path, note: str = "") -> Path:
     """The flight paths of throws (label, controller, cosim.animate.Flight) with the plane, the
-    mark and each hit point; `geoms`: the cosim.animate.Geometry of the throws (one, or one per
+    mark and each hit point; `geoms`: the cosim.trace_flight.Geometry of the throws (one, or one per
     point of a campaign: each distinct mark is drawn)."""
     geoms = list(geoms) if isinstance(geoms, (list, tuple)) else [geoms]
     plt = _pyplot()

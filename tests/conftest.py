@@ -34,7 +34,7 @@ class RecordedThrow:
     names: list             # the FMU's output names, in ControllerFMU.output_names order
     types: dict             # output name -> model-description type
     outputs: np.ndarray     # (samples, len(names)): the outputs fmpy read after each doStep
-    result: object          # the whole cosim.master.ThrowResult
+    result: object          # the whole cosim.trace.ThrowResult
 
 
 @pytest.fixture(scope="session")

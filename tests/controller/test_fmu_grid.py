@@ -1,7 +1,7 @@
 """The FMU puts the planned release on the sample grid itself (release_on_grid, t_r_target), so
 no master has to plan a throw a second time: the paper scenario's defaults, the paper's own 54
 samples (release_on_grid = 2, t_r_target = 0.324 s), move t_t to about 0.822 s, and
-release_on_grid = 1, t_r_target = 0 moves t_c onto the nearest sample (51, as cosim.planner
+release_on_grid = 1, t_r_target = 0 moves t_c onto the nearest sample (51, as cosim.trajectory
 does), both without a warning; mode 2 moves t_t to the root nearest the given one; an unreachable release time is
 refused naming t_r_target, with the range the plans reach."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The controller FMU's planner (C, controller_fmu_src/planner.c) equals cosim.planner.
+"""The controller FMU's planner (C, controller_fmu_src/planner.c) equals cosim.trajectory.
 
 Both implement docs/design.md section 2; the FMU computes its plan at exitInitializationMode and
 exposes it as calculated parameters.  For 300 random feasible settings (release point, mark,
@@ -16,7 +16,7 @@ from cosim import trajectory as P
 
 N_SETTINGS = 300
 TOL = 1e-9
-# cosim.planner's default nominal model (P.NOMINAL_PHI) as the FMU's initial estimates, so both
+# cosim.trajectory's default nominal model (P.NOMINAL_PHI) as the FMU's initial estimates, so both
 # check the torque of the same model
 NOMINAL_FMU = dict(zip(("phi1_M12_0", "phi1_M11_0", "phi1_Mg1_0", "phi1_D1_0", "phi1_F1_0",
                         "phi2_M22_0", "phi2_Mg2_0", "phi2_D2_0", "phi2_F2_0"), P.NOMINAL_PHI),
@@ -85,7 +85,7 @@ def random_settings(n, seed=11):
 
 def test_fmu_plan_equals_python_plan_for_300_random_feasible_settings(fmu):
     """t_r, t_f, theta_r, omega_r, t_S1, t_S2, t_start and n_solutions of the FMU equal
-    cosim.planner.plan_throw's to 1e-9 for 300 random feasible settings (tau_max set to 1e6 N m
+    cosim.trajectory.plan_throw's to 1e-9 for 300 random feasible settings (tau_max set to 1e6 N m
     so that the FMU's torque check at initialisation never rejects a plan)."""
     worst = 0.0
     for s in random_settings(N_SETTINGS):
@@ -109,7 +109,7 @@ def test_fmu_plan_equals_python_plan_for_300_random_feasible_settings(fmu):
 
 def test_fmu_planned_torque_equals_python_on_the_same_grid(fmu):
     """Paper point, t_t = 0.8 s, t_c = 0.05 s: the FMU's tau_plan_max (samples and midpoints,
-    nominal model = cosim.planner.NOMINAL_PHI as initial estimates) equals Plan.tau_max to 1e-9 N m."""
+    nominal model = cosim.trajectory.NOMINAL_PHI as initial estimates) equals Plan.tau_max to 1e-9 N m."""
     p = P.plan_throw(0.265, 0.54, t_t=0.8, t_c=0.05)
     f = fmu_plan(fmu, dict(x_r=0.265, y_r=0.54, t_t=0.8, t_c=0.05, tau_max1=1e6, tau_max2=1e6, **NOMINAL_FMU))
     assert f["tau_plan_max1"] == pytest.approx(p.tau_max[0], abs=1e-9)
@@ -134,7 +134,7 @@ def test_fmu_torque_check_resolves_a_stage_shorter_than_a_sample(fmu):
 
 def test_fmu_release_on_grid_moves_t_c_as_the_python_planner_for_300_random_feasible_settings(fmu):
     """release_on_grid = 1, t_r_target = 0: the FMU's t_c_plan equals
-    cosim.planner.t_c_for_sample_grid's t_c to 1e-12 s (both scan t_t i / 800 and refine the
+    cosim.trajectory.t_c_for_sample_grid's t_c to 1e-12 s (both scan t_t i / 800 and refine the
     sign change nearest the given t_c), its t_r_plan is a whole number of samples to 1e-12 s and
     t_t is untouched; where Python finds no t_c, the FMU refuses naming t_c."""
     worst, refused = 0.0, 0

@@ -150,7 +150,7 @@ def test_rigid_model_torque_is_vectorised_over_leading_axes():
 
 
 def test_the_planner_uses_the_plants_rigid_model():
-    """cosim.planner.rigid_torque is plant.rigid_model_torque with the FMU's parameter order."""
+    """cosim.trajectory.rigid_torque is plant.rigid_model_torque with the FMU's parameter order."""
     from cosim import trajectory
     rng = np.random.default_rng(5)
     q, qd, qdd = (rng.uniform(-3, 3, (50, 2)) for _ in range(3))

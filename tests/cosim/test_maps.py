@@ -1,4 +1,4 @@
-"""Design maps (cosim.design, paper Sec. 3 Figs. 4-7) and the `cosim plan` subcommand."""
+"""Design maps (cosim.maps, paper Sec. 3 Figs. 4-7) and the `cosim plan` subcommand."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""The trajectory planner (cosim.planner) against docs/design.md section 2 and the paper's Eq. 15-18."""
+"""The trajectory planner (cosim.trajectory) against docs/design.md section 2 and the paper's Eq. 15-18."""
 from __future__ import annotations
 
 import math
