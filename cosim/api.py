@@ -55,18 +55,20 @@ def simulate_throw(config=None, controller: str = "proposed", *, throw_index: in
         return master.run_throw(ctl, plant, params, t_max=t_max or scenario.experiment.t_max, record=record)
 
 
-def run_experiment(config=None, *, out: str | Path | None = None, seed: int | None = None,
+def run_experiment(config=None, *, out: str | Path | None = None, seed: int | None = None, seeds=None,
                    throws: int | None = None, fmi_version: int = 2, fmu: str | Path | None = None,
                    resume: bool = False, force: bool = False, progress: bool = True, workers: int = 1,
                    scheduler: str | None = None) -> experiment.ExperimentResult:
     """The paper experiment (nominal, the paper's proposed controller and ours, `throws` each) into
-    the folder `out` (default: [experiment] out): Table 1, Fig. 9, traces, rows, settings. With
+    the folder `out` (default: [experiment] out): Table 1, Fig. 9, traces, rows, settings.
+    `seeds` (a list, or a text as "1-8" or "1,3,5") runs it once per seed into the same folder,
+    each seed's Table 1 and the tables over the seeds beside the first seed's. With
     `resume`, completes an interrupted run in `out` (its settings are read from there when `config`
     is None); `force` starts over in a non-empty folder."""
     path = controller_fmu(fmi_version, fmu)
     if resume and config is None and out is not None and (Path(out) / "settings.toml").is_file():
         config = Path(out) / "settings.toml"
-    scenario = checked_scenario(config, path, seed=seed, throws=throws, out=out)
+    scenario = checked_scenario(config, path, seed=seed, seeds=seeds, throws=throws, out=out)
     return experiment.run(scenario, path, out=out, resume=resume, force=force, progress=progress,
                           workers=workers, scheduler=scheduler)
 

@@ -175,6 +175,9 @@ def _writable_file(path: Path, option: str, example: str = "throw.csv") -> None:
 
 def add_experiment(p):
     _common(p)
+    p.add_argument("--seeds", metavar="LIST", default=None,
+                   help="run the experiment once per seed into one folder, e.g. 1-8 or 1,3,5 (instead of --seed): "
+                        "each seed's Table 1 and the tables over the seeds")
     p.add_argument("--out", help="output folder (overrides [experiment] out)")
     p.add_argument("--throws", type=int, help="throws per controller (default 10, the paper's)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
@@ -187,10 +190,18 @@ def cmd_experiment(args) -> int:
     import time
     from cosim import api
     t0 = time.perf_counter()
-    res = api.run_experiment(args.config, out=args.out, seed=args.seed, throws=args.throws, fmi_version=args.fmi,
+    if args.seed is not None and args.seeds is not None:
+        raise ValueError("--seed and --seeds exclude each other: give one seed, or several")
+    from cosim.scenario import parse_seeds
+    seeds = None if args.seeds is None else parse_seeds(args.seeds, "--seeds")
+    res = api.run_experiment(args.config, out=args.out, seed=args.seed, seeds=seeds, throws=args.throws,
+                             fmi_version=args.fmi,
                              resume=args.resume, force=args.force, progress=not args.no_progress,
                              workers=args.workers)
     print(res.table1_markdown())
+    if len(res.seeds) > 1:
+        print(f"Table 1 above: seed {res.seeds[0]}. Over the {len(res.seeds)} seeds:\n")
+        print(res.over_seeds_markdown())
     print(f"{len(res.rows)} throws in {time.perf_counter() - t0:.1f} s; report.html, Table 1, Fig. 9, traces and "
           f"settings in {res.folder}/")
     return 0

@@ -18,7 +18,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi3 import FMU3Slave
 
 from cosim.presets import PRESETS, SERIES
-from cosim.scenario import Scenario, check_controller_table, load_scenario, raise_if
+from cosim.scenario import Scenario, check_controller_table, load_scenario, parse_seeds, raise_if
 
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2
@@ -287,11 +287,17 @@ def check_settings(scenario: Scenario, fmu_path, presets=None) -> None:
 
 
 def checked_scenario(config, fmu_path: Path, *, seed: int | None = None, throws: int | None = None,
-                out: str | Path | None = None, check: bool = True) -> Scenario:
-    """The validated scenario of `config`, with the experiment overrides applied; every setting
-    the FMU refuses is reported here, before any throw (ValueError / SettingsError)."""
-    experiment_overrides = {k: v for k, v in (("seed", seed), ("n_throws", throws),
-                                              ("out", None if out is None else str(out))) if v is not None}
+                     out: str | Path | None = None, seeds=None, check: bool = True) -> Scenario:
+    """The validated scenario of `config`, with the experiment overrides applied (`seeds`: a list or
+    a text as "1-8", cosim.scenario.parse_seeds; `seed` alone sets one seed); every setting the FMU
+    refuses is reported here, before any throw (ValueError / SettingsError)."""
+    if seed is not None and seeds is not None:
+        raise ValueError("seed and seeds exclude each other: give one seed, or several")
+    seed_list = None if seeds is None else parse_seeds(seeds, "seeds")
+    experiment_overrides = {k: v for k, v in (("seed", seed if seed_list is None else seed_list[0]),
+                                              ("seeds", None if seed is None else []), ("seeds", seed_list),
+                                              ("n_throws", throws), ("out", None if out is None else str(out)))
+                            if v is not None}
     overrides = {"experiment": experiment_overrides} if experiment_overrides else None
     md = read_model_description(str(fmu_path))
     if isinstance(config, Scenario):

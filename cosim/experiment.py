@@ -16,20 +16,27 @@ from cosim.figures import fig9
 from cosim.files import write_text
 from cosim.presets import PRESETS
 from cosim.report import experiment_report
-from cosim.store import RunFolder, trace_path, write_parquet
-from cosim.tables import SERIES, fig9_key, sorted_rows, summary, table1_csv, table1_markdown
+from cosim.store import RunFolder, seed_folder, trace_path, write_parquet
+from cosim.tables import (SERIES, fig9_key, over_seeds_csv, over_seeds_markdown, per_seed_csv, sorted_rows, summary,
+                          table1_csv, table1_markdown)
 from cosim.tasks import Series
 from cosim.trace import ThrowResult, read_trace
 
 OUTPUTS = ("traces", "table1.md", "table1.csv", "summary.json", "fig9.png", "results.parquet", "errors.png",
-           "flights.png", "report.html")
+           "flights.png", "report.html", "seeds", "seeds.csv", "over_seeds.csv", "over_seeds.md")
 
 
 def experiment_series(scenario, names=SERIES) -> list[Series]:
-    """One series per controller at the single point of the experiment (its seed is the
-    experiment's seed, so throw i of every controller sees the same disturbance)."""
-    return [Series(point=0, controller=name, preset=dict(PRESETS[name]), seed=scenario.experiment.seed,
-                          n_throws=scenario.experiment.n_throws, record=True) for name in names]
+    """One series per controller and seed (a point per seed): throw i of every controller of a seed
+    sees the same disturbance, and a seed's series are those of a run with that seed alone."""
+    return [Series(point=i, controller=name, preset=dict(PRESETS[name]), seed=seed,
+                   n_throws=scenario.experiment.n_throws, record=True)
+            for i, seed in enumerate(scenario.experiment.seed_list) for name in names]
+
+
+def trace_of(folder: Path, scenario, controller: str, throw: int, seed: int) -> Path:
+    """The trace of a throw: traces/X.csv with one seed, traces/seed_<seed>/X.csv with several."""
+    return trace_path(folder, controller, throw, None if len(scenario.experiment.seed_list) == 1 else seed)
 
 
 @dataclass
@@ -41,11 +48,22 @@ class ExperimentResult:
     complete: bool
     summary: dict
 
-    def series(self, name: str) -> list:
-        return [r for r in self.rows if r["controller"] == name]
+    def series(self, name: str, seed: int | None = None) -> list:
+        """The rows of one controller (of one seed, if given)."""
+        return [r for r in self.rows if r["controller"] == name and (seed is None or r["seed"] == seed)]
 
-    def table1_markdown(self) -> str:
-        return table1_markdown(self.rows, self.n_throws)
+    @property
+    def seeds(self) -> list[int]:
+        return list(self.summary.get("seeds", []))
+
+    def table1_markdown(self, seed: int | None = None) -> str:
+        """Table 1 of a seed (default: the first)."""
+        seed = self.seeds[0] if seed is None and self.seeds else seed
+        return table1_markdown([r for r in self.rows if seed is None or r["seed"] == seed], self.n_throws)
+
+    def over_seeds_markdown(self) -> str:
+        """The table over the seeds (tables.over_seeds_markdown)."""
+        return over_seeds_markdown(self.summary)
 
     @property
     def n_throws(self) -> int:
@@ -53,24 +71,40 @@ class ExperimentResult:
 
 
 def write_reports(folder: Path, rows, scenario, names=SERIES) -> dict:
-    """Table 1 (markdown, CSV), summary.json, results.parquet, Fig. 9 and, last, report.html (with
-    errors.png and flights.png; cosim.report) from the rows written so far."""
+    """Table 1 (markdown, CSV) of the first seed, summary.json, results.parquet, Fig. 9 and, last,
+    report.html (with errors.png and flights.png; cosim.report) from the rows written so far; with
+    several seeds also each seed's Table 1 in seeds/<seed>/ and the tables over the seeds
+    (over_seeds.md, over_seeds.csv, seeds.csv)."""
     folder = Path(folder)
     rows = sorted_rows(rows)
     n = scenario.experiment.n_throws
-    write_text(folder / "table1.csv", table1_csv(rows, n))
-    write_text(folder / "table1.md", "# Table 1: target error per throw (e = y_e - y_hit)\n\n" + table1_markdown(rows, n))
-    summ = summary(rows, scenario.source, n)
+    seeds = scenario.experiment.seed_list
+    first = [r for r in rows if r["seed"] == seeds[0]]
+    _write_table1(folder, first, n)
+    summ = summary(rows, scenario.source, n, names)
     write_text(folder / "summary.json", json.dumps(summ, indent=2) + "\n")
+    if len(seeds) > 1:
+        for seed in seeds:
+            _write_table1(seed_folder(folder, seed), [r for r in rows if r["seed"] == seed], n)
+        write_text(folder / "seeds.csv", per_seed_csv(summ, names))
+        write_text(folder / "over_seeds.csv", over_seeds_csv(summ, names))
+        write_text(folder / "over_seeds.md", f"# The experiment over seeds {', '.join(map(str, seeds))}\n\n"
+                   + over_seeds_markdown(summ, names))
     if rows:
         write_parquet(rows, folder / "results.parquet")
-    shown = fig9_key(rows)
-    if shown is not None and trace_path(folder, "proposed", shown["throw"]).is_file():
-        trace = read_trace(trace_path(folder, "proposed", shown["throw"]))
+    shown = fig9_key(first)
+    if shown is not None and trace_of(folder, scenario, "proposed", shown["throw"], seeds[0]).is_file():
+        trace = read_trace(trace_of(folder, scenario, "proposed", shown["throw"], seeds[0]))
         params = scenario.controller_parameters(PRESETS["proposed"])
         fig9(trace, shown, params, folder / "fig9.png")
-    experiment_report(folder, rows, scenario, names)
+    experiment_report(folder, rows, scenario, names, summ)
     return summ
+
+
+def _write_table1(folder: Path, rows, n: int) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text(folder / "table1.csv", table1_csv(rows, n))
+    write_text(folder / "table1.md", "# Table 1: target error per throw (e = y_e - y_hit)\n\n" + table1_markdown(rows, n))
 
 
 def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = False, force: bool = False,
@@ -84,8 +118,8 @@ def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = Fal
 
     def keep_trace(s, res):
         columns, units, data = res.trace
-        path = trace_path(out, s.controller, res.row["throw"])
-        path.parent.mkdir(exist_ok=True)
+        path = trace_of(out, scenario, s.controller, res.row["throw"], s.seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
         ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(path)
 
     folder = RunFolder(out, resume=resume, force=force, outputs=OUTPUTS)

@@ -26,7 +26,7 @@ from pathlib import Path
 from cosim.figures import campaign_errors_figure, experiment_errors_figure, flights_figure, MAX_FLIGHTS
 from cosim.files import write_text
 from cosim.store import campaign_trace_path, trace_path
-from cosim.tables import LABELS, SERIES, mean_std
+from cosim.tables import LABELS, SERIES, series_stats
 from cosim.trace import units_path
 from cosim.trace_flight import CAMPAIGN_TRACE, Geometry, flight_of, load_trace
 
@@ -211,39 +211,41 @@ def _flights(traces: list[tuple[str, str, Path]], scenario_of):
     return out, geoms
 
 
-def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
+def experiment_report(folder: Path, rows: list, scenario, names=None, summ: dict | None = None) -> Path:
     """errors.png, flights.png and report.html of an experiment's run folder, from its rows (the
-    finished throws) and the files write_reports has written before (tables, Fig. 9, traces)."""
+    finished throws) and the files write_reports has written before (tables, Fig. 9, traces; with
+    several seeds the tables over the seeds). The throw-by-throw sections show the first seed."""
     folder = Path(folder)
     names = tuple(names or SERIES)
     n = scenario.experiment.n_throws
+    seeds = scenario.experiment.seed_list
+    several = len(seeds) > 1
+    first = [r for r in rows if r["seed"] == seeds[0]]
     geom = Geometry.of(scenario)
-    errors_png = experiment_errors_figure(rows, n, folder / "errors.png")
-    traces = [(f"{c}_{r['throw'] + 1:02d}", c, trace_path(folder, c, r["throw"])) for c in names
-              for r in sorted((r for r in rows if r["controller"] == c), key=lambda r: r["throw"])]
+    errors_png = experiment_errors_figure(first, n, folder / "errors.png")
+    traces = [(f"{c}_{r['throw'] + 1:02d}", c, trace_path(folder, c, r["throw"], seeds[0] if several else None))
+              for c in names for r in sorted((r for r in first if r["controller"] == c), key=lambda r: r["throw"])]
     traces = [t for t in traces if t[2].is_file()]
     flights, _ = _flights(traces, lambda _path: scenario)
     flights_png = flights_figure(flights, [geom], folder / "flights.png")
 
-    done, total = len(rows), n * len(names)
+    done, total = len(rows), n * len(names) * len(seeds)
     stats = []
     for c in names:
-        e = [r["target_error_m"] for r in rows if r["controller"] == c]
-        m, s = mean_std(e)
-        a = mean_std([abs(v) for v in e])[0]
-        refused = sum(1 for r in rows if r["controller"] == c and r["flight_status"] == "refused")
-        stats.append([LABELS.get(c, c), str(sum(1 for r in rows if r["controller"] == c)), str(refused),
-                      "n/a" if not math.isfinite(m) else f"{m:+.4f}", "n/a" if not math.isfinite(s) else f"{s:.4f}",
-                      "n/a" if not math.isfinite(a) else f"{a:.4f}"])
-    overview = (f"<p>{_status(done, total, 'experiment')}; {n} throws per controller, seed "
-                f"{scenario.experiment.seed}, the mark at ({geom.x_e:g}, {geom.y_e:g}) m. "
-                "Target error e = y_e - y_hit (positive: the object hits below the mark).</p>"
-                + table(["controller", "throws", "refused", "mean e (m)", "std e (m)", "mean |e| (m)"], stats,
-                        id="overview", text_columns=1)
-                + "<h3>Files of this run</h3>"
-                + links(folder, [folder / f for f in ("table1.md", "table1.csv", "summary.json", "results.parquet",
-                                                       "settings.toml", "run.json", "fig9.png", "errors.png",
-                                                       "flights.png")]))
+        st = series_stats([r for r in rows if r["controller"] == c])
+        f = lambda v, sign=True: "n/a" if not math.isfinite(v) else (f"{v:+.4f}" if sign else f"{v:.4f}")  # noqa: E731
+        stats.append([LABELS.get(c, c), str(st["throws"]), str(st["completed"]), str(st["refused"]),
+                      str(st["saturated"]), f(st["mean_m"]), f(st["std_m"], False), f(st["mean_abs_m"], False)])
+    seed_text = f"seed {seeds[0]}" if not several else f"{len(seeds)} seeds ({_seed_list(seeds)}), each its own realisation"
+    files = ["table1.md", "table1.csv", "summary.json", "results.parquet", "settings.toml", "run.json", "fig9.png",
+             "errors.png", "flights.png"] + (["over_seeds.md", "over_seeds.csv", "seeds.csv"] if several else [])
+    overview = (f"<p>{_status(done, total, 'experiment')}; {n} throws per controller, {esc(seed_text)}, the mark at "
+                f"({geom.x_e:g}, {geom.y_e:g}) m. Target error e = y_e - y_hit (positive: the object hits below the "
+                "mark); completed: the throws that ran (not refused); saturated: completed throws with a saturated "
+                "sample.</p>"
+                + table(["controller", "throws", "completed", "refused", "saturated", "mean e (m)", "std e (m)",
+                         "mean |e| (m)"], stats, id="overview", text_columns=1)
+                + "<h3>Files of this run</h3>" + links(folder, [folder / f for f in files]))
     sections = [("overview", "Overview", overview)]
     t1 = ""
     if (folder / "table1.md").is_file():
@@ -256,7 +258,17 @@ def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
     if (folder / "table1.csv").is_file():
         t1 += ('<details><summary>The same numbers as in <a href="table1.csv">table1.csv</a>, unrounded</summary>'
                + csv_table(folder / "table1.csv", id="table1-csv") + "</details>")
-    sections.append(("table1", "Table 1", t1 or "<p>(not written yet)</p>"))
+    sections.append(("table1", "Table 1" + (f" (seed {seeds[0]})" if several else ""), t1 or "<p>(not written yet)</p>"))
+    if several and (folder / "over_seeds.md").is_file():
+        head, body = markdown_table((folder / "over_seeds.md").read_text())
+        per_seed = "".join(f'<li><a href="seeds/{seed}/table1.md">seed {seed}</a></li>' for seed in seeds
+                           if (folder / "seeds" / str(seed) / "table1.md").is_file())
+        sections.insert(1, ("over-seeds", "Over the seeds",
+                            "<p>Per controller: the throws summed over the seeds, and the mean over the seeds ± the "
+                            "spread across them (sample std) of each seed's figures; as in <a href=\"over_seeds.csv\">"
+                            "over_seeds.csv</a>, per seed in <a href=\"seeds.csv\">seeds.csv</a>.</p>"
+                            + table(head, body, id="over-seeds", text_columns=1)
+                            + f"<p>Table 1 of each seed:</p><ul>{per_seed}</ul>"))
     if (folder / "fig9.png").is_file():
         sections.append(("fig9", "Fig. 9", figure(folder / "fig9.png", "Fig. 9: (a) reference and measured angles, "
                                                   "(b) the estimates, (c) the modified release time, of the proposed "
@@ -273,6 +285,15 @@ def experiment_report(folder: Path, rows: list, scenario, names=None) -> Path:
                                                                  f"settings.toml"), sections)
     write_text(folder / REPORT, html_text)
     return folder / REPORT
+
+
+def _seed_list(seeds: list[int]) -> str:
+    runs, start = [], seeds[0]
+    for a, b in zip(seeds, seeds[1:] + [None]):
+        if b != a + 1:
+            runs.append(str(start) if start == a else f"{start}-{a}")
+            start = b
+    return ", ".join(runs)
 
 
 def _traces_body(folder: Path, traces) -> str:

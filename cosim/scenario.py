@@ -89,6 +89,9 @@ def raise_if(errors: list[str], where: str) -> None:
 
 
 # --- the tables -----------------------------------------------------------------------------------
+MAX_SEEDS = 256     # seeds of one experiment (each runs every controller's series)
+
+
 @dataclass
 class ExperimentSettings:
     """How throws are run and where results go."""
@@ -96,16 +99,65 @@ class ExperimentSettings:
     seed: int = 1                 # seed of the plant's disturbance model
     t_max: float = 2.0            # s, a throw stops at the latest here
     out: str = "runs/paper"       # output folder (relative to the working directory)
+    seeds: list = field(default_factory=list)   # several seeds, each a realisation of the experiment
+                                  # (empty: `seed` alone)
+
+    @property
+    def seed_list(self) -> list[int]:
+        """The seeds the experiment runs: `seeds`, or [seed]."""
+        return list(self.seeds) if self.seeds else [self.seed]
 
     def errors(self) -> list[str]:
         found = [check_number("experiment.n_throws", self.n_throws, 1, 10000, integer=True),
                  check_number("experiment.seed", self.seed, 0, 2**63 - 1, integer=True),
                  check_number("experiment.t_max", self.t_max, 0.1, 60.0),
                  check_string("experiment.out", self.out)]
+        if not isinstance(self.seeds, (list, tuple)) or len(self.seeds) > MAX_SEEDS:
+            found.append(f"experiment.seeds = {_short(self.seeds)} must be a list of at most {MAX_SEEDS} seeds")
+        else:
+            found += [check_number(f"experiment.seeds[{i}]", v, 0, 2**63 - 1, integer=True)
+                      for i, v in enumerate(self.seeds)]
+            if len(set(v for v in self.seeds if isinstance(v, int))) < len(self.seeds):
+                found.append(f"experiment.seeds = {_short(self.seeds)} repeats a seed; each seed once")
         return [e for e in found if e]
 
     def __post_init__(self):
         raise_if(self.errors(), "[experiment]")
+
+
+def parse_seeds(spec, option: str = "--seeds") -> list[int]:
+    """Seeds from a list of integers or a text: "1-8", "1,3,5", "1-4,7" (ranges include both ends).
+    ValueError naming the option, the value and what is allowed."""
+    allowed = f"allowed: integers in [0, {2**63 - 1}], ranges a-b and lists a,b,c, at most {MAX_SEEDS} seeds"
+    if isinstance(spec, (list, tuple)):
+        seeds = list(spec)
+    elif isinstance(spec, str) and spec.strip() and len(spec) <= 10_000:
+        seeds = []
+        for part in spec.split(","):
+            a, sep, b = part.strip().partition("-")
+            try:
+                lo, hi = int(a), int(b) if sep else int(a)
+            except ValueError:
+                raise ValueError(f"{option} {_short(spec)}: {part.strip()!r} is not a seed or a range a-b; "
+                                 f"{allowed}") from None
+            if hi < lo or hi - lo >= MAX_SEEDS:
+                raise ValueError(f"{option} {_short(spec)}: the range {lo}-{hi} is empty or longer than {MAX_SEEDS}; "
+                                 f"{allowed}")
+            seeds.extend(range(lo, hi + 1))
+    else:
+        raise ValueError(f"{option} {_short(spec)}: {allowed}")
+    bad = [v for v in seeds if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**63 - 1]
+    if bad or not seeds or len(seeds) > MAX_SEEDS or len(set(seeds)) < len(seeds):
+        raise ValueError(f"{option} {_short(spec)}: {len(seeds)} seeds"
+                         + (f", {_short(bad[0])} not allowed" if bad else "")
+                         + (", a seed repeated" if len(set(map(repr, seeds))) < len(seeds) else "") + f"; {allowed}")
+    return seeds
+
+
+def _short(value, limit: int = 80) -> str:
+    """repr of a value, cut to `limit` characters (a message never echoes a huge value whole)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 12] + f"... ({len(text)} characters)"
 
 
 @dataclass
@@ -178,7 +230,8 @@ class Scenario:
         return {"scenario": dict(self.facts), "controller": dict(self.controller),
                 "nominal_model": {"scale": self.nominal_model.scale, **self.nominal_model.factors},
                 "plant": plant, "disturbance": dataclasses.asdict(self.disturbance),
-                "experiment": dataclasses.asdict(self.experiment)}
+                "experiment": {k: v for k, v in dataclasses.asdict(self.experiment).items()
+                               if k != "seeds" or v}}
 
     def to_toml(self) -> str:
         """The complete settings as TOML, so a run can be repeated exactly."""
@@ -311,7 +364,8 @@ def load_scenario(path: str | Path | None = None, model_description=None, *, ove
     errors.extend(f"unknown key '{k}' in [experiment]; allowed: {', '.join(fields_exp)}" for k in exp if k not in fields_exp)
     experiment = ExperimentSettings.__new__(ExperimentSettings)
     for f in dataclasses.fields(ExperimentSettings):
-        setattr(experiment, f.name, exp.get(f.name, f.default))
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        setattr(experiment, f.name, exp.get(f.name, default))
     errors.extend(experiment.errors())
     plant = _component(PlantConfig, plant_table, "plant", errors)
     disturbance = _component(Disturbance, data["disturbance"], "disturbance", errors)

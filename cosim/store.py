@@ -35,9 +35,16 @@ ROWS_DIR = "rows"
 TRACES_DIR = "traces"
 
 
-def trace_path(folder: Path, controller: str, throw: int) -> Path:
-    """The trace of an experiment's throw `throw` (0-based) of a controller: traces/nominal_01.csv ..."""
-    return Path(folder) / TRACES_DIR / f"{controller}_{throw + 1:02d}.csv"
+def trace_path(folder: Path, controller: str, throw: int, seed: int | None = None) -> Path:
+    """The trace of an experiment's throw `throw` (0-based) of a controller: traces/nominal_01.csv,
+    and in an experiment over several seeds traces/seed_<seed>/nominal_01.csv."""
+    sub = Path(folder) / TRACES_DIR if seed is None else Path(folder) / TRACES_DIR / f"seed_{seed}"
+    return sub / f"{controller}_{throw + 1:02d}.csv"
+
+
+def seed_folder(folder: Path, seed: int) -> Path:
+    """Where an experiment over several seeds writes one seed's tables: seeds/<seed>/."""
+    return Path(folder) / "seeds" / str(seed)
 
 
 def campaign_trace_path(folder: Path, point: int, controller: str, throw: int) -> Path:

@@ -110,19 +110,114 @@ def table1_csv(rows, n_throws: int) -> str:
     return buf.getvalue()
 
 
-def summary(rows, scenario_source: str, n_throws: int) -> dict:
-    """Deterministic (a function of the rows only), so an interrupted and resumed run gives the
+def series_stats(rows) -> dict:
+    """The counts and figures of one controller's throws, so that none can be misread: `throws`
+    (rows), `completed` (ran: not refused), `refused` (the controller or the plant refused to start
+    it), `saturated` (completed throws with at least one saturated sample), `hits` (reached the
+    plane of the mark); the signed error's mean and sample std, mean |e|, the release time's mean
+    and std, the predicted error's mean and the mean |predicted - measured| over the hits."""
+    done = [r for r in rows if r["flight_status"] != "refused"]
+    hits = [r for r in done if r["flight_status"] == "hit"]
+    e = [r["target_error_m"] for r in hits]
+    m, sd = mean_std(e)
+    rel_m, rel_sd = mean_std([r["release_s"] for r in done])
+    return {"throws": len(rows), "completed": len(done), "refused": len(rows) - len(done),
+            "saturated": sum(1 for r in done if r.get("saturated_samples", 0) > 0), "hits": len(hits),
+            "mean_m": m, "std_m": sd, "mean_abs_m": mean_std([abs(v) for v in e])[0],
+            "release_mean_s": rel_m, "release_std_s": rel_sd,
+            "predicted_mean_m": mean_std([r["predicted_error_m"] for r in hits])[0],
+            "mean_abs_gap_m": mean_std([abs(r["predicted_error_m"] - r["target_error_m"]) for r in hits])[0]}
+
+
+COUNTS = ("throws", "completed", "refused", "saturated", "hits")
+FIGURES = ("mean_m", "std_m", "mean_abs_m", "release_mean_s", "predicted_mean_m", "mean_abs_gap_m")
+
+
+def seeds_of(rows) -> list[int]:
+    """The seeds of an experiment's rows, in the order of their points."""
+    return [seed for _, seed in sorted({(r["point"], r["seed"]) for r in rows})]
+
+
+def over_seeds(per_seed: list[dict], names=SERIES) -> dict:
+    """Per controller: the counts summed over the seeds and, of each figure of series_stats, the
+    mean over the seeds and its spread across them (sample std; NaN figures left out)."""
+    out = {}
+    for name in names:
+        stats = [p[name] for p in per_seed if name in p]
+        o = {"seeds": len(stats), **{k: sum(st[k] for st in stats) for k in COUNTS},
+             "seeds_with_refused": sum(1 for st in stats if st["refused"]),
+             "seeds_with_saturated": sum(1 for st in stats if st["saturated"])}
+        for k in FIGURES:
+            m, sd = mean_std([st[k] for st in stats])
+            o[k], o[f"{k}_across_seeds_sd"] = m, sd
+        out[name] = o
+    return out
+
+
+def summary(rows, scenario_source: str, n_throws: int, names=SERIES) -> dict:
+    """summary.json: per controller the counts and figures of its throws (series_stats), per seed
+    the same, over the seeds their mean and spread (over_seeds), and every throw's row.
+    Deterministic (a function of the rows only), so an interrupted and resumed run gives the
     same bytes as an uninterrupted one."""
-    s = {"settings": "settings.toml", "n_throws": n_throws, "throws": []}
+    seeds = seeds_of(rows)
+    per_seed = []
+    for seed in seeds:
+        mine = [r for r in rows if r["seed"] == seed]
+        per_seed.append({"seed": seed, **{n: series_stats([r for r in mine if r["controller"] == n]) for n in names}})
+    s = {"settings": "settings.toml", "n_throws": n_throws, "seeds": seeds,
+         "controllers": {n: series_stats([r for r in rows if r["controller"] == n]) for n in names},
+         "per_seed": per_seed, "over_seeds": over_seeds(per_seed, names), "throws": []}
     for r in rows:
-        s["throws"].append({k: v for k, v in r.items() if k not in ("point", "seed")})
-    for name in SERIES:
-        m, sd = mean_std([r["target_error_m"] for r in rows if r["controller"] == name])
-        a = [abs(r["target_error_m"]) for r in rows if r["controller"] == name]
-        s[f"{name}_mean_m"], s[f"{name}_std_m"] = m, sd
-        s[f"{name}_mean_abs_m"] = mean_std(a)[0]
-        s[f"{name}_done"] = len(a)
+        s["throws"].append({k: v for k, v in r.items() if k != "point"})
     return s
+
+
+OVER_SEEDS_FIELDS = ("controller", "seeds", *COUNTS, "seeds_with_refused", "seeds_with_saturated",
+                     *(f for k in FIGURES for f in (k, f"{k}_across_seeds_sd")))
+PER_SEED_FIELDS = ("seed", "controller", *COUNTS, *FIGURES)
+
+
+def _csv(fields, rows) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k) for k in fields})
+    return buf.getvalue()
+
+
+def over_seeds_csv(summ: dict, names=SERIES) -> str:
+    """over_seeds.csv: one row per controller (over_seeds)."""
+    return _csv(OVER_SEEDS_FIELDS, [{"controller": n, **summ["over_seeds"][n]} for n in names])
+
+
+def per_seed_csv(summ: dict, names=SERIES) -> str:
+    """seeds.csv: one row per seed and controller (series_stats)."""
+    return _csv(PER_SEED_FIELDS, [{"seed": p["seed"], "controller": n, **p[n]} for p in summ["per_seed"] for n in names])
+
+
+def _pm(m, sd, digits=3, sign=True) -> str:
+    if not math.isfinite(m):
+        return "n/a"
+    head = f"{m:+.{digits}f}" if sign else f"{m:.{digits}f}"
+    return head + (f" ± {sd:.{digits}f}" if math.isfinite(sd) else "")
+
+
+def over_seeds_markdown(summ: dict, names=SERIES) -> str:
+    """The table over seeds: per controller the throws completed, refused and saturated (summed),
+    and the mean over the seeds ± the spread across them of the mean e, the std of e, mean |e|,
+    the release time and mean |predicted - measured|."""
+    head = ["controller", "seeds", "completed / throws", "refused", "saturated", "mean e (m)", "std e (m)",
+            "mean abs(e) (m)", "release (s)", "abs(pred - meas) (m)"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for n in names:
+        o = summ["over_seeds"][n]
+        f = lambda k, **kw: _pm(o[k], o[f"{k}_across_seeds_sd"], **kw)  # noqa: E731
+        out.append("| " + " | ".join([LABELS.get(n, n), str(o["seeds"]), f"{o['completed']} / {o['throws']}",
+                                       str(o["refused"]), str(o["saturated"]), f("mean_m"), f("std_m", sign=False),
+                                       f("mean_abs_m", sign=False), f("release_mean_s", digits=4, sign=False),
+                                       f("mean_abs_gap_m", sign=False)]) + " |")
+    return "\n".join(out) + "\n"
 
 
 def fig9_key(rows):

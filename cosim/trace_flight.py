@@ -59,13 +59,17 @@ def settings_beside(trace_path: str | Path) -> Path:
 
 def find_settings(trace_path: str | Path) -> Path:
     """The settings of a trace: X.settings.toml beside X.csv (cosim throw --trace), else
-    settings.toml or campaign.toml of the run folder it belongs to (RUN/traces/X.csv or RUN/X.csv),
+    settings.toml or campaign.toml of the run folder it belongs to (RUN/traces/X.csv,
+    RUN/traces/seed_S/X.csv of an experiment over seeds, or RUN/X.csv),
     else a FileNotFoundError that says to give --config."""
     trace_path = Path(trace_path)
     if settings_beside(trace_path).is_file():
         return settings_beside(trace_path)
-    folders = [trace_path.parent.parent, trace_path.parent] if trace_path.parent.name == "traces" \
-        else [trace_path.parent]
+    folders = [trace_path.parent]
+    if trace_path.parent.name == "traces":                                  # RUN/traces/X.csv
+        folders.insert(0, trace_path.parent.parent)
+    elif trace_path.parent.parent.name == "traces":                         # RUN/traces/seed_S/X.csv
+        folders.insert(0, trace_path.parent.parent.parent)
     for folder in folders:
         for name in ("settings.toml", "campaign.toml"):
             if (folder / name).is_file():

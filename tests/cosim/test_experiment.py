@@ -191,7 +191,7 @@ def test_reports_are_written(paper_run, scenario):
     units = json.loads(units_path(path).read_text())
     assert units["time"] == "s" and units["tau1"] in ("N.m", "N m") and units["theta1_m"] == "rad"
     summary = json.loads((out / "summary.json").read_text())
-    assert math.isfinite(summary["proposed_mean_m"])
+    assert math.isfinite(summary["controllers"]["proposed"]["mean_m"])
     # settings.toml repeats the run: loading it gives the same controller table
     again = load_scenario(out / "settings.toml")
     assert again.controller == scenario.controller and again.facts == scenario.facts
@@ -291,12 +291,12 @@ def test_cli_throw_with_the_fmi3_fmu_writes_the_same_trace_as_fmi2(tmp_path, fmu
 
 
 def test_the_readme_settings_example_is_a_valid_scenario(tmp_path, fmu_file):
-    # the TOML block of README.md "The commands" must load and pass the FMU's own checks
+    # the TOML block of docs/usage.md "Settings" must load and pass the FMU's own checks
     import re
     from pathlib import Path
     from fmpy import read_model_description
     from cosim.controller_fmu import check_settings as check_with_fmu
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "usage.md").read_text()
     block = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
     path = tmp_path / "example.toml"
     path.write_text(block)
@@ -352,3 +352,92 @@ def test_a_throw_the_controller_refuses_is_recorded_and_the_experiment_goes_on(t
     assert rows[("paper", 1)]["flight_status"] == "refused" and "injected" in rows[("paper", 1)]["error"]
     assert math.isnan(rows[("paper", 1)]["target_error_m"]) and len(rows) == 6
     assert "| refused | refused | refused |" in (tmp_path / "table1.md").read_text()
+
+
+def test_the_summary_counts_a_refused_throw_as_refused_not_completed(tmp_path, fmu_file, monkeypatch):
+    # summary.json: per controller throws, completed, refused, saturated, hits; no field that
+    # counts a refused throw as done
+    from cosim.cli import main
+    real = master.run_throw
+    calls = {"n": 0}
+
+    def refusing(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 5:                      # the paper's second throw
+            raise ThrowRefused("controller FMU: exitInitializationMode failed (injected)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(master, "run_throw", refusing)
+    assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 0
+    summ = json.loads((tmp_path / "summary.json").read_text())
+    paper = summ["controllers"]["paper"]
+    assert (paper["throws"], paper["completed"], paper["refused"], paper["hits"]) == (2, 1, 1, 1)
+    assert summ["controllers"]["nominal"]["completed"] == 2 and summ["over_seeds"]["paper"]["refused"] == 1
+    assert not [k for k in json.dumps({k: v for k, v in summ.items() if k != "throws"}).split('"') if "done" in k]
+    html = (tmp_path / "report.html").read_text()
+    assert "<th>completed</th>" in html and "<th>refused</th>" in html
+
+
+def test_series_stats_tell_completed_refused_saturated_and_hits_apart():
+    from cosim.tables import series_stats
+    row = dict(release_s=0.324, predicted_error_m=0.0, saturated_samples=0)
+    rows = [dict(row, flight_status="hit", target_error_m=0.01), dict(row, flight_status="hit", target_error_m=-0.01,
+            saturated_samples=3), dict(row, flight_status="landed", target_error_m=math.nan),
+            dict(row, flight_status="refused", target_error_m=math.nan, release_s=math.nan, saturated_samples=0)]
+    st = series_stats(rows)
+    assert (st["throws"], st["completed"], st["refused"], st["saturated"], st["hits"]) == (4, 3, 1, 1, 2)
+    assert st["mean_m"] == 0.0 and abs(st["std_m"] - 0.01414213562) < 1e-9 and st["mean_abs_m"] == 0.01
+
+
+def test_an_experiment_over_seeds_is_each_seed_alone_and_its_table_is_theirs(tmp_path, fmu_file):
+    # one folder, seeds 2 and 5: each seed's rows, traces and Table 1 are those of a run with that
+    # seed alone; the table over the seeds is the mean and spread of their summaries
+    import cosim
+    multi = cosim.run_experiment(out=tmp_path / "multi", seeds="2,5", throws=2, progress=False, fmu=fmu_file)
+    assert multi.seeds == [2, 5] and len(multi.rows) == 12
+    singles = {s: cosim.run_experiment(out=tmp_path / f"s{s}", seed=s, throws=2, progress=False, fmu=fmu_file)
+               for s in (2, 5)}
+    for seed, one in singles.items():
+        strip = lambda rows: [{k: v for k, v in r.items() if k != "point"} for r in rows]  # noqa: E731
+        assert json.dumps(strip(multi.series("proposed", seed)), default=str) == \
+            json.dumps(strip(one.series("proposed")), default=str)
+        assert (tmp_path / "multi" / "seeds" / str(seed) / "table1.csv").read_text() == \
+            (tmp_path / f"s{seed}" / "table1.csv").read_text()
+        assert (tmp_path / "multi" / "traces" / f"seed_{seed}" / "paper_02.csv").read_bytes() == \
+            (tmp_path / f"s{seed}" / "traces" / "paper_02.csv").read_bytes()
+    over = multi.summary["over_seeds"]["proposed"]
+    means = [singles[s].summary["controllers"]["proposed"]["mean_abs_m"] for s in (2, 5)]
+    assert abs(over["mean_abs_m"] - np.mean(means)) < 1e-15
+    assert abs(over["mean_abs_m_across_seeds_sd"] - np.std(means, ddof=1)) < 1e-15
+    assert over["completed"] == sum(singles[s].summary["controllers"]["proposed"]["completed"] for s in (2, 5))
+    assert (tmp_path / "multi" / "table1.csv").read_text() == (tmp_path / "s2" / "table1.csv").read_text()
+    csv_rows = (tmp_path / "multi" / "over_seeds.csv").read_text().splitlines()
+    assert len(csv_rows) == 4 and csv_rows[0].startswith("controller,seeds,throws,completed,refused,saturated")
+    assert "Over the seeds" in (tmp_path / "multi" / "report.html").read_text()
+
+
+def test_an_experiment_over_seeds_resumes_to_the_same_bytes(tmp_path, fmu_file):
+    # a run killed after some throws (its last rows gone, run.json not complete) and resumed gives
+    # the folder of an uninterrupted run
+    import shutil
+    import cosim
+    whole = cosim.run_experiment(out=tmp_path / "a" / "run", seeds="1-2", throws=2, progress=False, fmu=fmu_file)
+    cut = tmp_path / "b" / "run"          # the same folder name: the report names its folder
+    shutil.copytree(whole.folder, cut)
+    for p in sorted((cut / "rows").glob("*.json"))[-5:]:
+        p.unlink()
+    (cut / "run.json").write_text(json.dumps({"status": "interrupted"}))
+    cosim.run_experiment(out=cut, resume=True, progress=False, fmu=fmu_file)
+    for name in ("summary.json", "over_seeds.csv", "seeds.csv", "over_seeds.md", "table1.csv", "seeds/2/table1.md",
+                 "report.html"):
+        assert (cut / name).read_bytes() == (whole.folder / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("spec, words", [("1-x", ["'1-x' is not a seed"]), ("5-2", ["5-2 is empty"]),
+                                         ("1,1", ["a seed repeated"]), ("0-300", ["longer than 256"])])
+def test_bad_seeds_are_refused_naming_the_option(spec, words, capsys, tmp_path):
+    from cosim.cli import main
+    assert main(["experiment", "--seeds", spec, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds" in err and all(w in err for w in words), err
+    assert not (tmp_path / "x").exists()
