@@ -558,7 +558,8 @@ class ArmPlant:
     def _detach(self) -> None:
         """The object leaves the hand at t_rel = release command + latency.
 
-        On the grid: its state is the hand's. Between grid points t_a < t_rel < t_b: the arm is
+        On the grid: its state is the hand's (its velocity plus the gripper's kick,
+        release_kick_x/y_m_per_s, if any). Between grid points t_a < t_rel < t_b: the arm is
         stepped to t_b (still carrying the object), the hand state at t_rel is the cubic Hermite
         interpolant of the hand's positions and velocities at t_a, t_b, and the object is carried
         from t_rel to t_b ballistically (gravity and, if on, the drag at t_rel; < 1 internal step).
@@ -568,6 +569,8 @@ class ArmPlant:
         p_a, v_a = self._hand(self._q, self._v)
         if self._release_frac == 0.0:
             p, v = p_a, v_a
+            if c.release_kick_x_m_per_s or c.release_kick_y_m_per_s:
+                v = v + np.array([c.release_kick_x_m_per_s, c.release_kick_y_m_per_s])
             t_rel = self.t
             p_set, v_set = p, v
         else:
@@ -575,6 +578,8 @@ class ArmPlant:
             p_b, v_b = self._hand(self._q, self._v)
             s = self._release_frac / self._hi
             p, v = _hermite(p_a, v_a, p_b, v_b, self._hi, s)
+            if c.release_kick_x_m_per_s or c.release_kick_y_m_per_s:
+                v = v + np.array([c.release_kick_x_m_per_s, c.release_kick_y_m_per_s])
             t_rel = self._release_cmd_t + c.release_latency_s
             dt = self.t - t_rel
             acc = np.array([0.0, -c.gravity_m_per_s2])

@@ -84,6 +84,12 @@ class PlantConfig:
     """Thrown object (paper: 0.01 kg); part of the hand's mass while held."""
     release_latency_s: float = 0.0
     """Mechanical latency from the release command (at a sample) to the object leaving the hand."""
+    release_kick_x_m_per_s: float = 0.0
+    """Velocity the spring gripper adds to the object as it leaves the hand, x component (world
+    frame: the hand keeps its orientation). The object's velocity at release is the hand's plus
+    this; the reaction on the arm (object mass times the kick) is neglected. 0 = none."""
+    release_kick_y_m_per_s: float = 0.0
+    """The same, y component."""
     air_drag: bool = False
     """Quadratic air drag on the object in flight (off, as in the paper's Eq. 16)."""
     drag_coefficient: float = 0.47
@@ -240,6 +246,7 @@ PLANT_RANGES = {
     "friction_regularisation_rad_per_s": _r(0, 10, "rad/s (0 = automatic)"),
     "gravity_m_per_s2": _r(0, 100, "m/s^2", True), "object_mass_kg": _r(0, 100, "kg", True),
     "release_latency_s": _r(0, 1, "s"), "drag_coefficient": _r(0, 10),
+    "release_kick_x_m_per_s": _r(-10, 10, "m/s"), "release_kick_y_m_per_s": _r(-10, 10, "m/s"),
     "object_diameter_m": _r(0, 10, "m"), "air_density_kg_per_m3": _r(0, 100, "kg/m^3"),
     "target_x_m": _r(-1e4, 1e4, "m"), "target_y_m": _r(-1e4, 1e4, "m"),
     "floor_y_m": _r(-1e4, 1e4, "m"), "flight_time_max_s": _r(0, 60, "s", True),

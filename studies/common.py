@@ -36,17 +36,35 @@ def scenario_tables(path: str | Path | None = None, overrides: dict | None = Non
     return load_scenario(path, overrides=overrides).tables()
 
 
+def _task_with_throw_index(task):
+    """runner.run_task with the disturbance drawn by sample(rng, throw=i) (the runner of today
+    calls sample(rng), which the friction drift refuses); the same throw otherwise."""
+    from cosim import master
+    scenario = runner._scenario(task.settings)
+    params = scenario.controller_parameters({**task.series.preset, **task.carried})
+    rng = np.random.default_rng([task.series.seed, task.throw])
+    config = scenario.disturbance.sample(rng, throw=task.throw).apply(scenario.plant)
+    try:
+        result = master.run_throw(runner._controller(task.fmu), runner._plant(config), params,
+                                  t_max=task.t_max, record=task.series.record)
+    except master.ThrowRefused as exc:
+        return runner.TaskError(task.series.key(task.throw), str(exc), refused=True)
+    trace = (result.columns, result.units, result.data) if task.series.record else None
+    return runner.TaskResult(task.series.key(task.throw), runner.throw_row(task.series, task.throw, result), trace)
+
+
 def run_series(tables: dict, preset: dict, seed: int, n_throws: int = 10, *, record: bool = False,
-               fmu=None, t_max: float = 2.0, controller: str = "study"):
+               fmu=None, t_max: float = 2.0, controller: str = "study", throw_index: bool = False):
     """n_throws throws of one controller (preset: FMU parameters on top of the scenario) with the
-    disturbance of `seed`; returns (rows, traces). A refused throw gives runner.refused_row."""
+    disturbance of `seed`; returns (rows, traces). A refused throw gives runner.refused_row.
+    throw_index: draw each throw's disturbance with its index (needed by the friction drift)."""
     ref = runner.FmuRef.of(Path(fmu or fmu_path()))
     series = runner.Series(point=0, controller=controller, preset=dict(preset), seed=seed,
                            n_throws=n_throws, record=record)
     rows, traces, carried = [], [], {}
     for i in range(n_throws):
         task = runner.ThrowTask(tables, series, i, carried, ref, t_max)
-        res = runner.run_task_safe(task)
+        res = _task_with_throw_index(task) if throw_index else runner.run_task_safe(task)
         if isinstance(res, runner.TaskError):
             if not res.refused:
                 raise RuntimeError(res.message)
