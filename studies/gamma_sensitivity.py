@@ -278,6 +278,24 @@ def main():
     print(f"  M22 estimate at which the loop is unstable with the adaptation frozen: {m22_crit:.4f} "
           f"({m22_crit / M22_TRUE:.2f} x true, {m22_crit / tables_m22_0(tables):.2f} x initial)")
 
+    print("\n  the M22 drift in the runaway of seed 1 at s = 1 (throws 5, 6): the update of phi2_M22 is "
+          "2 gamma (qd2'' + Lambda2 e2') KD2 (e2' + Lambda2 e2);\n  its part 2 gamma Lambda2 KD2 e2'^2 is >= 0 "
+          "whatever the sign of e2' (a sample-to-sample oscillation of the rate error drives M22 up):")
+    rows1, tr1 = run_series(tables, paper, 1, 6, record=True, fmu=fmu)
+    g22, lam2, kd2 = GAMMA_DEFAULT["gamma2_M22"], loop.Lam[1], loop.KD[1]
+    for i in (4, 5):
+        cols, _, data = tr1[i]
+        ix = {c: j for j, c in enumerate(cols)}
+        est = data[:, ix["estimating"]] > 0.5
+        ed = data[:, ix["e2_dot"]]
+        dphi = np.diff(np.concatenate([[data[0, ix["phi2_M22"]]], data[:, ix["phi2_M22"]]]))
+        sq = 2 * g22 * lam2 * kd2 * ed ** 2 * est
+        alt = np.sum(np.sign(ed[est][1:]) * np.sign(ed[est][:-1]) < 0)
+        print(f"  throw {i + 1}: phi2_M22 {data[0, ix['phi2_M22']]:.4f} -> {data[est, ix['phi2_M22']][-1]:.4f} "
+              f"(sum of updates {np.sum(dphi[1:] * est[1:]):+.4f}; of the e2'^2 part {np.sum(sq[1:]):+.4f}); "
+              f"sign changes of e2' between estimating samples: {alt} of {est.sum() - 1}; "
+              f"saturated samples {rows1[i]['saturated_samples']}")
+
     s_rule = s_star / MARGIN
     print(f"\n3. rule: s_rule = s* / {MARGIN:g} = {s_rule:.4f} -> gamma_M {1e-4 * s_rule:.3g}, "
           f"gamma_Mg {1e-2 * s_rule:.3g}, gamma_D/F {1e-3 * s_rule:.3g}")

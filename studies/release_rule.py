@@ -2,6 +2,7 @@
 text also fits, replayed on recorded throws, and why our model moves the release later.
 
     python studies/release_rule.py               # about 15 s on one core
+    python studies/release_rule.py --config examples/paper_robot.toml   # the same on the profile
 
 First e_y along the reference itself (perfect tracking) around the planned release. Then throws:
 the paper preset at the gains rule of studies/gamma_sensitivity.py (every gamma* x 0.24) and at
@@ -201,7 +202,12 @@ def analyse(scale: float, fmu, tables) -> None:
                             e_motor=qd - r["x"][k_r, :2], e_link=qd - link, edot_motor=qdd - r["x"][k_r, 2:],
                             speed_err=np.linalg.norm(v_true) - np.linalg.norm(v_ref),
                             angle_err=math.degrees(math.atan2(v_true[1], v_true[0]) - math.atan2(v_ref[1], v_ref[0])),
-                            w_plan=qdd))
+                            w_plan=qdd, curve0=c0,
+                            nowcasts=[curve(r, k, k)[0] for k in range(k_r - N_BEFORE, k_r + N_AFTER + 1)],
+                            rate2=r["omega2_m"][k_r - N_BEFORE:k_r + N_AFTER + 1] - r["qd2_dot"][k_r - N_BEFORE:k_r + N_AFTER + 1],
+                            link2=r["omega2"][k_r - 6:k_r + N_AFTER + 1] - r["qd2_dot"][k_r - 6:k_r + N_AFTER + 1],
+                            rotor2=r["rotor2_rate"][k_r - 6:k_r + N_AFTER + 1] - r["qd2_dot"][k_r - 6:k_r + N_AFTER + 1],
+                            twist=r["belt_twist"][k_r - 6:k_r + N_AFTER + 1]))
             carried = runner.carried_estimates(runner.Series(0, "paper", preset, seed, 10), row)
     forced.close()
 
@@ -257,6 +263,22 @@ def analyse(scale: float, fmu, tables) -> None:
     bias = np.array([x["meas_kr_nolat"] - x["pred_kr_now"] for x in per])
     print(f"  measured (latency 0) minus predicted at k_r (belt twist, rate quantisation, model): "
           f"{bias.mean():+.4f} ± {bias.std(ddof=1):.4f} m")
+    now = np.array([x["nowcasts"] for x in per])
+    first = np.array([x["curve0"] for x in per])
+    rate = np.array([x["rate2"] for x in per])
+    print("  per window sample (offset from k_r): e_y(k | k) 'release now' mean, sd | e_y(k | k_r - 4) mean, sd | "
+          "motor-2 rate minus reference, mean (rad/s)")
+    for j, off in enumerate(range(-N_BEFORE, N_AFTER + 1)):
+        print(f"    {off:+d}: {now[:, j].mean():+.4f} {now[:, j].std(ddof=1):.4f} | {first[:, j].mean():+.4f} "
+              f"{first[:, j].std(ddof=1):.4f} | {rate[:, j].mean():+.3f}")
+    link2, rotor2, twist = (np.array([x[k] for x in per]) for k in ("link2", "rotor2", "twist"))
+    print("  offsets -6 .. +4 (true plant state): rotor-2 rate minus reference " +
+          " ".join(f"{v:+.3f}" for v in rotor2.mean(0)) + " rad/s;\n    link-2 rate minus reference " +
+          " ".join(f"{v:+.3f}" for v in link2.mean(0)) + " rad/s;\n    belt twist " +
+          " ".join(f"{v * 1e3:+.2f}" for v in twist.mean(0)) + " mrad")
+    up = np.diff(np.abs(now), axis=1) >= 0
+    print(f"  throws whose |e_y(k | k)| rises from offset -4 to -3: {up[:, 0].sum()}, from -3 to -2: {up[:, 1].sum()} "
+          f"(of {len(per)}); rule B stops at the first rise")
     late = [x for x in per if x["k_ours"] > x["k_r"]]
     early = [x for x in per if x["k_ours"] < x["k_r"]]
     for name, grp in (("released later than k_r", late), ("released earlier than k_r", early)):
@@ -290,10 +312,14 @@ def reference_curve(tables, fmu) -> None:
 
 
 def main():
+    import argparse
+    ap = argparse.ArgumentParser(description="our release rule against the paper-text forward searches")
+    ap.add_argument("--config", help="scenario TOML (default: the paper scenario), e.g. examples/paper_robot.toml")
+    args = ap.parse_args()
     fmu = fmu_path()
-    tables = scenario_tables()
+    tables = scenario_tables(args.config)
     reference_curve(tables, fmu)
-    for scale in (S_RULE, 1.0):
+    for scale in ((S_RULE,) if args.config else (S_RULE, 1.0)):
         analyse(scale, fmu, tables)
 
 
