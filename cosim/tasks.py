@@ -141,7 +141,7 @@ def plant_config(scenario, seed: int | None, throw: int | None):
     if throw is None or seed is None:
         return scenario.plant
     rng = np.random.default_rng([seed, throw])
-    return scenario.disturbance.sample(rng).apply(scenario.plant)
+    return scenario.disturbance.sample(rng, throw=throw).apply(scenario.plant)
 
 
 def make_plant(scenario, seed: int | None, throw: int | None):
