@@ -217,7 +217,9 @@ class ArmPlant:
         c = self.config
         self.numerics: Numerics = choose_numerics(c)
         """The internal step and friction band this plant integrates with, and why."""
-        self._hi = self.numerics.internal_step_s
+        self._h_nominal = self.numerics.internal_step_s
+        self._hi = self._h_nominal   # the step of the current chunk (advance() may take a divisor)
+        self._t0 = 0.0               # time at which the current step took over (t = t0 + n h)
         self._max_arm_rate = min(MAX_RATE, MAX_ANGLE_PER_STEP / self._hi)
         self._ideal_encoders = c.encoder_counts_per_rev == 0 and c.encoder_noise_rad == 0.0
         self._enc_quantum = (_TWO_PI / c.encoder_counts_per_rev if c.encoder_counts_per_rev
@@ -395,6 +397,7 @@ class ArmPlant:
         else:
             self._restart(q_init)
         self._n = 0
+        self._hi, self._t0 = self._h_nominal, 0.0
         self._failed = None
         self._tau = (0.0, 0.0)
         self._release_cmd_t = None
@@ -413,8 +416,9 @@ class ArmPlant:
     # ------------------------------------------------------------------------------ stepping
     @property
     def t(self) -> float:
-        """Current time (s), n * numerics.internal_step_s."""
-        return self._n * self._hi
+        """Current time (s), n * numerics.internal_step_s (after an advance() with another step:
+        the time that step took over plus n times it)."""
+        return self._t0 + self._n * self._hi
 
     def step(self, tau, release: bool = False, h: Optional[float] = None,
              release_delay: float = 0.0) -> None:
@@ -426,7 +430,52 @@ class ArmPlant:
         if self._failed is not None:
             raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
         t1, t2 = self._torques(tau)
-        delay = self._release_delay(release_delay, n * self._hi)
+        delay = self._release_delay(release_delay, n * self._h_nominal)
+        if self._hi != self._h_nominal:
+            self._take_step(self._h_nominal)
+        self._run(n, t1, t2, release, delay)
+
+    def advance(self, tau, h: float, release: bool = False, release_delay: float = 0.0) -> None:
+        """Advance by any h in (0, MAX_CHUNK_S] s, as step() does: a multiple of the internal step
+        is exactly step(h) (same internal step, bit for bit); any other h is taken in n equal
+        internal steps h / n with n = ceil(h / numerics.internal_step_s), the largest divisor of
+        h that is no longer than the internal step (so within the step's accuracy and stability
+        bounds, plant/README.md "Numerics"; the friction band stays). The FMU steps with it."""
+        hn = self._h_nominal
+        ok = isinstance(h, numbers.Real) and not isinstance(h, bool) and math.isfinite(h)
+        if ok and 0.0 < h <= MAX_CHUNK_S * (1 + 1e-12):
+            m = round(h / hn)
+            if m >= 1 and abs(m * hn - h) <= 1e-9 * max(h, hn):
+                self.step(tau, release=release, h=h, release_delay=release_delay)
+                return
+        n = math.ceil(h / hn * (1 - 1e-12)) if ok and 0.0 < h <= MAX_CHUNK_S * (1 + 1e-12) else 0
+        if not 1 <= n <= MAX_STEPS_PER_CALL:
+            raise ValueError(f"advance: h = {h!r} s is invalid; allowed: (0, {MAX_CHUNK_S:g}] s "
+                             f"(at most {MAX_STEPS_PER_CALL} internal steps of at most "
+                             f"{hn:.6g} s)")
+        if self._failed is not None:
+            raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
+        t1, t2 = self._torques(tau)
+        delay = self._release_delay(release_delay, float(h))
+        hi = float(h) / n
+        if hi != self._hi:
+            self._take_step(hi)
+        self._run(n, t1, t2, release, delay)
+
+    def _take_step(self, hi: float) -> None:
+        """Integrate on with internal step hi from now on: the time so far becomes the new
+        origin, and a commanded release not yet reached is put on the new grid."""
+        t = self.t
+        self._t0, self._n, self._hi = t, 0, hi
+        if self._release_grid is not None:
+            offset = self._release_cmd_t + self.config.release_latency_s - t
+            k = max(0, math.floor(offset / hi + 1e-9))
+            self._release_grid = k
+            frac = offset - k * hi
+            self._release_frac = frac if frac > 1e-12 else 0.0
+
+    def _run(self, n: int, t1: float, t2: float, release: bool, delay: float) -> None:
+        """n internal steps of the current step with the torques held (step, advance)."""
         if release and self._release_cmd_t is None:
             self._command_release(delay)
         if (t1, t2) != self._tau:
@@ -468,7 +517,7 @@ class ArmPlant:
 
     def _chunk_steps(self, h) -> int:
         """The number of internal steps in a chunk of h seconds (ValueError naming h)."""
-        hi = self._hi
+        hi = self._h_nominal
         h_max = min(MAX_CHUNK_S, MAX_STEPS_PER_CALL * hi)
         if h is None:
             h = self.config.sample_period_s
@@ -520,10 +569,10 @@ class ArmPlant:
     def _advance(self, seg: int) -> None:
         """seg internal steps; time stays n * h_int (no accumulation)."""
         it = self._solver.it
-        t0 = self._n * self._hi
+        t0 = self._t0 + self._n * self._hi
         it.startTime = t0
         it.currentTime = t0
-        it.endTime = (self._n + seg) * self._hi
+        it.endTime = self._t0 + (self._n + seg) * self._hi
         it.numberOfSteps = seg
         q_old, v_old = self._q, self._v
         self._solver.SolveSteps(self._mbs, self._ss)

@@ -1,9 +1,16 @@
 """The throwing arm as an FMI 2.0 co-simulation FMU (pythonfmu): ThrowingArm wraps plant.ArmPlant.
 
 Built by plant.fmu.build_plant_fmu; the FMU carries this file, the plant package and pythonfmu's
-Python files in its resources, so its host needs only numpy and exudyn installed. The binary is
-pythonfmu's: it calls into the Python interpreter of the process that loads it, so the host must be
-a process that already runs Python (e.g. fmpy). Interface: plant/README.md, "The plant as an FMU".
+Python files in its resources, so its host needs only Python with numpy and exudyn installed. Its
+binary is a loader (plant/fmu_shim.c) in front of pythonfmu's: it runs this slave in the host's
+interpreter when the host runs Python (fmpy, libcosimpy, ecospy), else it starts one itself (the
+active venv, THROWING_ARM_PYTHON or the interpreter the FMU was built with). Interface and host
+requirements: plant/README.md, "The plant as an FMU".
+
+Statuses: a refused doStep logs the reason as a warning and returns fmi2Discard; a refused call
+(bad parameters at exitInitializationMode, doStep without a plant) logs it as an error, which the
+loader turns into fmi2Error (pythonfmu alone knows only fmi2OK, fmi2Discard and, for an exception,
+fmi2Fatal).
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ import dataclasses
 import math
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from plant import ArmPlant, ConfigError, PlantConfig, PlantError
@@ -22,6 +30,13 @@ FLIGHT_STATUS_CODES = {"held": 0, "pending": 1, "hit": 2, "landed": 3, "away": 4
 
 FMI_INT_MAX = 2**31 - 1
 
+#: the default experiment: one sample period per step, a throw (0.8 s) and its flight
+DEFAULT_STEP_S = PlantConfig().sample_period_s
+DEFAULT_STOP_S = 1.2
+
+#: the loader's variable naming a Python for hosts that do not run one (plant/fmu_shim.c)
+PYTHON_VARIABLE = "THROWING_ARM_PYTHON"
+
 #: unit of each PlantConfig field, from the suffix of its name
 _UNIT_SUFFIXES = (("_Nms_per_rad", "N.m.s/rad"), ("_Nm_per_rad", "N.m/rad"), ("_Nm", "N.m"),
                   ("_rad_per_s", "rad/s"), ("_kgm2", "kg.m2"), ("_kg_per_m3", "kg/m3"),
@@ -30,14 +45,19 @@ _UNIT_SUFFIXES = (("_Nms_per_rad", "N.m.s/rad"), ("_Nm_per_rad", "N.m/rad"), ("_
 
 _DESCRIPTION = (
     "2-DOF throwing arm in Exudyn (timing belt at the elbow, friction, motor encoders, the thrown "
-    "object) wrapping plant.ArmPlant. Host requirement: a process that already runs Python 3.11 "
-    "with numpy and exudyn installed (pythonfmu's binary calls into the host's interpreter; the "
-    "plant package and pythonfmu travel in resources/). doStep(t, h) needs t = the plant's time and "
-    "h a positive multiple of the internal step (numerics chosen by the plant, e.g. 1.2 ms for the "
-    "defaults), at most 60 s; otherwise it returns fmi2Discard and logs why, as it does for a "
-    "non-finite torque, a bad release_delay or a runaway state. Invalid parameters are reported at "
-    "exitInitializationMode with every problem (field, value, allowed range). flight_status: "
-    "0 held, 1 pending, 2 hit, 3 landed, 4 away, 5 timeout.")
+    "object) wrapping plant.ArmPlant. Host requirement: Linux x86-64 with Python 3 (3.11 tested) "
+    "and numpy and exudyn installed; the plant package and pythonfmu travel in resources/. A host "
+    "that runs Python (fmpy, libcosimpy, ecospy) runs the plant in its own interpreter; any other "
+    "host (C tools) gets one started by the FMU's binary: " + PYTHON_VARIABLE + " (a Python "
+    "executable) if set, else the active virtual environment (VIRTUAL_ENV), else the interpreter "
+    "the FMU was built with (resources/python_host.txt); it needs a shared libpython. doStep(t, h) "
+    "needs t = the plant's time and any h in (0, 60] s: a multiple of the internal step (chosen by "
+    "the plant, 1.2 ms for the defaults) is taken with it, any other h in equal internal steps "
+    "h/n no longer than it. A refused doStep (t not the plant's time, a non-finite torque, a bad "
+    "release_delay, a runaway state) returns fmi2Discard and logs why as a warning. Invalid "
+    "parameters give fmi2Error at exitInitializationMode, with every problem (field, value, "
+    "allowed range) in the log. flight_status: 0 held, 1 pending, 2 hit, 3 landed, 4 away, "
+    "5 timeout.")
 
 
 def _unit(name: str) -> str | None:
@@ -51,6 +71,8 @@ class ThrowingArm(Fmi2Slave):
 
     author = "throwing-robot project"
     description = _DESCRIPTION
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_S,
+                                           step_size=DEFAULT_STEP_S)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -58,6 +80,7 @@ class ThrowingArm(Fmi2Slave):
         self._meta: dict[str, dict] = {}
         self._plant: ArmPlant | None = None
         self._failed: str | None = None
+        self._refused: str | None = None      # why exitInitializationMode refused the parameters
         self._register_parameters()
         self._register_io()
 
@@ -172,8 +195,12 @@ class ThrowingArm(Fmi2Slave):
             plant = ArmPlant(config)
             plant.reset(q0=q0, preload_belt=bool(self.preload_belt))
         except ConfigError as exc:
-            # pythonfmu turns an exception into fmi2Fatal and logs its repr: one line
-            raise ValueError("ThrowingArm parameters: " + "; ".join(exc.errors)) from None
+            # an error in the log, no exception: the loader returns fmi2Error (an exception
+            # would be pythonfmu's fmi2Fatal)
+            self._refused = "; ".join(exc.errors)
+            self._error(f"ThrowingArm parameters: {self._refused}")
+            return
+        self._refused = None
         self._plant = plant
         self._outputs()
         self.log(f"ThrowingArm numerics: {plant.numerics.describe()}", Fmi2Status.ok)
@@ -181,15 +208,18 @@ class ThrowingArm(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         plant = self._plant
         if plant is None:
-            return self._refuse("doStep before exitInitializationMode")
+            self._error("ThrowingArm: doStep without a plant: "
+                        + (f"exitInitializationMode refused the parameters ({self._refused})"
+                           if self._refused else "call exitInitializationMode first"))
+            return False
         if self._failed is not None:
             return self._refuse(f"the plant failed earlier ({self._failed}); reset the FMU")
         if abs(current_time - plant.t) > 1e-9 * max(1.0, abs(plant.t)):
             return self._refuse(f"doStep at t = {current_time!r} s, but the plant is at "
                                 f"{plant.t!r} s; allowed: the end of the previous step")
         try:
-            plant.step((self.tau1, self.tau2), release=bool(self.release), h=step_size,
-                       release_delay=self.release_delay)
+            plant.advance((self.tau1, self.tau2), h=step_size, release=bool(self.release),
+                          release_delay=self.release_delay)
         except PlantError as exc:
             self._failed = str(exc)
             return self._refuse(str(exc))
@@ -199,9 +229,13 @@ class ThrowingArm(Fmi2Slave):
         return True
 
     def _refuse(self, why: str) -> bool:
-        """fmi2Discard with the reason in the log (pythonfmu flushes the log on this path)."""
-        self.log(f"ThrowingArm: {why}", Fmi2Status.error)
+        """fmi2Discard with the reason in the log as a warning (logStatusWarning)."""
+        self.log(f"ThrowingArm: {why}", Fmi2Status.warning, "logStatusWarning")
         return False
+
+    def _error(self, message: str) -> None:
+        """An error in the log (logStatusError): the loader returns fmi2Error for the call."""
+        self.log(message, Fmi2Status.error, "logStatusError")
 
     def _outputs(self):
         plant = self._plant
