@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from packaging_helpers import fresh_venv
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -29,16 +31,17 @@ def test_the_wheel_carries_every_source_the_fmus_are_built_from(wheel):
     src = ROOT / "controller_fmu_src"
     needed = [f"controller_fmu_src/{p.name}" for p in src.iterdir() if p.suffix in (".c", ".h", ".py")]
     assert needed and not [n for n in needed if n not in names]
-    for n in ("cosim/data/paper.toml", "plant/fmu_slave.py", "cosim/cli.py", "plant/arm.py"):
+    for n in ("cosim/data/paper.toml", "plant/fmu_slave.py", "plant/fmu_shim.c", "cosim/cli.py",
+              "plant/arm.py"):
         assert n in names, n
 
 
 def test_a_plain_install_in_a_fresh_venv_runs_the_main_job_outside_the_checkout(wheel, tmp_path):
     venv = tmp_path / "venv"
-    # the venv sees the already installed dependencies but not the checkout; the project itself is
-    # installed from the wheel, not editable
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True, timeout=300)
-    py, cosim = venv / "bin" / "python", venv / "bin" / "cosim"
+    # the venv sees the running environment's packages (a venv's too: tests/packaging_helpers.py)
+    # but not the checkout; the project itself is installed from the wheel, not editable
+    py = fresh_venv(venv)
+    cosim = venv / "bin" / "cosim"
     r = subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr

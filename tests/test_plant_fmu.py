@@ -186,43 +186,53 @@ def test_bad_parameters_give_an_error_status_naming_them(plant_fmu, unzipdir):
     assert "PlantConfig.sample_period_s = 5.0" in text
 
 
-def test_a_step_that_is_no_multiple_of_the_internal_step_is_discarded_with_the_reason(
-        plant_fmu, unzipdir):
-    """doStep(h = 5 ms) with the automatic 1.2 ms internal step: fmi2Discard, the log says which
-    h is allowed, and nothing was advanced (a following 6 ms step from t = 0 works)."""
+def test_a_step_at_the_wrong_time_is_discarded_with_the_reason_as_a_warning(plant_fmu, unzipdir):
+    """doStep from a time that is not the plant's: fmi2Discard, the reason logged as a warning
+    (logStatusWarning), nothing advanced. (Any step size is taken: tests/test_plant_fmu_steps.py.)"""
     arm = ArmFMU(plant_fmu, unzipdir)
     arm.start({})
-    with pytest.raises(FMICallException) as e:
-        arm.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.005)
-    assert e.value.status == 2  # fmi2Discard
-    assert any("h = 0.005 s is invalid; allowed: a multiple of the internal step 0.0012 s" in m
-               for _, m in arm.log)
     arm.set({"tau1": 4.5, "tau2": 1.75})
     arm.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.006)
-    assert abs(arm.get(["theta1"])[0]) < 1e-3
-    with pytest.raises(FMICallException):  # not at the plant's time
+    theta1 = arm.get(["theta1"])[0]
+    assert abs(theta1) < 1e-3
+    with pytest.raises(FMICallException) as e:  # not at the plant's time
         arm.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.006)
-    assert any("the plant is at 0.006" in m for _, m in arm.log)
+    assert e.value.status == 2  # fmi2Discard
+    assert [(s, m) for s, m in arm.log if "the plant is at 0.006" in m] == [
+        (1, "ThrowingArm: doStep at t = 0.0 s, but the plant is at 0.006 s; allowed: the end of "
+            "the previous step")]
+    assert arm.get(["theta1"])[0] == theta1
+    arm.fmu.doStep(currentCommunicationPoint=0.006, communicationStepSize=0.006)
     arm.close()
 
 
 def test_the_fmu_runs_from_its_own_resources_in_a_host_without_the_project(plant_fmu, tmp_path):
-    """A Python host outside the project (only numpy, exudyn, fmpy importable; PYTHONPATH and the
-    working directory elsewhere) loads the FMU; plant and pythonfmu come from the FMU's resources."""
+    """A Python host outside the project (numpy, exudyn, fmpy importable, the project not: its
+    checkout off sys.path, an editable install's finder removed; PYTHONPATH and the working
+    directory elsewhere) loads the FMU; plant and pythonfmu come from the FMU's resources. Works
+    wherever the checkout and the environment are (no path is filtered by its name)."""
+    root = Path(__file__).resolve().parent.parent
     code = f"""
-import json, sys
-sys.path = [p for p in sys.path if 'work' not in p]
+import importlib.util, json, os, sys
+root = {str(root)!r}
+sys.path = [p for p in sys.path if os.path.realpath(p or '.') != root and '__editable__' not in p]
+sys.meta_path = [f for f in sys.meta_path if '__editable__' not in getattr(f, '__module__', '')]
+sys.path_hooks = [h for h in sys.path_hooks if '__editable__' not in getattr(h, '__module__', '')]
+sys.path_importer_cache.clear()
+spec = importlib.util.find_spec('plant')
+before = spec.origin if spec else None
 from fmpy import simulate_fmu
 r = simulate_fmu({str(plant_fmu)!r}, stop_time=0.06, output_interval=0.006, step_size=0.006,
                  output=['theta1', 'flight_status'])
-print(json.dumps([sys.modules['plant'].__file__, sys.modules['pythonfmu'].__file__,
+print(json.dumps([before, sys.modules['plant'].__file__, sys.modules['pythonfmu'].__file__,
                   float(r['theta1'][-1])]))
 """
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
-    plant_file, pfmu_file, theta1 = json.loads(res.stdout.strip().splitlines()[-1])
+    before, plant_file, pfmu_file, theta1 = json.loads(res.stdout.strip().splitlines()[-1])
+    assert before is None or not Path(before).resolve().is_relative_to(root / "plant"), before
     assert "resources" in plant_file and "resources" in pfmu_file
     assert np.isfinite(theta1)
 
