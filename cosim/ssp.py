@@ -70,10 +70,10 @@ def plant_fmu_path() -> Path:
 
 def build_plant(force: bool = False, out: Path | None = None) -> Path:
     """An up-to-date plant FMU (plant.fmu.build_plant_fmu), rebuilt when missing or older than a
-    file of the plant package."""
+    file of the plant package (its Python files and the loader's C source)."""
     from plant.fmu import PACKAGE_DIR, build_plant_fmu
     path = Path(out or plant_fmu_path())
-    sources = [p for p in PACKAGE_DIR.iterdir() if p.suffix == ".py"]
+    sources = [p for p in PACKAGE_DIR.iterdir() if p.suffix in (".py", ".c")]
     stale = not path.is_file() or any(p.stat().st_mtime > path.stat().st_mtime for p in sources)
     if force or stale:
         build_plant_fmu(path)

@@ -178,3 +178,45 @@ def test_a_c_host_may_step_with_any_step_size(host, fmu):
     assert abs(a[-1, 4]) > 0.05                      # it moved
     assert np.max(np.abs(a[5::6, 4:6] - b[4::5, 4:6])) < 1e-5
     assert np.max(np.abs(a[5::6, 6:8] - b[4::5, 6:8])) < 2e-4
+
+
+def test_libcosims_c_library_runs_the_closed_loop_ssp_as_libcosimpy_does(fmu_file, fmu,
+                                                                         tmp_path):
+    """A third-party C host: libcosim's C library (libcosimc of the libcosimpy wheel) called from
+    tests/harness/cosim_ssp_host.c, a process without Python, with only PATH and HOME (the build
+    interpreter) or with the activated venv, runs the SSP of both FMUs (in its worker threads):
+    the same hit and target error, bit for bit, as libcosimpy in this Python process."""
+    libcosimpy = pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from cosim.ssp import build_ssp
+    libdir = Path(libcosimpy.__file__).parent / "libcosimc"
+    plant_fmu = build_plant_fmu(tmp_path / "ThrowingArm.fmu")
+    ssp = build_ssp(tmp_path / "ThrowingRobot.ssp", controller_fmu=fmu_file, plant_fmu=plant_fmu)
+    exe = tmp_path / "cosim_ssp_host"
+    subprocess.run([os.environ.get("CC", "cc"), "-std=c99", "-O2", "-Wall", "-Werror", "-o",
+                    str(exe), str(HARNESS.parent / "cosim_ssp_host.c"), f"-L{libdir}", "-lcosimc",
+                    f"-Wl,-rpath,{libdir}"], check=True, capture_output=True, text=True)
+    md = read_model_description(str(plant_fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    stop_ns = 200 * 6_000_000
+    outcomes = []
+    for env in [clean_env()] + ([activated_venv_env()] if IN_VENV else []):
+        res = subprocess.run([str(exe), str(ssp), str(stop_ns), str(vr["target_error"]),
+                              str(vr["hit"])], env=env, capture_output=True, text=True,
+                             timeout=600, cwd=tmp_path)
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-3000:]
+        (line,) = [x for x in res.stdout.splitlines() if x.startswith("hit ")]  # libcosim logs too
+        _, hit, _, error = line.split()
+        outcomes.append((int(hit), float(error)))
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    observer = CosimObserver.create_last_value()
+    assert ex.add_observer(observer)
+    plant = {s.name.decode(): s.index for s in ex.slave_infos()}["plant"]
+    assert ex.simulate_until(stop_ns)
+    hit = observer.last_boolean_values(plant, [vr["hit"]])[0]
+    error = observer.last_real_values(plant, [vr["target_error"]])[0]
+    assert hit and abs(error) < 0.05
+    assert outcomes == [(1, error)] * len(outcomes)
