@@ -391,13 +391,13 @@ class ArmPlant:
         twist = (rigid_parameters(c)["Mg2"] * math.cos(th2) / c.belt_stiffness_Nm_per_rad
                  if preload_belt else 0.0)
         self._flying_phys = False
+        self._hi, self._t0 = self._h_nominal, 0.0   # before _build/_restart: they use the step
         q_init = [th1, th2 - th1, th2 + twist - th1]
         if self._mbs is None:
             self._build(q_init, [0.0, 0.0, 0.0])
         else:
             self._restart(q_init)
         self._n = 0
-        self._hi, self._t0 = self._h_nominal, 0.0
         self._failed = None
         self._tau = (0.0, 0.0)
         self._release_cmd_t = None
@@ -467,6 +467,7 @@ class ArmPlant:
         origin, and a commanded release not yet reached is put on the new grid."""
         t = self.t
         self._t0, self._n, self._hi = t, 0, hi
+        self._solver.it.maxStepSize = hi    # SolveSteps takes this step (InitializeSolver set it)
         if self._release_grid is not None:
             offset = self._release_cmd_t + self.config.release_latency_s - t
             k = max(0, math.floor(offset / hi + 1e-9))
