@@ -16,16 +16,18 @@
       library is there (a missing one would abort the host inside Py_Initialize), initialises
       the interpreter with that executable as its program name (so its venv, site-packages and
       .pth files are found as when it runs a script, without touching the host's environment;
-      no signal handlers), checks that numpy and exudyn can be imported, releases the GIL;
+      no signal handlers), checks that numpy and exudyn can be found, releases the GIL;
    3. dlopens pythonfmu's binary and forwards every fmi2 call to it.
 
    When no usable Python is found, fmi2Instantiate logs why (every candidate and what it lacks)
    through the host's logger and returns NULL; nothing aborts the host.
 
-   It also gives the slave two things pythonfmu's binary lacks: a call during which the slave
+   It also mends what pythonfmu 0.7.0's binary lacks or breaks: a call during which the slave
    logged an fmi2Error message returns fmi2Error (pythonfmu can only return fmi2OK, fmi2Discard
-   for a refused doStep, or fmi2Fatal for an exception), so a bad parameter is an fmi2Error; and
-   fmi2GetTypesPlatform/fmi2GetVersion answer without loading Python.
+   for a refused doStep, or fmi2Fatal for an exception), so a bad parameter is an fmi2Error;
+   warnings and errors reach the host also with logging off (pythonfmu then drops every
+   message); its exit-time double release of its interpreter state is avoided
+   (release_pythonfmu_state); fmi2GetTypesPlatform/fmi2GetVersion answer without loading Python.
 
    Built by plant/fmu.py (cc, FMI headers from fmpy); plant/README.md says what a host needs. */
 #define _GNU_SOURCE

@@ -5,7 +5,9 @@ for the packaging tests (tests/test_packaging.py, tests/test_packaging_venv.py).
 venv: a venv made from a venv's python is based on the base interpreter, so it sees the base's
 site-packages, not the venv's (numpy, exudyn ... are missing there). So the fresh venv is made
 from the base interpreter without system site-packages, and a .pth file in it lists the running
-interpreter's import path minus the standard library and the checkout: the fresh venv's own
+environment's import path (as a new process of its interpreter starts with it: not what this
+process added at run time, such as a loaded FMU's resources/) minus the standard library and the
+checkout: the fresh venv's own
 site-packages (where the tests install the wheel) comes first, then the running environment's,
 in its order. The lines are plain folders, so .pth files in them are not run, and an editable
 install of the project (a finder installed by a .pth) is not seen. Nothing depends on where the
@@ -13,6 +15,7 @@ checkout or the environments are.
 """
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -29,15 +32,20 @@ def base_interpreter() -> str:
 
 
 def running_import_path() -> list[str]:
-    """The running interpreter's sys.path without the standard library, the working directory,
-    zip archives, editable-install placeholders and the checkout itself."""
+    """The sys.path a new process of the running interpreter starts with (no PYTHONPATH, in a
+    neutral folder), without the standard library, the working directory, zip archives,
+    editable-install placeholders and the checkout itself."""
     def real(p: str) -> str:
         return os.path.realpath(p)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    fresh = subprocess.run([sys.executable, "-c", "import json, sys; print(json.dumps(sys.path))"],
+                           capture_output=True, text=True, check=True, env=env, timeout=120,
+                           cwd=os.path.dirname(sys.executable))
     paths = sysconfig.get_paths()
     stdlib = {real(paths[k]) for k in ("stdlib", "platstdlib") if paths.get(k)}
     stdlib |= {os.path.join(p, "lib-dynload") for p in stdlib}
     out = []
-    for p in sys.path:
+    for p in json.loads(fresh.stdout):
         if not p or "__editable__" in p or not os.path.isdir(p):
             continue
         r = real(p)
