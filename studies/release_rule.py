@@ -13,7 +13,7 @@ from k_r_plan - 5 on, so the arm's motion before the release does not depend on 
 - ours (controller_fmu_src/predictor.c paper_scan + release.c): from k_r - 4 to k_r + 4, at each
   sample the candidates now .. k_r + 4 predicted from the measured state (Eq. 20, exp(A Ts)),
   the smallest |e_y| taken; release when that is now, at k_r + 4 at the latest. Replayed here with
-  the numpy predictor of tests/fmu_helpers.py and checked against the FMU's own release sample;
+  the numpy predictor of tests/helpers/fmu_helpers.py and checked against the FMU's own release sample;
 - A (forward search, one-step look-ahead): from k_r - 4, release at the first sample k where the
   candidate k + 1 predicted at k is no better, |e_y(k+1 | k)| >= |e_y(k | k)|;
 - A, k_r-2: A with the search starting two samples before k_r (at the paper's 0.312 s);

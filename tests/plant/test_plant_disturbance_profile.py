@@ -91,7 +91,7 @@ def test_kick_adds_to_the_objects_release_velocity_only(latency):
 @pytest.mark.parametrize("kick", [(0.0, 0.1), (0.0, -0.25), (0.2, 0.0), (-0.15, 0.1)])
 def test_kick_moves_the_hit_as_the_parabola_says(kick):
     """The hit moves by what the drag-free parabola from the two release states says, to 2e-6 m
-    (each hit is the plant's parabola to 1e-6 m, tests/test_plant_flight.py). For a vertical kick
+    (each hit is the plant's parabola to 1e-6 m, tests/plant/test_plant_flight.py). For a vertical kick
     that is -t_f * dv_y on the error exactly (~0.5 m per m/s at the mark)."""
     c0 = PlantConfig()
     c1 = dataclasses.replace(c0, release_kick_x_m_per_s=kick[0], release_kick_y_m_per_s=kick[1])

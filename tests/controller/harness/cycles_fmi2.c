@@ -1,5 +1,5 @@
 /* N full life cycles of a controller FMU instance through the FMI 2.0 API, for a leak check under
-   valgrind (tests/test_robustness_valgrind.py): instantiate, set up, initialise (the FMU plans the
+   valgrind (tests/controller/test_robustness_native.py): instantiate, set up, initialise (the FMU plans the
    throw), 60 samples with inputs, FMU state get/serialize/deserialize/set/free, terminate, reset,
    an error path (a refused parameter and a failed exitInitializationMode), free. Linked statically
    with the model sources and fmi2Functions.c.

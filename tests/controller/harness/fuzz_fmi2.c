@@ -1,5 +1,5 @@
 /* Random FMI 2.0 co-simulation API call sequences against the controller FMU, linked statically with
-   the model sources and fmi2Functions.c (built by tests/test_robustness_sanitizers.py with
+   the model sources and fmi2Functions.c (built by tests/controller/test_robustness_native.py with
    -fsanitize=address,undefined -fno-sanitize-recover=all).
 
    Usage: fuzz_fmi2 SEED NCALLS

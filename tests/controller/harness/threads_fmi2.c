@@ -1,5 +1,5 @@
 /* 32 controller FMU instances stepped concurrently from pthreads give the same outputs as the same
-   32 stepped one at a time (tests/test_robustness_threads.py). Each instance has its own parameters
+   32 stepped one at a time (tests/controller/test_robustness_native.py). Each instance has its own parameters
    (KD1, Lambda2 and the initial estimate phi1_M11_0 differ) and its own input sequence, so that
    cross-talk between instances would show. The inputs follow the instance's own reference with a
    lag and a per-instance offset (a plausible closed loop without a plant). Every thread runs a
