@@ -1,11 +1,13 @@
-# Optional CMake build of the controller FMU's shared libraries (build_fmu.py needs no CMake and
-# also zips the FMUs). Usage:
+# Optional CMake build of the controller FMU's shared libraries (tools/build_fmu.py needs no CMake
+# and also zips the FMUs). Usage:
 #   cmake -S controller_fmu_src -B build/controller && cmake --build build/controller
 #   -> build/controller/fmi2/ThrowController.so (FMI 2.0) and build/controller/fmi3/ThrowController.so (FMI 3.0)
 #   (then `cmake --build build/controller --target fmu` zips fmus/ThrowController.fmu and
-#   fmus/ThrowController3.fmu via build_fmu.py)
+#   fmus/ThrowController3.fmu via tools/build_fmu.py)
 # The variable table (variables.py) is turned into variables.h/variables.c and the model
-# descriptions in the build folder (generated/), never in this folder.
+# descriptions in the build folder (generated/), never in this folder. The sources are the rule
+# of tools/build_fmu.py: every .c of the rooms (this folder, maths/, fmi/) except the shell of
+# the other FMI version; the include folders are the rooms.
 cmake_minimum_required(VERSION 3.16)
 project(ThrowController LANGUAGES C)
 
@@ -19,21 +21,20 @@ if(NOT FMI_HEADERS_DIR)
   endif()
 endif()
 
+set(SRC ${CMAKE_CURRENT_SOURCE_DIR})
 set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 add_custom_command(
   OUTPUT ${GEN_DIR}/variables.c ${GEN_DIR}/variables.h ${GEN_DIR}/modelDescription.xml ${GEN_DIR}/modelDescription3.xml
-  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/build_fmu.py --generate ${GEN_DIR}
-  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/variables.py ${CMAKE_CURRENT_SOURCE_DIR}/codegen.py
-          ${CMAKE_CURRENT_SOURCE_DIR}/../cosim/data/paper.toml
+  COMMAND ${Python3_EXECUTABLE} ${SRC}/tools/build_fmu.py --generate ${GEN_DIR}
+  DEPENDS ${SRC}/variables.py ${SRC}/tools/codegen.py ${SRC}/tools/build_fmu.py
   COMMENT "generating variables.c/h and the model descriptions from variables.py")
 
-set(MODEL_SOURCES model.c validate.c instance.c release.c plan_check.c plan_grid.c planner.c
-    control.c predictor.c observer.c linalg.c adapt_setup.c lookahead.c observer_setup.c belt_bank.c
-    ${GEN_DIR}/variables.c)
+file(GLOB MODEL_SOURCES CONFIGURE_DEPENDS ${SRC}/*.c ${SRC}/maths/*.c ${SRC}/fmi/*.c)
+list(FILTER MODEL_SOURCES EXCLUDE REGEX "/fmi[23]Functions\\.c$")
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})
-  add_library(${target} SHARED ${MODEL_SOURCES} fmi${fmi}Functions.c)
-  target_include_directories(${target} PRIVATE ${GEN_DIR} ${CMAKE_CURRENT_SOURCE_DIR} ${FMI_HEADERS_DIR})
+  add_library(${target} SHARED ${MODEL_SOURCES} ${GEN_DIR}/variables.c ${SRC}/fmi/fmi${fmi}Functions.c)
+  target_include_directories(${target} PRIVATE ${GEN_DIR} ${SRC} ${SRC}/maths ${SRC}/fmi ${FMI_HEADERS_DIR})
   set_target_properties(${target} PROPERTIES PREFIX "" OUTPUT_NAME ThrowController
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fmi${fmi}
                         C_STANDARD 99 C_STANDARD_REQUIRED ON
@@ -46,6 +47,6 @@ foreach(fmi 2 3)
 endforeach()
 
 add_custom_target(fmu
-  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/build_fmu.py
-  WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/..
+  COMMAND ${Python3_EXECUTABLE} ${SRC}/tools/build_fmu.py
+  WORKING_DIRECTORY ${SRC}/..
   COMMENT "zipping fmus/ThrowController.fmu and fmus/ThrowController3.fmu")

@@ -27,10 +27,10 @@ NAMES = {2: "ThrowController.fmu", 3: "ThrowController3.fmu"}
 
 
 def builder():
-    """controller_fmu_src/build_fmu.py as a module: `generate(dir)`, `sources(v)`, `source_paths(v,
+    """controller_fmu_src/tools/build_fmu.py as a module: `generate(dir)`, `sources(v)`, `source_paths(v,
     dir)`, `include_dirs(dir)`, `table()`, `build(...)` (for tests and tools that compile the C
     sources themselves)."""
-    path = SRC_DIR / "build_fmu.py"
+    path = SRC_DIR / "tools" / "build_fmu.py"
     spec = importlib.util.spec_from_file_location("throw_controller_build_fmu", path)
     if spec is None or spec.loader is None or not path.is_file():
         raise FileNotFoundError(f"controller sources not found: {path} (a broken installation? "
@@ -70,15 +70,17 @@ def fmu_path(fmi_version: int = 2) -> Path:
 
 
 def _sources() -> list[Path]:
-    own = [p for p in SRC_DIR.iterdir() if p.suffix in (".c", ".h", ".py", ".txt")]
+    own = [p for p in SRC_DIR.rglob("*") if p.suffix in (".c", ".h", ".py", ".txt") and p.is_file()
+           and "__pycache__" not in p.parts]
     return sorted(own + [PAPER_TOML])
 
 
 def sources_digest() -> str:
-    """SHA-256 over the names and contents of every file the FMU is made from."""
+    """SHA-256 over the paths (relative to the package root) and contents of every file the FMU
+    is made from."""
     h = hashlib.sha256()
     for p in _sources():
-        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+        h.update(p.relative_to(PACKAGE_ROOT).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
     return h.hexdigest()
 
 

@@ -10,7 +10,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
+SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src" / "maths"
 MATHS = ("planner.c", "control.c", "predictor.c", "observer.c", "linalg.c", "lookahead.c")
 N_PHI = 5
 FLEX_NX, OBS_NX, OBS_MAX_MEAS, FLEX_MAX_SUBSTEPS = 6, 8, 3, 32

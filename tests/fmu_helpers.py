@@ -40,7 +40,7 @@ def fmu_source(fmu_file, name: str) -> str:
 
 def hand_written_c() -> str:
     """All C files of controller_fmu_src, concatenated (for checks on what the code uses)."""
-    return "".join(p.read_text() for p in sorted(SRC.glob("*.c")))
+    return "".join(p.read_text() for p in sorted(SRC.rglob("*.c")))
 
 
 # The harness plans with t_t and t_c as given unless a test says otherwise, so that the tests of

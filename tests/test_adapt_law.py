@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
+SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src" / "maths"
 CC = shutil.which("gcc") or shutil.which("cc")
 N_PHI = 5
 Row = ctypes.c_double * N_PHI

@@ -113,8 +113,8 @@ def test_archive_has_fmi3_binary_and_sources(fmu3_file, tmp_path):
         names = set(z.namelist())
         assert "binaries/x86_64-linux/ThrowController.so" in names
         assert not any(n.startswith("binaries/linux64") for n in names)
-        c_files = {p.name for p in SRC.glob("*.c") if p.name != "fmi2Functions.c"} | {"variables.c"}
-        headers = {p.name for p in SRC.glob("*.h")} | {"variables.h"}
+        c_files = {p.name for p in SRC.rglob("*.c") if p.name != "fmi2Functions.c"} | {"variables.c"}
+        headers = {p.name for p in SRC.rglob("*.h")} | {"variables.h"}
         assert {f"sources/{n}" for n in c_files | headers} <= names
         assert "sources/fmi2Functions.c" not in names
         bd = ET.fromstring(z.read("sources/buildDescription.xml"))
@@ -139,14 +139,14 @@ def test_exports_exactly_the_fmi3_api(fmu3_file, tmp_path):
 
 
 def test_build_commands_write_either_or_both_fmus(tmp_path, capsys):
-    """`python controller_fmu_src/build_fmu.py --fmi 3 --out X` and `cosim build --fmi 3 --out X`
+    """`python controller_fmu_src/tools/build_fmu.py --fmi 3 --out X` and `cosim build --fmi 3 --out X`
     write a valid FMI 3 FMU; --out with both versions is refused."""
     out = tmp_path / "tc3.fmu"
-    r = subprocess.run([sys.executable, str(SRC / "build_fmu.py"), "--fmi", "3", "--out", str(out)],
+    r = subprocess.run([sys.executable, str(SRC / "tools" / "build_fmu.py"), "--fmi", "3", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == str(out), r.stderr
     assert read_model_description(str(out)).fmiVersion == "3.0" and validate_fmu(str(out)) == []
-    r = subprocess.run([sys.executable, str(SRC / "build_fmu.py"), "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, str(SRC / "tools" / "build_fmu.py"), "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and "--out needs --fmi 2 or --fmi 3" in r.stderr
     from cosim.cli import main
     out2 = tmp_path / "tc3b.fmu"

@@ -111,4 +111,4 @@ def test_readme_variable_tables_are_generated_from_the_table():
     a stale README (a table row changed, the README not regenerated) fails here."""
     from cosim.fmu import builder
     assert builder().readme_text() == (SRC / "README.md").read_text(), \
-        "controller_fmu_src/README.md is stale: run `python controller_fmu_src/build_fmu.py --readme`"
+        "controller_fmu_src/README.md is stale: run `python controller_fmu_src/tools/build_fmu.py --readme`"

@@ -16,7 +16,7 @@ MAX_FUNCTION = 60
 
 
 def c_files() -> list[Path]:
-    return sorted(p for p in SRC.iterdir() if p.suffix in (".c", ".h"))
+    return sorted(p for p in SRC.rglob("*") if p.suffix in (".c", ".h"))
 
 
 @pytest.fixture(scope="module")

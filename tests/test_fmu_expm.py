@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
+SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src" / "maths"
 
 DRIVER = r"""
 #include <stdio.h>

@@ -154,7 +154,7 @@ def test_archive_is_a_source_code_fmu_too(fmu_file):
         names = set(z.namelist())
         assert "binaries/linux64/ThrowController.so" in names
         # every .c/.h of ours except the FMI 3 shell, which goes into ThrowController3.fmu
-        ours = {p.name for p in SRC.iterdir() if p.suffix in (".c", ".h") and p.name != "fmi3Functions.c"}
+        ours = {p.name for p in SRC.rglob("*") if p.suffix in (".c", ".h") and p.name != "fmi3Functions.c"}
         ours |= {"variables.c", "variables.h"}
         assert {f"sources/{n}" for n in ours} <= names
         bd = ET.fromstring(z.read("sources/buildDescription.xml"))

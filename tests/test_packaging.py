@@ -27,7 +27,8 @@ def wheel(tmp_path_factory):
 def test_the_wheel_carries_every_source_the_fmus_are_built_from(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     src = ROOT / "controller_fmu_src"
-    needed = [f"controller_fmu_src/{p.name}" for p in src.iterdir() if p.suffix in (".c", ".h", ".py")]
+    needed = [f"controller_fmu_src/{p.relative_to(src).as_posix()}" for p in src.rglob("*")
+              if p.suffix in (".c", ".h", ".py")]
     assert needed and not [n for n in needed if n not in names]
     for n in ("cosim/data/paper.toml", "plant/fmu_slave.py", "cosim/cli.py", "plant/arm.py"):
         assert n in names, n

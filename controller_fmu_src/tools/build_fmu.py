@@ -1,15 +1,17 @@
 #!/usr/bin/env python3
-"""Build fmus/ThrowController.fmu (FMI 2.0) and fmus/ThrowController3.fmu (FMI 3.0) from the C sources here.
+"""Build fmus/ThrowController.fmu (FMI 2.0) and fmus/ThrowController3.fmu (FMI 3.0) from the C
+sources of controller_fmu_src (the model in the folder itself, maths/, fmi/).
 
 Needs only Python's standard library, a C compiler (`cc`, or $CC) and the FMI headers that ship
-with the installed fmpy package. The variable table (variables.py) is turned into the C value
-references and accessors (variables.h, variables.c) and both model descriptions in a temporary
-build folder (never in this folder); the two FMUs share the model files and differ in the shell
-(fmi2Functions.c / fmi3Functions.c) and the model description.
+with the installed fmpy package; reads nothing outside controller_fmu_src. The variable table
+(controller_fmu_src/variables.py) is turned into the C value references and accessors
+(variables.h, variables.c) and both model descriptions in a temporary build folder (never in the
+source folders); the two FMUs share the model files and differ in the shell
+(fmi/fmi2Functions.c / fmi/fmi3Functions.c) and the model description.
 
-Usage:  python controller_fmu_src/build_fmu.py [--fmi {2,3,both}] [--out PATH]
-        python controller_fmu_src/build_fmu.py --readme          # rewrite README.md's variable tables
-        python controller_fmu_src/build_fmu.py --generate DIR    # only the generated files, into DIR
+Usage:  python controller_fmu_src/tools/build_fmu.py [--fmi {2,3,both}] [--out PATH]
+        python controller_fmu_src/tools/build_fmu.py --readme         # rewrite the generated parts of the docs
+        python controller_fmu_src/tools/build_fmu.py --generate DIR   # only the generated files, into DIR
 """
 from __future__ import annotations
 
@@ -25,33 +27,31 @@ import zipfile
 from pathlib import Path
 
 MODEL_IDENTIFIER = "ThrowController"
-SRC_DIR = Path(__file__).resolve().parent
+TOOLS_DIR = Path(__file__).resolve().parent
+SRC_DIR = TOOLS_DIR.parent          # controller_fmu_src: the table, the model, its rooms
 REPO = SRC_DIR.parent
 DEFAULT_OUT = REPO / "fmus" / f"{MODEL_IDENTIFIER}.fmu"
 DEFAULT_OUT3 = REPO / "fmus" / f"{MODEL_IDENTIFIER}3.fmu"
 README = SRC_DIR / "README.md"
-# hand-written model files (no FMI header) and the generated ones; then one shell per version
-MODEL_SOURCES = ["model.c", "validate.c", "instance.c", "release.c", "plan_check.c", "plan_grid.c",
-                 "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c", "adapt_setup.c",
-                 "lookahead.c", "observer_setup.c", "belt_bank.c"]
+# The C rooms, in the order their files are listed: the model (this folder), its maths, the FMI
+# instance and shells. Every .c and .h of a room is part of both FMUs, except the other version's
+# shell; file names are unique across the rooms (the FMU's sources/ folder is flat).
+ROOMS = ("", "maths", "fmi")
+SHELL = {2: "fmi/fmi2Functions.c", 3: "fmi/fmi3Functions.c"}
 GENERATED_SOURCES = ["variables.c"]
 GENERATED_HEADERS = ["variables.h"]
-SHELL = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
-HEADERS = ["status.h", "model.h", "instance.h", "release.h", "plan_check.h", "plan_grid.h", "planner.h",
-           "control.h", "predictor.h", "observer.h", "linalg.h", "adapt_setup.h", "lookahead.h",
-           "observer_setup.h", "belt_bank.h"]
-# what the generated files are made from (cosim.fmu.is_stale looks at these too)
-TABLE_FILES = [SRC_DIR / "variables.py", SRC_DIR / "codegen.py", REPO / "cosim" / "data" / "paper.toml"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-D_POSIX_C_SOURCE=200112L"]
 
 
 def _sibling(name: str):
-    """variables.py / codegen.py of this folder, loaded by path (this file is itself loaded by path)."""
+    """variables.py (controller_fmu_src) or codegen.py (tools), loaded by path (this file is itself
+    loaded by path)."""
     key = f"throw_controller_{name}"
     if key in sys.modules:
         return sys.modules[key]
-    spec = importlib.util.spec_from_file_location(key, SRC_DIR / f"{name}.py")
+    folder = SRC_DIR if name == "variables" else TOOLS_DIR
+    spec = importlib.util.spec_from_file_location(key, folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[key] = module          # dataclasses look their module up while the class is made
     spec.loader.exec_module(module)
@@ -68,9 +68,17 @@ def table():
     return table_module().load()
 
 
+def room_files(suffix: str) -> list[Path]:
+    """The hand-written files of the rooms with that suffix (".c" or ".h"), room by room, each
+    room's sorted by name; the shells are left out."""
+    shells = {SRC_DIR / s for s in SHELL.values()}
+    return [p for room in ROOMS for p in sorted((SRC_DIR / room).glob(f"*{suffix}")) if p not in shells]
+
+
 def sources(fmi_version: int = 2) -> list[str]:
-    """The .c files compiled into the FMU of that FMI version (generated ones included)."""
-    return MODEL_SOURCES + GENERATED_SOURCES + [SHELL[fmi_version]]
+    """The .c files compiled into the FMU of that FMI version (generated ones included), by the
+    names they have in the FMU's flat sources/ folder."""
+    return [p.name for p in room_files(".c")] + GENERATED_SOURCES + [Path(SHELL[fmi_version]).name]
 
 
 def generate(out_dir: Path, rows=None) -> dict[str, Path]:
@@ -133,11 +141,17 @@ def platform_tuple(fmi_version: int = 2) -> tuple[str, str]:
 
 def source_paths(fmi_version: int, gen_dir: Path) -> list[Path]:
     """Full paths of the .c files of that FMU version, the generated ones in gen_dir."""
-    return [(gen_dir if s in GENERATED_SOURCES else SRC_DIR) / s for s in sources(fmi_version)]
+    return room_files(".c") + [Path(gen_dir) / s for s in GENERATED_SOURCES] + [SRC_DIR / SHELL[fmi_version]]
+
+
+def header_paths(gen_dir: Path) -> list[Path]:
+    """Full paths of every header the FMU's sources include (ours and the generated ones)."""
+    return room_files(".h") + [Path(gen_dir) / h for h in GENERATED_HEADERS]
 
 
 def include_dirs(gen_dir: Path) -> list[Path]:
-    return [gen_dir, SRC_DIR, fmi_header_dir()]
+    """The -I folders of the build: the generated files, the rooms, the FMI headers."""
+    return [Path(gen_dir)] + [SRC_DIR / room for room in ROOMS] + [fmi_header_dir()]
 
 
 def build_description(fmi_version: int = 2) -> str:
@@ -187,12 +201,8 @@ def build(out: Path | None = None, cc: str | None = None, verbose: bool = False,
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
             z.write(description, "modelDescription.xml")
             z.write(lib, f"binaries/{binaries}/{MODEL_IDENTIFIER}{suffix}")
-            for path in source_paths(fmi_version, gen_dir):
+            for path in source_paths(fmi_version, gen_dir) + header_paths(gen_dir):
                 z.write(path, f"sources/{path.name}")
-            for name in HEADERS:
-                z.write(SRC_DIR / name, f"sources/{name}")
-            for name in GENERATED_HEADERS:
-                z.write(gen_dir / name, f"sources/{name}")
             z.writestr("sources/buildDescription.xml", build_description(fmi_version))
         os.replace(tmp_fmu, out)
     return out
