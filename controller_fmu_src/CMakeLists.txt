@@ -5,10 +5,11 @@
 #   (then `cmake --build build/controller --target fmu` zips fmus/ThrowController.fmu and
 #   fmus/ThrowController3.fmu via tools/build_fmu.py)
 # The variable table (variables.py) is turned into variables.h/variables.c and the model
-# descriptions in the build folder (generated/), never in this folder. The sources are the rule
-# of tools/build_fmu.py: every .c of the rooms (this folder, maths/, fmi/) except the shell of
-# the other FMI version; the include folders are the rooms.
-cmake_minimum_required(VERSION 3.16)
+# descriptions in the build folder (generated/), never in this folder. The list of sources is
+# tools/build_fmu.py's (--list-sources: the .c files of the rooms, this folder, maths/ and fmi/),
+# plus the generated variables.c and the shell of each FMI version; the include folders are the
+# rooms.
+cmake_minimum_required(VERSION 3.19)
 project(ThrowController LANGUAGES C)
 
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
@@ -29,8 +30,14 @@ add_custom_command(
   DEPENDS ${SRC}/variables.py ${SRC}/tools/codegen.py ${SRC}/tools/build_fmu.py
   COMMENT "generating variables.c/h and the model descriptions from variables.py")
 
-file(GLOB MODEL_SOURCES CONFIGURE_DEPENDS ${SRC}/*.c ${SRC}/maths/*.c ${SRC}/fmi/*.c)
-list(FILTER MODEL_SOURCES EXCLUDE REGEX "/fmi[23]Functions\\.c$")
+execute_process(
+  COMMAND ${Python3_EXECUTABLE} ${SRC}/tools/build_fmu.py --list-sources
+  OUTPUT_VARIABLE _sources OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+set(MODEL_SOURCES)
+foreach(f ${_sources})
+  list(APPEND MODEL_SOURCES ${SRC}/${f})
+endforeach()
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${SRC}/tools/build_fmu.py)
 foreach(fmi 2 3)
   set(target ThrowController_fmi${fmi})
   add_library(${target} SHARED ${MODEL_SOURCES} ${GEN_DIR}/variables.c ${SRC}/fmi/fmi${fmi}Functions.c)

@@ -1,121 +1,37 @@
-/* ThrowController model: the instance data, initialisation (validation, plan, checks), one
-   control sample and doStep. Independent of the FMI version: fmi2Functions.c and
-   fmi3Functions.c are thin shells over it and over instance.c. */
+/* ThrowController, the model: from the parameters to the plan and the start of a throw at
+   exitInitializationMode, and one sample of the control law. Independent of FMI: it works on
+   its data (ModelData, config.h) and reports through a Logger (logger.h); fmi/instance.c and
+   the shells call it. doStep, the samples of a communication step, is model_step.h. */
 #ifndef THROW_MODEL_H
 #define THROW_MODEL_H
 
-#include <stddef.h>
-
-#include "belt_bank.h"
-#include "control.h"
-#include "lookahead.h"
-#include "observer.h"
-#include "planner.h"
-#include "predictor.h"
-#include "status.h"
-
-/* Everything that makes up the FMU state: plain data, no pointers, copied for get/set/serialize
-   FMU state. Parameters, inputs and outputs are the fields named in variables.py. */
-typedef struct {
-    /* parameters */
-    int mode, n_est_stop, n_mod_before, n_mod_after;
-    double Ts, l1, l2, g, x_e, y_e, t_t, t_c, T_dec, theta0[2], x_r, y_r;
-    double release_latency;       /* s, the object leaves this long after the release command */
-    int release_subsample;        /* 1: the release command between samples (release_delay) */
-    int link_state_source;        /* 0 motor encoders, 1 belt observer, 2 + link encoder */
-    int output_delay;             /* samples between an output and its effect: 0 or 1 */
-    double belt_stiffness, belt_damping, rotor2_inertia;  /* the observer's belt model */
-    int observer_model;           /* ObserverModel: its rigid model (observer_setup.h) */
-    int release_error_dynamics;   /* 0 Eq. 20; 1 the loop of the law in use (predictor.h) */
-    int belt_identify;            /* 1: the bank of belt observers (belt_bank.h) */
-    double belt_identify_lo, belt_identify_hi;  /* N m/rad, its candidate range */
-    int belt_identify_points;     /* its candidates */
-    int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
-    double t_r_target;            /* s, release time to land on (0: nearest sample) */
-    double phi0[2][N_PHI];
-    ControlGains gains;
-    /* robust adaptation (docs/design.md section 7); Booleans are 0 or 1 */
-    int adapt_robust, adapt_regressor, adapt_projection, adapt_skip_saturated, adapt_init_fallback;
-    double adapt_bound_lo, adapt_bound_hi, adapt_M_margin, adapt_nu, adapt_dead_zone;
-    double adapt_s_filter, adapt_leakage, release_rate_filter;
-    double adapt_rate_blend;      /* weight of omega_k-1 in the robust law's feedback rates */
-    double phi_nom_param[2][N_PHI];   /* 0 entries: the initial estimate phi0 */
-    /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
-    double q_m[2], omega_m[2];
-    double theta2_l;              /* input: link-side encoder of link 2 (link_state_source 2) */
-    /* plan (calculated parameters) */
-    Plan plan;
-    int plan_ok, k_r;
-    double t_t_plan, t_c_plan;    /* the t_t and t_c the plan used */
-    double tau_plan_max[2];
-    AdaptConfig adapt;            /* the robust law's settings (all off without adapt_robust) */
-    double phi_start[2][N_PHI];   /* the estimates the throw starts from (phi0, or see below) */
-    int init_estimates;           /* 0 phi0 as given, 1 phi0 projected, 2 the nominal estimates */
-    /* run state */
-    ModelState state;
-    double startTime;
-    double time;                  /* communication time: the end of the last doStep */
-    long long n;                  /* samples done: the next one is at startTime + n * Ts */
-    double phi[2][N_PHI];
-    AdaptState adapt_state;       /* the robust law's filters */
-    int adapt_skipped;            /* samples whose update was discarded (torque saturated) */
-    int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
-    long long k_release;
-    double t_release, t_R, e_y_pred;
-    int sat_count;
-    /* outputs of the last sample */
-    double qd[2], qd_dot[2], qd_ddot[2];
-    ControlOutput ctl;
-    int stage, saturated, estimating;
-    double release_delay;         /* s after t_release: the release command */
-    double q_obs[2], omega_obs[2];  /* the link state the predictions use */
-    /* belt observer (link_state_source >= 1): state, gain, this sample's propagation */
-    double obs_x[OBS_NX];
-    ObserverGain obs_gain;
-    FlexTrajectory obs_traj;
-    int obs_on, obs_warned;
-    /* output_delay = 1: the prediction of the next sample (its own observer, the torque in
-       flight); obs_gain is its gain, computed also when link_state_source = 0 */
-    Lookahead ahead;
-    ObserverGain ahead_gain;
-    double obs_phi[2][N_PHI];     /* its rigid model at the start (observer_setup.c) */
-    int obs_fallback;             /* 1: the start estimates could not carry it: nominal */
-    double obs_nis;               /* its normalised innovation squared, low-passed */
-    double obs_innovation;        /* output: sqrt(obs_nis), the innovations' rms per design sd */
-    BeltBank bank;                /* belt_identify: the candidates; obs_x is its active one's */
-    int bank_on;
-    double belt_identified;       /* output: the belt of the observer the predictions use */
-} ModelData;
-
-typedef struct ModelInstance ModelInstance;
-
-/* The FMU's sample counter stays below this (startTime + n Ts keeps its precision). */
-#define MODEL_MAX_SAMPLES (1LL << 52)
+#include "config.h"
+#include "logger.h"
 
 /* Start values of the table, run state of a fresh instance. */
 void model_set_defaults(ModelData *d);
-/* Parameter ranges (as the setters) and the checks that need no plan; logs and returns
-   StatusError naming the parameter, its value and the allowed range. */
-Status model_validate(ModelInstance *comp);
-/* The checks of a plan (sample counts before k_r, at most 1e7 samples of motion, the torque
-   limits): 0 if it passes, else 1 and "Parameter name = value: why" in msg; tau_plan_max gets
-   the plan's max |tau_j|. */
-int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len);
-/* The planner's input from the parameters (t_t and t_c as given). */
-void model_plan_input(const ModelData *d, PlanInput *in);
-/* Validate, plan the trajectory, check it, compute the preview outputs of sample 0. */
-Status model_exit_initialization(ModelInstance *comp);
-/* Check the communication point and step size, then perform every sample k with
-   startTime + k Ts in [t, t + h) (an end within a small tolerance of a sample instant counts as
-   reaching it), the inputs held; once the throw is over the samples are fast-forwarded. */
-Status model_do_step(ModelInstance *comp, double currentCommunicationPoint, double h);
+/* Validate the parameters, plan the trajectory, choose the start estimates, start the observer,
+   compute the preview outputs of sample 0. StatusError (logged) leaves no plan. */
+Status model_exit_initialization(ModelData *d, Logger *log);
 /* One control sample k (plan time k * Ts); preview: no estimate update, no release, no
    counting. */
-void model_sample(ModelInstance *comp, long long k, int preview);
+void model_sample(ModelData *d, Logger *log, long long k, int preview);
+/* output_delay = 1, FMU sample k: the state at t_k+1 predicted from this sample's measurement
+   and the torque in flight, then the law of sample k+1 on it (the inputs as set are kept). */
+void model_sample_ahead(ModelData *d, Logger *log, long long k);
 /* The FMU's communication time. */
 double model_time(const ModelData *d);
-/* Where a deserialized or set FMU state contradicts itself or the parameter ranges: 0 if it is
-   consistent; else 1 and a sentence naming the field into msg. */
-int model_state_problem(const ModelData *d, char *msg, size_t len);
+
+/* The planner's input from the parameters (t_t and t_c as given). */
+void model_plan_input(const ModelData *d, PlanInput *in);
+
+/* The samples the release may come at: mode 2 the window k_r - n_mod_before .. k_r +
+   n_mod_after; modes 0 and 1 the planned instant, one sample (with release_subsample the sample
+   floor(t_r / Ts) and the rest of t_r as the delay, else k_r). */
+typedef struct {
+    long long first, last;
+    double delay;                 /* s after sample `first` (modes 0, 1); 0 in mode 2 */
+} ReleaseWindow;
+ReleaseWindow model_release_window(const ModelData *d);
 
 #endif

@@ -35,6 +35,7 @@ DRIVER = r"""
 #include <string.h>
 #include <time.h>
 #include "instance.h"
+#include "model.h"
 
 #define MAX_SAMPLES 1000
 
@@ -79,7 +80,7 @@ int main(int argc, char **argv) {
     comp.d.state = InitializationMode;
     measure(&comp.d, in[0]);
     double t_init = now_ns();
-    if (model_exit_initialization(&comp) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
+    if (model_exit_initialization(&comp.d, &comp.log) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
     t_init = now_ns() - t_init;
     const ModelData start = comp.d;
     const long k0 = comp.d.k_r - comp.d.n_mod_before;
@@ -91,13 +92,13 @@ int main(int argc, char **argv) {
         double t0 = now_ns();
         for (long k = 0; k < k0; k++) {
             measure(&comp.d, in[k]);
-            model_sample(&comp, k, 0);
+            model_sample(&comp.d, &comp.log, k, 0);
         }
         double t1 = now_ns();
         long k = k0;
         for (; !comp.d.released && k < n_in; k++) {
             measure(&comp.d, in[k]);
-            model_sample(&comp, k, 0);
+            model_sample(&comp.d, &comp.log, k, 0);
         }
         double t2 = now_ns();
         n_window = k - k0;

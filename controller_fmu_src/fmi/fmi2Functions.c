@@ -1,11 +1,14 @@
-/* FMI 2.0 co-simulation shell over model.c and instance.c: the FMI 2 spelling of every function,
-   its call-sequence mask and the logger callback. */
+/* FMI 2.0 co-simulation shell (as fmi2Functions.c of the Reference FMUs) over the model (model.h,
+   model_step.h, the generated accessors of variables.h) and instance.c: the FMI 2 spelling of
+   every function, its call-sequence mask and the logger callback. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
 #include "instance.h"
+#include "model.h"
+#include "model_step.h"
 #include "variables.h"
 
 #define ALL_STATES (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated \
@@ -35,7 +38,7 @@ static void shell_log(void *shell, Status status, const char *category, const ch
     Fmi2Instance *inst = (Fmi2Instance *)shell;
     if (!inst->cb.logger)
         return;
-    inst->cb.logger(inst->cb.componentEnvironment, inst->m.instanceName, (fmi2Status)status,
+    inst->cb.logger(inst->cb.componentEnvironment, inst->m.log.instanceName, (fmi2Status)status,
                     category, message);
 }
 
@@ -91,7 +94,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     Fmi2Instance *inst = (Fmi2Instance *)m;
     inst->cb = *functions;
-    m->shell = inst;
+    m->log.shell = inst;
     return (fmi2Component)inst;
 }
 
@@ -124,7 +127,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     CHECK(fmi2ExitInitializationMode, InitializationMode);
-    const Status s = model_exit_initialization(M);
+    const Status s = model_exit_initialization(&M->d, &M->log);
     if (s <= StatusWarning)
         M->d.state = StepComplete; /* on error stay in initialization mode: fix and retry */
     return (fmi2Status)s;
@@ -147,7 +150,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     CHECK(fmi2GetReal, MASK_GET);
     ARRAYS("fmi2GetReal", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_get_real(M, vr[i], &value[i]) != StatusOK)
+        if (var_get_real(&M->d, &M->log, vr[i], &value[i]) != StatusOK)
             return fmi2Error;
     }
     return fmi2OK;
@@ -158,7 +161,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     CHECK(fmi2GetInteger, MASK_GET);
     ARRAYS("fmi2GetInteger", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_get_integer(M, vr[i], &value[i]) != StatusOK)
+        if (var_get_integer(&M->d, &M->log, vr[i], &value[i]) != StatusOK)
             return fmi2Error;
     }
     return fmi2OK;
@@ -170,7 +173,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     ARRAYS("fmi2GetBoolean", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
         int b;
-        if (var_get_boolean(M, vr[i], &b) != StatusOK)
+        if (var_get_boolean(&M->d, &M->log, vr[i], &b) != StatusOK)
             return fmi2Error;
         value[i] = b ? fmi2True : fmi2False;
     }
@@ -200,7 +203,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     CHECK(fmi2SetReal, MASK_SET);
     ARRAYS("fmi2SetReal", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_set_real(M, vr[i], value[i]) != StatusOK)
+        if (var_set_real(&M->d, &M->log, vr[i], value[i]) != StatusOK)
             status = fmi2Error;
     }
     return status;
@@ -212,7 +215,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     CHECK(fmi2SetInteger, MASK_SET);
     ARRAYS("fmi2SetInteger", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_set_integer(M, vr[i], value[i]) != StatusOK)
+        if (var_set_integer(&M->d, &M->log, vr[i], value[i]) != StatusOK)
             status = fmi2Error;
     }
     return status;
@@ -224,7 +227,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     CHECK(fmi2SetBoolean, MASK_SET);
     ARRAYS("fmi2SetBoolean", vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_set_boolean(M, vr[i], value[i]) != StatusOK)
+        if (var_set_boolean(&M->d, &M->log, vr[i], value[i]) != StatusOK)
             status = fmi2Error;
     }
     return status;
@@ -319,7 +322,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK(fmi2DoStep, StepComplete);
-    return (fmi2Status)model_do_step(M, currentCommunicationPoint, communicationStepSize);
+    return (fmi2Status)model_do_step(&M->d, &M->log, currentCommunicationPoint,
+                                     communicationStepSize);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {

@@ -1,4 +1,4 @@
-/* FMI 3.0 co-simulation shell over model.c and instance.c: the same model as fmi2Functions.c,
+/* FMI 3.0 co-simulation shell over the model and instance.c: the same model as fmi2Functions.c,
    unprefixed fmi3* symbols. Step mode only (no event mode, no clocks, no Model Exchange or
    Scheduled Execution); every fmi3 function exists, the ones without meaning here refuse. */
 #include <math.h>
@@ -7,6 +7,8 @@
 
 #include "fmi3Functions.h"
 #include "instance.h"
+#include "model.h"
+#include "model_step.h"
 #include "variables.h"
 
 /* StepComplete is FMI 3's Step Mode */
@@ -133,7 +135,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     Fmi3Instance *inst = (Fmi3Instance *)m;
     inst->env = instanceEnvironment;
     inst->logMessage = logMessage;
-    m->shell = inst;
+    m->log.shell = inst;
     return (fmi3Instance)inst;
 }
 
@@ -199,7 +201,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     CHECK(fmi3ExitInitializationMode, InitializationMode);
-    const Status s = model_exit_initialization(M);
+    const Status s = model_exit_initialization(&M->d, &M->log);
     if (s <= StatusWarning)
         M->d.state = StepComplete; /* on error stay in initialization mode: fix and retry */
     return (fmi3Status)s;
@@ -228,7 +230,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_TIME)
             values[i] = model_time(&M->d);
-        else if (var_get_real(M, vr[i], &values[i]) != StatusOK)
+        else if (var_get_real(&M->d, &M->log, vr[i], &values[i]) != StatusOK)
             return fmi3Error;
     }
     return fmi3OK;
@@ -240,7 +242,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     ARRAYS("fmi3GetInt32", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
         int v;
-        if (var_get_integer(M, vr[i], &v) != StatusOK)
+        if (var_get_integer(&M->d, &M->log, vr[i], &v) != StatusOK)
             return fmi3Error;
         values[i] = (fmi3Int32)v;
     }
@@ -253,7 +255,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     ARRAYS("fmi3GetBoolean", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
         int b;
-        if (var_get_boolean(M, vr[i], &b) != StatusOK)
+        if (var_get_boolean(&M->d, &M->log, vr[i], &b) != StatusOK)
             return fmi3Error;
         values[i] = b ? fmi3True : fmi3False;
     }
@@ -270,7 +272,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             instance_log(M, StatusError, LOG_ERROR, "Variable time (value reference 0) is the "
                          "independent variable and cannot be set");
             status = fmi3Error;
-        } else if (var_set_real(M, vr[i], values[i]) != StatusOK) {
+        } else if (var_set_real(&M->d, &M->log, vr[i], values[i]) != StatusOK) {
             status = fmi3Error;
         }
     }
@@ -283,7 +285,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     CHECK(fmi3SetInt32, MASK_SET);
     ARRAYS("fmi3SetInt32", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_set_integer(M, vr[i], (int)values[i]) != StatusOK)
+        if (var_set_integer(&M->d, &M->log, vr[i], (int)values[i]) != StatusOK)
             status = fmi3Error;
     }
     return status;
@@ -295,7 +297,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     CHECK(fmi3SetBoolean, MASK_SET);
     ARRAYS("fmi3SetBoolean", vr, nvr, values, nValues);
     for (size_t i = 0; i < nvr; i++) {
-        if (var_set_boolean(M, vr[i], values[i] ? 1 : 0) != StatusOK)
+        if (var_set_boolean(&M->d, &M->log, vr[i], values[i] ? 1 : 0) != StatusOK)
             status = fmi3Error;
     }
     return status;
@@ -633,7 +635,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK(fmi3DoStep, StepComplete);
-    const Status s = model_do_step(M, currentCommunicationPoint, communicationStepSize);
+    const Status s = model_do_step(&M->d, &M->log, currentCommunicationPoint,
+                                   communicationStepSize);
     if (eventHandlingNeeded)
         *eventHandlingNeeded = fmi3False;
     if (terminateSimulation)

@@ -6,6 +6,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "model.h"
+#include "model_state.h"
+
 const char *const log_category_names[LOG_N_CATEGORIES] = {
     "logEvents", "logStatusWarning", "logStatusError", "logAll"
 };
@@ -15,16 +18,16 @@ ModelInstance *instance_new(size_t size, const char *instanceName, int loggingOn
     ModelInstance *comp = (ModelInstance *)calloc(1, size);
     if (!comp)
         return NULL;
-    comp->instanceName = (char *)malloc(strlen(instanceName) + 1);
-    if (!comp->instanceName) {
+    comp->log.instanceName = (char *)malloc(strlen(instanceName) + 1);
+    if (!comp->log.instanceName) {
         free(comp);
         return NULL;
     }
-    strcpy(comp->instanceName, instanceName);
-    comp->logMessage = logMessage;
-    comp->shell = shell;
+    strcpy(comp->log.instanceName, instanceName);
+    comp->log.logMessage = logMessage;
+    comp->log.shell = shell;
     for (int i = 0; i < LOG_N_CATEGORIES; i++)
-        comp->logCategories[i] = loggingOn ? 1 : 0;
+        comp->log.logCategories[i] = loggingOn ? 1 : 0;
     model_set_defaults(&comp->d);
     return comp;
 }
@@ -32,16 +35,16 @@ ModelInstance *instance_new(size_t size, const char *instanceName, int loggingOn
 void instance_free(ModelInstance *comp) {
     if (!comp)
         return;
-    free(comp->instanceName);
+    free(comp->log.instanceName);
     free(comp);
 }
 
-static void vlog(ModelInstance *comp, Status status, LogCategory category, int force,
-                 const char *fmt, va_list args) {
+static void vlog(Logger *log, Status status, LogCategory category, int force, const char *fmt,
+                 va_list args) {
     char msg[1024];
-    if (!comp->logMessage)
+    if (!log || !log->logMessage)
         return;
-    const int enabled = comp->logCategories[category] || comp->logCategories[LOG_ALL];
+    const int enabled = log->logCategories[category] || log->logCategories[LOG_ALL];
     if (!force && status < StatusError && !enabled)
         return;
     vsnprintf(msg, sizeof msg, fmt, args);
@@ -49,13 +52,20 @@ static void vlog(ModelInstance *comp, Status status, LogCategory category, int f
         if (*p == '%')
             *p = '#'; /* importers may treat the message as a format */
     }
-    comp->logMessage(comp->shell, status, log_category_names[category], msg);
+    log->logMessage(log->shell, status, log_category_names[category], msg);
+}
+
+void model_log(Logger *log, Status status, LogCategory category, const char *fmt, ...) {
+    va_list args;
+    va_start(args, fmt);
+    vlog(log, status, category, 0, fmt, args);
+    va_end(args);
 }
 
 void instance_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...) {
     va_list args;
     va_start(args, fmt);
-    vlog(comp, status, category, 0, fmt, args);
+    vlog(&comp->log, status, category, 0, fmt, args);
     va_end(args);
 }
 
@@ -63,7 +73,7 @@ void instance_log_returned(ModelInstance *comp, Status status, LogCategory categ
                            const char *fmt, ...) {
     va_list args;
     va_start(args, fmt);
-    vlog(comp, status, category, 1, fmt, args);
+    vlog(&comp->log, status, category, 1, fmt, args);
     va_end(args);
 }
 
@@ -82,7 +92,7 @@ int instance_allowed(ModelInstance *comp, const char *function, int mask) {
 static int set_category(ModelInstance *comp, const char *name, int on) {
     for (int i = 0; i < LOG_N_CATEGORIES; i++) {
         if (name && strcmp(name, log_category_names[i]) == 0) {
-            comp->logCategories[i] = on;
+            comp->log.logCategories[i] = on;
             return 1;
         }
     }
@@ -95,7 +105,7 @@ Status instance_set_debug_logging(ModelInstance *comp, int loggingOn, size_t nCa
     Status status = StatusOK;
     if (nCategories == 0) {
         for (int i = 0; i < LOG_N_CATEGORIES; i++)
-            comp->logCategories[i] = on;
+            comp->log.logCategories[i] = on;
         return StatusOK;
     }
     if (!categories) {

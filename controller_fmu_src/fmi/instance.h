@@ -1,23 +1,30 @@
-/* FMI-independent instance handling shared by both shells: allocation and the instance name,
-   logging with categories, call-state masks, the FMU state (get/set/free/serialize/deserialize).
+/* FMI-independent instance handling shared by both shells (as cosimulation.c of the Reference
+   FMUs): allocation and the instance name, the Logger the model reports through (categories,
+   messages formatted), call-state masks, the FMU state (get/set/free/serialize/deserialize).
    The shells keep only the FMI spelling. */
 #ifndef THROW_INSTANCE_H
 #define THROW_INSTANCE_H
 
 #include <stddef.h>
 
-#include "model.h"
+#include "config.h"
+#include "logger.h"
 
 typedef void (*LogMessageFn)(void *shell, Status status, const char *category,
                              const char *message);
 
-struct ModelInstance {
+/* logger.h's Logger: where the messages of an instance go. */
+struct Logger {
     char *instanceName;
     LogMessageFn logMessage;
     void *shell;                  /* the shell's callbacks, passed back to logMessage */
     int logCategories[LOG_N_CATEGORIES];
-    ModelData d;
 };
+
+typedef struct {
+    Logger log;
+    ModelData d;                  /* the model's data: all of the FMU state */
+} ModelInstance;
 
 extern const char *const log_category_names[LOG_N_CATEGORIES];
 
@@ -28,8 +35,7 @@ ModelInstance *instance_new(size_t size, const char *instanceName, int loggingOn
                             LogMessageFn logMessage, void *shell);
 void instance_free(ModelInstance *comp);
 
-/* Formatted before it goes to the logger (no '%' is left in it). Errors are always passed on,
-   other categories when enabled (setDebugLogging / loggingOn). */
+/* model_log of the instance's Logger. */
 void instance_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))

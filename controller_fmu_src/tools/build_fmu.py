@@ -33,10 +33,16 @@ REPO = SRC_DIR.parent
 DEFAULT_OUT = REPO / "fmus" / f"{MODEL_IDENTIFIER}.fmu"
 DEFAULT_OUT3 = REPO / "fmus" / f"{MODEL_IDENTIFIER}3.fmu"
 README = SRC_DIR / "README.md"
-# The C rooms, in the order their files are listed: the model (this folder), its maths, the FMI
-# instance and shells. Every .c and .h of a room is part of both FMUs, except the other version's
-# shell; file names are unique across the rooms (the FMU's sources/ folder is flat).
-ROOMS = ("", "maths", "fmi")
+# The hand-written C of both FMUs, room by room: the model (controller_fmu_src itself), its maths,
+# the FMI instance. A module is a .c with the .h of the same name; then the header-only files and
+# one shell per FMI version. File names are unique across the rooms (the FMU's sources/ folder is
+# flat); tests/test_c_include_graph.py checks that these are exactly the C files of the folders.
+MODULES = {"": ["model", "model_adapt", "model_check", "model_observer", "model_state", "model_step"],
+           "maths": ["belt_bank", "control", "linalg", "lookahead", "observer", "plan_check",
+                     "plan_grid", "planner", "predictor", "release"],
+           "fmi": ["instance"]}
+HEADER_ONLY = {"": ["config", "logger", "status"]}
+ROOMS = tuple(MODULES)
 SHELL = {2: "fmi/fmi2Functions.c", 3: "fmi/fmi3Functions.c"}
 GENERATED_SOURCES = ["variables.c"]
 GENERATED_HEADERS = ["variables.h"]
@@ -69,10 +75,10 @@ def table():
 
 
 def room_files(suffix: str) -> list[Path]:
-    """The hand-written files of the rooms with that suffix (".c" or ".h"), room by room, each
-    room's sorted by name; the shells are left out."""
-    shells = {SRC_DIR / s for s in SHELL.values()}
-    return [p for room in ROOMS for p in sorted((SRC_DIR / room).glob(f"*{suffix}")) if p not in shells]
+    """The hand-written .c (suffix ".c") or .h files (".h") of both FMUs, room by room; the shells
+    are not among them."""
+    stems = {room: MODULES[room] + (HEADER_ONLY.get(room, []) if suffix == ".h" else []) for room in ROOMS}
+    return [SRC_DIR / room / f"{stem}{suffix}" for room in ROOMS for stem in stems[room]]
 
 
 def sources(fmi_version: int = 2) -> list[str]:
@@ -219,6 +225,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="rewrite the variable tables of controller_fmu_src/README.md from the table, build nothing")
     parser.add_argument("--generate", type=Path, metavar="DIR", default=None,
                         help="write only the generated C files and model descriptions into DIR (CMake uses this)")
+    parser.add_argument("--list-sources", action="store_true",
+                        help="print the hand-written .c files of both FMUs (without the shells), relative to "
+                             "controller_fmu_src, separated by ';' (CMake uses this)")
     args = parser.parse_args(argv)
     versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
     if args.out is not None and len(versions) > 1:
@@ -230,6 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.generate is not None:
             for path in generate(args.generate).values():
                 print(path)
+            return 0
+        if args.list_sources:
+            print(";".join(p.relative_to(SRC_DIR).as_posix() for p in room_files(".c")))
             return 0
         for v in versions:
             print(build(args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))

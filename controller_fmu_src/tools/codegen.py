@@ -76,7 +76,8 @@ def c_header(rows, token2: str, token3: str) -> str:
 #ifndef THROW_VARIABLES_H
 #define THROW_VARIABLES_H
 
-#include "model.h"
+#include "config.h"
+#include "logger.h"
 
 #define MODEL_NAME "{MODEL_NAME}"
 /* derived from modelDescription.xml (FMI 2 guid) and modelDescription3.xml (FMI 3) */
@@ -109,19 +110,20 @@ extern const VarInfo var_info[VR_COUNT];
 const VarInfo *var_lookup(unsigned int vr);
 
 /* Accessors by value reference (variables.c): a value reference of another type or of no
-   variable is an error naming it; setters check state, finiteness and range (validate.c). */
-Status var_get_real(ModelInstance *comp, unsigned int vr, double *value);
-Status var_get_integer(ModelInstance *comp, unsigned int vr, int *value);
-Status var_get_boolean(ModelInstance *comp, unsigned int vr, int *value);
-Status var_set_real(ModelInstance *comp, unsigned int vr, double value);
-Status var_set_integer(ModelInstance *comp, unsigned int vr, int value);
-Status var_set_boolean(ModelInstance *comp, unsigned int vr, int value);
+   variable is an error naming it; setters check state, finiteness and range (model_check.c).
+   Messages go to log (NULL: none). */
+Status var_get_real(const ModelData *d, Logger *log, unsigned int vr, double *value);
+Status var_get_integer(const ModelData *d, Logger *log, unsigned int vr, int *value);
+Status var_get_boolean(const ModelData *d, Logger *log, unsigned int vr, int *value);
+Status var_set_real(ModelData *d, Logger *log, unsigned int vr, double value);
+Status var_set_integer(ModelData *d, Logger *log, unsigned int vr, int value);
+Status var_set_boolean(ModelData *d, Logger *log, unsigned int vr, int value);
 /* Every parameter and input to its start value (the table's; the rest of *d is left alone). */
 void var_set_starts(ModelData *d);
 
-/* Hand-written (validate.c), used by the accessors. */
-Status var_unknown(ModelInstance *comp, const char *type, unsigned int vr);
-Status var_check_set(ModelInstance *comp, unsigned int vr, double value);
+/* Hand-written (model_check.c), used by the accessors. */
+Status var_unknown(Logger *log, const char *type, unsigned int vr);
+Status var_check_set(const ModelData *d, Logger *log, unsigned int vr, double value);
 
 #endif
 """
@@ -153,12 +155,11 @@ def _getter(rows, type_: str) -> str:
         if r.causality == "calculatedParameter":      # reads 0 until planned
             value = f"d->plan_ok ? {value} : {C_TYPE[type_][2]}"
         cases += [f"    case vr_{r.name}:", f"        *value = {value};", "        break;"]
-    return f"""Status var_get_{type_.lower()}(ModelInstance *comp, unsigned int vr, {ctype} *value) {{
-    const ModelData *d = &comp->d;
+    return f"""Status var_get_{type_.lower()}(const ModelData *d, Logger *log, unsigned int vr, {ctype} *value) {{
     switch (vr) {{
 {chr(10).join(cases)}
     default:
-        return var_unknown(comp, "{type_}", vr);
+        return var_unknown(log, "{type_}", vr);
     }}
     return StatusOK;
 }}
@@ -176,25 +177,24 @@ def _setter(rows, type_: str) -> str:
         else:
             fixed.append(f"    case vr_{r.name}:")
     if fixed:
-        fixed.append("        return var_check_set(comp, vr, (double)value); /* refuses: not settable */")
+        fixed.append("        return var_check_set(d, log, vr, (double)value); /* refuses: not settable */")
     if not settable:   # nothing of this type can be set: no pointer needed
-        return f"""Status var_set_{type_.lower()}(ModelInstance *comp, unsigned int vr, {ctype} value) {{
+        return f"""Status var_set_{type_.lower()}(ModelData *d, Logger *log, unsigned int vr, {ctype} value) {{
     switch (vr) {{
 {chr(10).join(fixed)}
     default:
-        return var_unknown(comp, "{type_}", vr);
+        return var_unknown(log, "{type_}", vr);
     }}
 }}
 """
-    return f"""Status var_set_{type_.lower()}(ModelInstance *comp, unsigned int vr, {ctype} value) {{
-    ModelData *d = &comp->d;
+    return f"""Status var_set_{type_.lower()}(ModelData *d, Logger *log, unsigned int vr, {ctype} value) {{
     {ctype} *p;
     switch (vr) {{
 {chr(10).join(settable + fixed)}
     default:
-        return var_unknown(comp, "{type_}", vr);
+        return var_unknown(log, "{type_}", vr);
     }}
-    if (var_check_set(comp, vr, (double)value) != StatusOK)
+    if (var_check_set(d, log, vr, (double)value) != StatusOK)
         return StatusError;
     *p = {"value != 0" if type_ == "Boolean" else "value"};
     return StatusOK;
@@ -213,8 +213,6 @@ def _starts(rows) -> str:
 def c_source(rows) -> str:
     parts = [f"""/* {GENERATED} */
 #include "variables.h"
-
-#include "instance.h"
 
 const VarInfo var_info[VR_COUNT] = {{
 {chr(10).join(_info_rows(rows))}

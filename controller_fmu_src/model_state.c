@@ -1,202 +1,16 @@
-/* Checks of values: what the generated setters enforce for one variable (state, finiteness,
-   range from the table) and the validation of all parameters at exitInitializationMode. */
+/* The check of an FMU state (fmi*SetFMUstate, fmi*DeSerializeFMUstate) before it is used: every
+   field of ModelData consistent with the others and with the parameter ranges; the robust law's
+   fields are model_adapt.c's. */
+#include "model_state.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "adapt_setup.h"
-#include "instance.h"
-#include "observer_setup.h"
-#include "plan_check.h"
-#include "plan_grid.h"
-#include "variables.h"
-
-Status var_unknown(ModelInstance *comp, const char *type, unsigned int vr) {
-    instance_log(comp, StatusError, LOG_ERROR, "Unknown %s value reference %u", type, vr);
-    return StatusError;
-}
-
-/* "> 0", ">= 0 and <= 2", "<= 0.05 s", ... : a variable's range as the messages state it */
-static void range_text(const VarInfo *v, char *buf, size_t len) {
-    char lo[40] = "";
-    char hi[40] = "";
-    const char *unit = v->unit;
-    if (v->min_kind != BOUND_NONE)
-        snprintf(lo, sizeof lo, "%s %g", v->min_kind == BOUND_EXCLUSIVE ? ">" : ">=", v->min);
-    if (v->max_kind != BOUND_NONE)
-        snprintf(hi, sizeof hi, "%s %g", v->max_kind == BOUND_EXCLUSIVE ? "<" : "<=", v->max);
-    snprintf(buf, len, "%s%s%s%s%s", lo, *lo && *hi ? " and " : "", hi, *unit ? " " : "", unit);
-}
-
-static int in_range(const VarInfo *v, double value) {
-    if (v->min_kind == BOUND_INCLUSIVE && !(value >= v->min))
-        return 0;
-    if (v->min_kind == BOUND_EXCLUSIVE && !(value > v->min))
-        return 0;
-    if (v->max_kind == BOUND_INCLUSIVE && !(value <= v->max))
-        return 0;
-    if (v->max_kind == BOUND_EXCLUSIVE && !(value < v->max))
-        return 0;
-    return 1;
-}
-
-/* Outputs and calculated parameters are never set; parameters only before exitInitialization. */
-static Status check_causality(ModelInstance *comp, unsigned int vr, const VarInfo *v) {
-    if (v->causality == CAUS_OUTPUT || v->causality == CAUS_CALCULATED) {
-        instance_log(comp, StatusError, LOG_ERROR,
-                     "Variable %s (value reference %u) is an %s and cannot be set", v->name, vr,
-                     v->causality == CAUS_OUTPUT ? "output" : "calculated parameter");
-        return StatusError;
-    }
-    if (v->causality == CAUS_PARAMETER && !(comp->d.state & (Instantiated | InitializationMode))) {
-        instance_log(comp, StatusError, LOG_ERROR,
-                     "Parameter %s is fixed and can only be set before exitInitializationMode",
-                     v->name);
-        return StatusError;
-    }
-    return StatusOK;
-}
-
-Status var_check_set(ModelInstance *comp, unsigned int vr, double value) {
-    const VarInfo *v = var_lookup(vr);
-    char range[120];
-    if (check_causality(comp, vr, v) != StatusOK)
-        return StatusError;
-    if (!isfinite(value)) {
-        instance_log(comp, StatusError, LOG_ERROR,
-                     "Variable %s: %s value refused (must be finite); value not changed", v->name,
-                     isnan(value) ? "NaN" : "infinite");
-        return StatusError;
-    }
-    if (!in_range(v, value)) {
-        range_text(v, range, sizeof range);
-        instance_log(comp, StatusError, LOG_ERROR,
-                     "Parameter %s = %g is out of range: it must be %s; value not changed",
-                     v->name, value, range);
-        return StatusError;
-    }
-    return StatusOK;
-}
-
-/* The value of a parameter as a double, whatever its type. */
-static double param_value(ModelInstance *comp, unsigned int vr) {
-    double x = 0.0;
-    int i = 0;
-    if (var_info[vr].type == TYPE_REAL) {
-        var_get_real(comp, vr, &x);
-        return x;
-    }
-    if (var_info[vr].type == TYPE_INTEGER)
-        var_get_integer(comp, vr, &i);
-    else
-        var_get_boolean(comp, vr, &i);
-    return (double)i;
-}
-
-static Status fail(ModelInstance *comp, const char *name, double value, const char *why) {
-    instance_log(comp, StatusError, LOG_ERROR, "Parameter %s = %.12g: %s", name, value, why);
-    return StatusError;
-}
-
-/* Every parameter in its range again: the values may come from a deserialized state. */
-static Status check_ranges(ModelInstance *comp) {
-    char msg[160];
-    char range[120];
-    for (unsigned int vr = 1; vr < VR_COUNT; vr++) {
-        const VarInfo *v = var_lookup(vr);
-        if (!v || v->causality != CAUS_PARAMETER)
-            continue;
-        const double value = param_value(comp, vr);
-        if (isfinite(value) && in_range(v, value))
-            continue;
-        range_text(v, range, sizeof range);
-        snprintf(msg, sizeof msg, "must be finite and %s", range);
-        return fail(comp, v->name, value, msg);
-    }
-    return StatusOK;
-}
-
-/* "Parameter name = value: why" into msg; returns 1 (a problem). */
-static int param_problem(char *msg, size_t len, const char *name, double value, const char *why) {
-    snprintf(msg, len, "Parameter %s = %.12g: %s", name, value, why);
-    return 1;
-}
-
-/* The penalty step (Eq. 14) and the initial inertia matrix. */
-static int model_problem(const ModelData *d, char *msg, size_t len) {
-    char why[300];
-    const double kappa = penalty_factor(&d->gains);
-    if (!(kappa > 0.0 && kappa < 2.0)) {
-        snprintf(why, sizeof why,
-                 "penalty step unstable: (gamma1_M12 lambda_pen1 + gamma2_M12 lambda_pen2)/2 = "
-                 "%.6g must lie in (0, 2) (the difference of the two M12 estimates is multiplied "
-                 "by 1 - that each sample)", kappa);
-        return param_problem(msg, len, "lambda_pen1", d->gains.lambda_pen[0], why);
-    }
-    const double m12 = 0.5 * (d->phi0[0][0] + d->phi0[1][0]);
-    if (!(d->phi0[0][1] > 0.0))
-        return param_problem(msg, len, "phi1_M11_0", d->phi0[0][1], "must be > 0 (inertia)");
-    if (!(d->phi0[1][1] > 0.0))
-        return param_problem(msg, len, "phi2_M22_0", d->phi0[1][1], "must be > 0 (inertia)");
-    if (!(d->phi0[0][1] * d->phi0[1][1] > m12 * m12))
-        return param_problem(msg, len, "phi1_M12_0", d->phi0[0][0], "the initial inertia matrix "
-                             "must be positive definite: M11 M22 > M12^2");
-    if (d->belt_identify && !(d->belt_identify_hi >= 2.0 * d->belt_identify_lo)) {
-        snprintf(why, sizeof why, "must be at least twice belt_identify_lo = %.12g (the range "
-                 "of the candidate belts)", d->belt_identify_lo);
-        return param_problem(msg, len, "belt_identify_hi", d->belt_identify_hi, why);
-    }
-    return 0;
-}
-
-static int before_k_r(const ModelData *d, char *msg, size_t len) {
-    const char *fmt = "Parameter %s = %d: must be <= k_r_plan = %d (%s)";
-    if (d->n_est_stop > d->k_r) {
-        snprintf(msg, len, fmt, "n_est_stop", d->n_est_stop, d->k_r,
-                 "estimation stops n_est_stop samples before the planned release");
-        return 1;
-    }
-    if (d->n_mod_before > d->k_r) {
-        snprintf(msg, len, fmt, "n_mod_before", d->n_mod_before, d->k_r,
-                 "the window cannot start before sample 0");
-        return 1;
-    }
-    return 0;
-}
-
-int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len) {
-    char why[300];
-    PlanTorque torque;
-    if (before_k_r(d, msg, len))
-        return 1;
-    if (d->plan.t_end / d->Ts > 1e7)
-        return param_problem(msg, len, d->T_dec > 0.0 ? "T_dec" : "Ts",
-                             d->T_dec > 0.0 ? d->T_dec : d->Ts, "the planned motion would last "
-                             "more than 1e7 samples; shorten T_dec or increase Ts");
-    plan_check_torque(&d->plan, (const double(*)[N_PHI])d->phi_start, d->gains.tau_max, d->Ts,
-                      &torque);
-    tau_plan_max[0] = torque.tau_max[0];
-    tau_plan_max[1] = torque.tau_max[1];
-    if (torque.joint < 0)
-        return 0;
-    snprintf(why, sizeof why,
-             "the planned trajectory needs |tau%d| = %.6g N m at t = %.6g s with the initial "
-             "estimates (Eq. 3), more than the limit", torque.joint + 1, torque.tau, torque.t);
-    return param_problem(msg, len, torque.joint == 0 ? "tau_max1" : "tau_max2",
-                         d->gains.tau_max[torque.joint], why);
-}
-
-Status model_validate(ModelInstance *comp) {
-    char msg[600];
-    if (check_ranges(comp) != StatusOK)
-        return StatusError;
-    if (!model_problem(&comp->d, msg, sizeof msg))
-        return StatusOK;
-    instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
-    return StatusError;
-}
-
-/* ---- FMU states: every field checked before a state is used -------------------------------- */
+#include "model.h"
+#include "model_adapt.h"
+#include "model_check.h"
+#include "model_observer.h"
 
 #define PROBLEM(...)                            \
     do {                                        \
@@ -210,18 +24,15 @@ static int is_flag(int x) {
 
 /* Parameters in their ranges (as the setters), inputs finite. */
 static int values_problem(const ModelData *d, char *msg, size_t len) {
-    ModelInstance tmp;          /* the accessors read comp->d; nothing is logged from here */
     char range[120];
-    memset(&tmp, 0, sizeof tmp);
-    tmp.d = *d;
     for (unsigned int vr = 1; vr < VR_COUNT; vr++) {
         const VarInfo *v = var_lookup(vr);
         if (!v || (v->causality != CAUS_PARAMETER && v->causality != CAUS_INPUT))
             continue;
-        const double value = param_value(&tmp, vr);
-        if (isfinite(value) && in_range(v, value))
+        const double value = var_value(d, vr);
+        if (isfinite(value) && var_in_range(v, value))
             continue;
-        range_text(v, range, sizeof range);
+        var_range_text(v, range, sizeof range);
         PROBLEM("%s %s = %g is not finite or out of range (%s)",
                 v->causality == CAUS_PARAMETER ? "parameter" : "input", v->name, value,
                 *range ? range : "any finite value");
@@ -316,9 +127,9 @@ static int grid_problem(const ModelData *d, char *msg, size_t len) {
     if (keeps_t_c && d->t_c_plan != d->t_c)
         PROBLEM("field t_c_plan = %g is not t_c = %g (release_on_grid = %d keeps t_c)",
                 d->t_c_plan, d->t_c, d->release_on_grid);
-    if (!in_range(var_lookup(vr_t_t), d->t_t_plan))
+    if (!var_in_range(var_lookup(vr_t_t), d->t_t_plan))
         PROBLEM("field t_t_plan = %g is out of the range of t_t", d->t_t_plan);
-    if (!in_range(var_lookup(vr_t_c), d->t_c_plan) || !(d->t_c_plan < d->t_t_plan))
+    if (!var_in_range(var_lookup(vr_t_c), d->t_c_plan) || !(d->t_c_plan < d->t_t_plan))
         PROBLEM("field t_c_plan = %g is out of the range of t_c or not below t_t_plan",
                 d->t_c_plan);
     if (d->k_r != (int)floor(d->plan.t_r / d->Ts + 0.5) || d->k_r < 1)
@@ -334,7 +145,7 @@ static int plan_problem(const ModelData *d, char *msg, size_t len) {
     PlanInput in;
     Plan plan;
     double tau[2];
-    if (model_problem(d, msg, len) || grid_problem(d, msg, len))
+    if (model_params_problem(d, msg, len) || grid_problem(d, msg, len))
         return 1;
     model_plan_input(d, &in);
     in.t_t = d->t_t_plan;
@@ -371,13 +182,6 @@ static int time_problem(const ModelData *d, char *msg, size_t len) {
     if (d->estimating && !(d->mode >= 1 && d->n - 1 < (long long)d->k_r - d->n_est_stop))
         PROBLEM("field estimating = 1 after estimation stopped (sample %lld)", d->n - 1);
     return 0;
-}
-
-/* The sample of the planned release in modes 0/1 (model.c, planned_instant). */
-static long long planned_sample(const ModelData *d) {
-    if (!d->release_subsample)
-        return d->k_r;
-    return (long long)floor(d->plan.t_r / d->Ts + 1e-9);
 }
 
 static int gains_equal(const ObserverGain *a, const ObserverGain *b) {
@@ -519,9 +323,9 @@ static int lookahead_problem(const ModelData *d, char *msg, size_t len) {
 }
 
 static int release_problem(const ModelData *d, char *msg, size_t len) {
-    const long long k_plan = planned_sample(d);
-    const long long k_first = d->mode == 2 ? (long long)d->k_r - d->n_mod_before : k_plan;
-    const long long k_last = d->mode == 2 ? (long long)d->k_r + d->n_mod_after : k_plan;
+    const ReleaseWindow w = model_release_window(d);
+    const long long k_first = w.first;
+    const long long k_last = w.last;
     /* the law of FMU sample n is the one of sample n + output_delay */
     const long long n_law = d->n + d->output_delay;
     if (flag_problem("released", d->released, 1, msg, len) || delay_problem(d, msg, len) ||

@@ -1,11 +1,12 @@
 /* The robust adaptation's settings and start (docs/design.md section 7): from the parameters to
    an AdaptConfig, the estimates a throw starts from, and the checks of an FMU state. */
-#ifndef THROW_ADAPT_SETUP_H
-#define THROW_ADAPT_SETUP_H
+#ifndef THROW_MODEL_ADAPT_H
+#define THROW_MODEL_ADAPT_H
 
 #include <stddef.h>
 
-#include "model.h"
+#include "config.h"
+#include "logger.h"
 
 /* Where the estimates of a throw come from (the calculated parameter init_estimates). */
 typedef enum { START_AS_GIVEN = 0, START_PROJECTED = 1, START_NOMINAL = 2 } StartSource;
@@ -29,7 +30,7 @@ int adapt_choose_start(const ModelData *d, double phi[2][N_PHI], double tau_plan
 /* exitInitializationMode's part: sets d->adapt, d->phi_start, d->init_estimates and
    d->tau_plan_max, logs one warning for a projected or a nominal start; StatusError (logged)
    when no start passes. */
-Status adapt_start(ModelInstance *comp);
+Status adapt_start(ModelData *d, Logger *log);
 
 /* An FMU state's robust-law fields: the settings and the start are those of the parameters,
    the filters finite, the counters and flags in range, the estimates admissible when projected.

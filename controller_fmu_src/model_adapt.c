@@ -1,10 +1,13 @@
-#include "adapt_setup.h"
+/* The robust adaptation of a throw (docs/design.md section 7): its settings from the parameters,
+   the estimates the throw starts from (projected, or the nominal fallback) and the check of
+   those fields in an FMU state; the law itself is control.c. */
+#include "model_adapt.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "instance.h"
+#include "model_check.h"
 
 #define ROTOR_MARGIN 1.05 /* the M22 estimate stays at least this factor above rotor2_inertia */
 
@@ -96,8 +99,7 @@ int adapt_choose_start(const ModelData *d, double phi[2][N_PHI], double tau_plan
 }
 
 /* The first estimate the projection moved, for the warning. */
-static void log_projected(ModelInstance *comp) {
-    const ModelData *d = &comp->d;
+static void log_projected(const ModelData *d, Logger *log) {
     int moved = 0;
     int jm = 0;
     int im = 0;
@@ -109,28 +111,27 @@ static void log_projected(ModelInstance *comp) {
             }
         }
     }
-    instance_log(comp, StatusWarning, LOG_WARNING,
-                 "the initial estimates are outside the robust law's bounds: %d of them projected "
-                 "onto the bounds (first: %s_0 = %.6g -> %.6g); the throw starts from those",
-                 moved, ESTIMATE_NAMES[jm][im], d->phi0[jm][im], d->phi_start[jm][im]);
+    model_log(log, StatusWarning, LOG_WARNING,
+              "the initial estimates are outside the robust law's bounds: %d of them projected "
+              "onto the bounds (first: %s_0 = %.6g -> %.6g); the throw starts from those",
+              moved, ESTIMATE_NAMES[jm][im], d->phi0[jm][im], d->phi_start[jm][im]);
 }
 
-Status adapt_start(ModelInstance *comp) {
-    ModelData *d = &comp->d;
+Status adapt_start(ModelData *d, Logger *log) {
     char msg[600];
     adapt_setup_config(d, &d->adapt);
     const int source = adapt_choose_start(d, d->phi_start, d->tau_plan_max, msg, sizeof msg);
     if (source < 0) {
-        instance_log(comp, StatusError, LOG_ERROR, "%s", msg);
+        model_log(log, StatusError, LOG_ERROR, "%s", msg);
         return StatusError;
     }
     d->init_estimates = source;
     if (source == START_PROJECTED)
-        log_projected(comp);
+        log_projected(d, log);
     if (source == START_NOMINAL)
-        instance_log(comp, StatusWarning, LOG_WARNING,
-                     "the initial estimates cannot start this throw (%s); it starts from the "
-                     "nominal estimates phi*_nom instead (adapt_init_fallback)", msg);
+        model_log(log, StatusWarning, LOG_WARNING,
+                  "the initial estimates cannot start this throw (%s); it starts from the "
+                  "nominal estimates phi*_nom instead (adapt_init_fallback)", msg);
     return StatusOK;
 }
 

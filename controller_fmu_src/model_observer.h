@@ -1,12 +1,14 @@
-/* The belt observer's rigid model for a throw (docs/design.md section 6.3): which estimates the
-   observer is designed and propagated with (observer_model), and the nominal model as the
-   fallback when the estimates a throw starts from cannot carry it. */
-#ifndef THROW_OBSERVER_SETUP_H
-#define THROW_OBSERVER_SETUP_H
+/* The belt observer of a throw (docs/design.md section 6.3): which estimates it is designed and
+   propagated with (observer_model), the nominal model as the fallback when the estimates a throw
+   starts from cannot carry it, its start, update and propagation; the maths is observer.c and
+   belt_bank.c. */
+#ifndef THROW_MODEL_OBSERVER_H
+#define THROW_MODEL_OBSERVER_H
 
 #include <stddef.h>
 
-#include "model.h"
+#include "config.h"
+#include "logger.h"
 
 /* observer_model: the rigid model of the observer. */
 typedef enum {
@@ -44,5 +46,22 @@ int lookahead_design(const ModelData *d, ObserverGain *g, char *msg, size_t len)
 /* The flexible model of this sample's propagation: the current estimates with
    observer_model = 0 (and no fallback), else the rigid model the throw started with. */
 void observer_propagation_model(const ModelData *d, FlexModel *m);
+
+/* The encoders the observer reads: theta1_m, theta2_m and (link_state_source = 2) theta2_l. */
+void observer_measurement(const ModelData *d, double y[OBS_MAX_MEAS]);
+
+/* exitInitializationMode: the observer's rigid model and gain and its start at the measurement
+   (with belt_identify the bank of candidate belts); StatusError (logged) when the belt
+   parameters cannot carry it. Nothing with link_state_source = 0. */
+Status observer_init(ModelData *d, Logger *log);
+/* output_delay = 1: the gain of the prediction's observer (also when link_state_source = 0); a
+   model that cannot carry it is refused naming output_delay. */
+Status lookahead_init(ModelData *d, Logger *log);
+/* Sample k, before the law: this sample's measurement into the observer (or the bank); an
+   overflow stops the observer for the rest of the throw (one warning). */
+void observer_update(ModelData *d, Logger *log, long long k);
+/* Sample k, after the law: the observer over the sample with the torque just computed (its
+   dense output is the predictor's flexible start, its end the next prior). */
+void observer_propagate(ModelData *d, Logger *log, long long k);
 
 #endif
