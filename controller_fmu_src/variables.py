@@ -12,23 +12,16 @@ in ROWS (1, 2, ...; 0 is FMI 3's `time`), so rows are only ever appended: the va
 of existing variables never change. The model descriptions and the README list the variables
 grouped by causality, in table order within each group.
 
-Start values marked PAPER come from the paper scenario, cosim/data/paper.toml (the sibling
-folder of this one, in the repository and in an installed package): its [scenario] table through
-SCENARIO_KEYS, its [controller] table by parameter name. So the FMU's defaults are the paper
-scenario's, written in one place.
+Every start value is written here: the FMU's defaults are the paper scenario's (Sec. 5 of the
+paper, docs/paper.md), and the build reads nothing outside controller_fmu_src. The master's
+scenario file, cosim/data/paper.toml, states the same facts for the master and the plant
+([scenario], [controller]); tests/test_c_defaults.py checks that its values are these start
+values.
 """
 from __future__ import annotations
 
-import tomllib
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import dataclass
 
-PAPER_TOML = Path(__file__).resolve().parent.parent / "cosim" / "data" / "paper.toml"
-PAPER = "from paper.toml"   # start value placeholder: filled in by load()
-# [scenario] key of paper.toml -> FMU parameter
-SCENARIO_KEYS = {"sample_period_s": "Ts", "link1_length_m": "l1", "link2_length_m": "l2",
-                 "gravity_m_per_s2": "g", "mark_x_m": "x_e", "mark_y_m": "y_e",
-                 "theta1_0_rad": "theta1_0", "theta2_0_rad": "theta2_0"}
 TYPES = ("Real", "Integer", "Boolean")
 # every unit a row may use, with its SI base units (the <UnitDefinitions> of the descriptions)
 UNITS = {"s": {"s": 1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
@@ -47,7 +40,7 @@ class Var:
     causality: str             # parameter | input | output | calculatedParameter
     variability: str           # fixed | continuous | discrete
     unit: str                  # "" when dimensionless or not a Real
-    start: float | int | str | None
+    start: float | int | None
     min: float | int | None
     max: float | int | None
     min_exclusive: bool        # True: the value must be > min (the setter refuses min itself)
@@ -117,24 +110,25 @@ def _estimate_rows(kind: str) -> list[Var]:
 
 
 ROWS: list[Var] = [
-    # value references 1 .. 45: parameters
+    # value references 1 .. 45: parameters. Sample period, arm, mark, start pose, release point
+    # and timing are the paper scenario's (Sec. 5; cosim/data/paper.toml repeats them)
     par("mode", I, "", 2, "mode", "Controller: 0 nominal compensator (Eq. 3+5), 1 adaptive (Eq. 11-14), "
         "2 adaptive + release-time modification (Sec. 4)", min=0, max=2),
-    par("Ts", R, "s", PAPER, "Ts", "Sample period of the controller", min=0.0, gt=True),
-    par("l1", R, "m", PAPER, "l1", "Length of link 1", min=0.0, gt=True),
-    par("l2", R, "m", PAPER, "l2", "Length of link 2", min=0.0, gt=True),
-    par("g", R, "m/s2", PAPER, "g", "Gravitational acceleration (along -y)", min=0.0),
-    par("x_e", R, "m", PAPER, "x_e", "Mark position x"),
-    par("y_e", R, "m", PAPER, "y_e", "Mark position y"),
-    par("t_t", R, "s", PAPER, "t_t", "Total task time t_t = t_r + t_f (Eq. 18)", min=0.0, max=5.0, gt=True),
-    par("t_c", R, "s", PAPER, "t_c", "Half length of the release stage, t_c = t_r - t_S1 (Eq. 18)",
+    par("Ts", R, "s", 0.006, "Ts", "Sample period of the controller", min=0.0, gt=True),
+    par("l1", R, "m", 0.304, "l1", "Length of link 1", min=0.0, gt=True),
+    par("l2", R, "m", 0.304, "l2", "Length of link 2", min=0.0, gt=True),
+    par("g", R, "m/s2", 9.81, "g", "Gravitational acceleration (along -y)", min=0.0),
+    par("x_e", R, "m", -2.0, "x_e", "Mark position x"),
+    par("y_e", R, "m", 0.5, "y_e", "Mark position y"),
+    par("t_t", R, "s", 0.8, "t_t", "Total task time t_t = t_r + t_f (Eq. 18)", min=0.0, max=5.0, gt=True),
+    par("t_c", R, "s", 0.025, "t_c", "Half length of the release stage, t_c = t_r - t_S1 (Eq. 18)",
         min=0.0, max=5.0, gt=True),
     par("T_dec", R, "s", 0.0, "T_dec", "Deceleration stage duration for both joints; "
         "0 = mirror of each acceleration stage", min=0.0, max=60.0),
-    par("theta1_0", R, "rad", PAPER, "theta0[0]", "Initial angle of joint 1 (absolute)"),
-    par("theta2_0", R, "rad", PAPER, "theta0[1]", "Initial angle of joint 2 (absolute)"),
-    par("x_r", R, "m", PAPER, "x_r", "Planned release position x"),
-    par("y_r", R, "m", PAPER, "y_r", "Planned release position y"),
+    par("theta1_0", R, "rad", 0.0, "theta0[0]", "Initial angle of joint 1 (absolute)"),
+    par("theta2_0", R, "rad", 0.0, "theta0[1]", "Initial angle of joint 2 (absolute)"),
+    par("x_r", R, "m", 0.265, "x_r", "Planned release position x"),
+    par("y_r", R, "m", 0.54, "y_r", "Planned release position y"),
     *_estimate_rows("initial"),
     par("Lambda1", R, "1/s", 20.0, "gains.Lambda[0]", "Lambda_1 of Eq. 5/12", min=0.0, gt=True),
     par("Lambda2", R, "1/s", 20.0, "gains.Lambda[1]", "Lambda_2 of Eq. 5/12", min=0.0, gt=True),
@@ -212,10 +206,11 @@ ROWS: list[Var] = [
     par("release_latency", R, "s", 0.002, "release_latency", "Latency of the hand: the object leaves "
         "this long after the release command; every prediction, in every mode, takes the hand state "
         "then (0: the paper's predictor, Eq. 20-21)", min=0.0, max=0.05),
-    par("release_on_grid", I, "", PAPER, "release_on_grid", "Release on the sample grid: 0 plan with t_t "
+    # the paper scenario's release on the grid: t_t moved so that t_r is the paper's 54 Ts
+    par("release_on_grid", I, "", 2, "release_on_grid", "Release on the sample grid: 0 plan with t_t "
         "and t_c as given (a warning when t_r is not a multiple of Ts), 1 move t_c, 2 move t_t so that "
         "t_r lands on the sample of t_r_target", min=0, max=2),
-    par("t_r_target", R, "s", PAPER, "t_r_target", "Release time to land on with release_on_grid 1 or 2, "
+    par("t_r_target", R, "s", 0.324, "t_r_target", "Release time to land on with release_on_grid 1 or 2, "
         "rounded to the nearest sample; 0: the sample nearest the plan with the given t_t and t_c (or "
         "the next one on the other side if none reaches it)", min=0.0, max=5.0),
     calc("t_t_plan", R, "s", "t_t_plan", "Total task time the plan used (t_t, moved with release_on_grid = 2)"),
@@ -331,34 +326,14 @@ def value_reference(row: Var) -> int:
     return ROWS.index(row) + 1
 
 
-def load(paper_toml: Path = PAPER_TOML) -> list[Var]:
-    """The rows with the PAPER start values filled in from paper.toml; checks the table."""
-    with open(paper_toml, "rb") as f:
-        paper = tomllib.load(f)
-    given = {SCENARIO_KEYS[k]: v for k, v in paper.get("scenario", {}).items() if k in SCENARIO_KEYS}
-    by_name = {r.name: r for r in ROWS}
-    for name, value in paper.get("controller", {}).items():
-        row = by_name.get(name)
-        if row is None or row.causality != "parameter":
-            raise ValueError(f"{paper_toml}: [controller] {name} is not a parameter of the controller FMU")
-        if row.start != PAPER:
-            raise ValueError(f"{paper_toml}: [controller] {name} = {value!r}: its default is written in "
-                             f"controller_fmu_src/variables.py ({row.start!r}); mark it PAPER there to "
-                             "take it from paper.toml")
-        given[name] = value
-    rows = []
+def load() -> list[Var]:
+    """The rows, each checked (a row that cannot be generated is refused here, naming it)."""
     for row in ROWS:
-        if row.start == PAPER:
-            if row.name not in given:
-                raise ValueError(f"{paper_toml} gives no value for the FMU parameter {row.name} "
-                                 "(its start value is taken from there)")
-            row = replace(row, start=given[row.name])
         check_row(row)
-        rows.append(row)
-    names = [r.name for r in rows]
+    names = [r.name for r in ROWS]
     if len(set(names)) != len(names):
         raise ValueError("variables.py: duplicate variable names")
-    return rows
+    return list(ROWS)
 
 
 def check_row(row: Var) -> None:

@@ -8,9 +8,10 @@ plain `pip install .` carries them). Where the FMUs go:
   `~/.cache/...`), since site-packages may be read-only;
 - `$THROWING_ROBOT_FMU_DIR` overrides both.
 `build_fmu()` rebuilds when the FMU is missing or its sources changed: a digest of every source
-(the C files, the variable table, cosim/data/paper.toml which gives the start values) is kept
-beside the FMU in `<name>.fmu.sources`. The work is done by controller_fmu_src/build_fmu.py
-(standard library and a C compiler), which this module loads.
+(the C files of all the rooms of controller_fmu_src, the variable table with the start values,
+the generator) is kept beside the FMU in `<name>.fmu.sources`. The work is done by
+controller_fmu_src/tools/build_fmu.py (standard library and a C compiler; it reads nothing outside
+controller_fmu_src), which this module loads.
 """
 from __future__ import annotations
 
@@ -21,7 +22,6 @@ from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent        # the checkout, or site-packages
 SRC_DIR = PACKAGE_ROOT / "controller_fmu_src"
-PAPER_TOML = PACKAGE_ROOT / "cosim" / "data" / "paper.toml"
 FMI_VERSIONS = (2, 3)
 NAMES = {2: "ThrowController.fmu", 3: "ThrowController3.fmu"}
 
@@ -70,9 +70,9 @@ def fmu_path(fmi_version: int = 2) -> Path:
 
 
 def _sources() -> list[Path]:
-    own = [p for p in SRC_DIR.rglob("*") if p.suffix in (".c", ".h", ".py", ".txt") and p.is_file()
-           and "__pycache__" not in p.parts]
-    return sorted(own + [PAPER_TOML])
+    """Every file of controller_fmu_src and its subfolders the FMU is made from."""
+    return sorted(p for p in SRC_DIR.rglob("*") if p.suffix in (".c", ".h", ".py", ".txt") and p.is_file()
+                  and "__pycache__" not in p.parts)
 
 
 def sources_digest() -> str:

@@ -1,12 +1,11 @@
 """The variable table (controller_fmu_src/variables.py) is the one place the FMU's variables are
-written: the start values of the paper scenario's parameters come from cosim/data/paper.toml,
-the default initial estimates are the paper scenario's nominal model, value references of the
-variables that existed before the table are unchanged, and a row that cannot be generated is
-refused at build time with a message naming it."""
+written: the default initial estimates are the paper scenario's nominal model, value references
+of the variables that existed before the table are unchanged, and a row that cannot be generated
+is refused at build time with a message naming it. (That cosim/data/paper.toml repeats the start
+values: tests/test_c_defaults.py.)"""
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 
 import pytest
 from fmpy import read_model_description
@@ -30,45 +29,6 @@ def test_default_initial_estimates_are_the_paper_nominal_model(fmu_file):
              "phi2_D2_0": "D2", "phi2_F2_0": "F2"}
     for name, rigid_name in names.items():
         assert abs(float(md[name].start) - 0.8 * rigid[rigid_name]) < 1e-12, name
-
-
-def test_paper_scenario_start_values_come_from_paper_toml(fmu_file, table):
-    """Every [scenario] fact the FMU has and every [controller] entry of paper.toml is the start
-    value of that parameter in the built FMU; the [scenario] -> parameter map agrees with the one
-    cosim.scenario hands to the controller."""
-    from cosim.scenario import FACTS, PAPER_TOML
-    paper = tomllib.loads(PAPER_TOML.read_text())
-    md = {v.name: v for v in read_model_description(str(fmu_file)).modelVariables}
-    assert table.SCENARIO_KEYS == {k: v[0] for k, v in FACTS.items() if v[0] is not None}
-    for key, name in table.SCENARIO_KEYS.items():
-        assert float(md[name].start) == paper["scenario"][key], name
-    for name, value in paper["controller"].items():
-        assert float(md[name].start) == value, name
-    assert table.PAPER_TOML.resolve() == PAPER_TOML.resolve()
-
-
-def test_a_changed_paper_toml_changes_the_start_values(table, tmp_path):
-    """The defaults have one source: a paper.toml with another Ts and x_r gives those starts."""
-    text = table.PAPER_TOML.read_text().replace("sample_period_s = 0.006", "sample_period_s = 0.004")
-    text = text.replace("x_r = 0.265", "x_r = 0.25")
-    assert "0.004" in text and "x_r = 0.25" in text
-    path = tmp_path / "paper.toml"
-    path.write_text(text)
-    starts = {r.name: r.start for r in table.load(path)}
-    assert starts["Ts"] == 0.004 and starts["x_r"] == 0.25
-    gen = builder().generate(tmp_path / "gen", table.load(path))
-    assert 'stepSize="0.004"' in gen["modelDescription.xml"].read_text()
-
-
-@pytest.mark.parametrize("line,words", [
-    ("KD9 = 1.0", "[controller] KD9 is not a parameter"),
-    ("KD1 = 3.0", "its default is written in controller_fmu_src/variables.py"),
-])
-def test_paper_toml_controller_entries_are_checked(table, tmp_path, line, words):
-    path = tmp_path / "paper.toml"
-    path.write_text(table.PAPER_TOML.read_text().replace("[controller]\n", f"[controller]\n{line}\n"))
-    with pytest.raises(ValueError, match=words.replace("[", r"\[").replace(".", r"\.")):
-        table.load(path)
 
 
 def test_value_references_of_the_first_release_are_unchanged(fmu_file):

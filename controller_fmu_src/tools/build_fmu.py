@@ -65,12 +65,12 @@ def _sibling(name: str):
 
 
 def table_module():
-    """variables.py (ROWS, Var, load, SCENARIO_KEYS, ...)."""
+    """variables.py (ROWS, Var, load, check_row, UNITS, ...)."""
     return _sibling("variables")
 
 
 def table():
-    """The variable rows, with their start values from paper.toml filled in."""
+    """The variable rows (checked)."""
     return table_module().load()
 
 
