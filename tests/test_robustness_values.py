@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from cosim.fmu import build_fmu
+from cosim.fmu import build_fmu, builder
 from cosim.master import INPUTS, ControllerError, ControllerFMU
 from cosim.scenario import load_scenario
 
 SRC = Path(__file__).resolve().parent.parent / "controller_fmu_src"
+ROWS = builder().table()
 # parameters that must be strictly positive: the XML can only say min="0", the setter refuses 0 too
-STRICT = {"Ts", "l1", "l2", "t_t", "t_c", "Lambda1", "Lambda2", "KD1", "KD2", "tau_max1", "tau_max2",
-          "belt_stiffness", "rotor2_inertia", "belt_identify_lo", "belt_identify_hi",
-          *[f"gamma1_{n}" for n in ("M12", "M11", "Mg1", "D1", "F1")],
-          *[f"gamma2_{n}" for n in ("M12", "M22", "Mg2", "D2", "F2")]}
+STRICT = {r.name for r in ROWS if r.min_exclusive}
+# the variables with a min or a max in the table
+RANGED = {r.name for r in ROWS if r.min is not None or r.max is not None}
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,8 @@ def test_nan_and_inf_are_refused_for_every_real_parameter_and_input(version):
         _in_init(ctl)
         names = [v.name for v in ctl.model_description.modelVariables
                  if v.causality in ("parameter", "input") and v.type in ("Real", "Float64")]
-        assert len(names) == 72   # every Real parameter and input of the table
+        assert sorted(names) == sorted(r.name for r in ROWS if r.causality in ("parameter", "input")
+                                       and r.type == "Real")   # every Real parameter and input of the table
         for name in names:
             before = _get(ctl, name)
             for bad in (math.nan, math.inf, -math.inf):
@@ -137,14 +138,7 @@ def test_both_descriptions_declare_the_same_ranges():
     r3 = _ranges(3)
     assert r2 == r3
     assert r2["mode"] == ("0", "2", "2") and float(r2["Ts"][0]) == 0 and r2["n_mod_after"][0] == "0"
-    assert set(r2) == STRICT | {"g", "T_dec", "lambda_pen1", "lambda_pen2", "mode", "n_est_stop",
-                                "n_mod_before", "n_mod_after", "release_latency", "release_on_grid",
-                                "t_r_target", "release_subsample", "link_state_source", "belt_damping",
-                                "adapt_regressor", "adapt_bound_lo", "adapt_bound_hi",
-                                "adapt_M_margin", "adapt_nu", "adapt_dead_zone", "adapt_s_filter",
-                                "adapt_leakage", "release_rate_filter", "output_delay", "observer_model",
-                                "release_error_dynamics", "adapt_rate_blend", "belt_identify",
-                                "belt_identify_points"}
+    assert set(r2) == RANGED and STRICT <= RANGED
 
 
 @pytest.mark.parametrize("version", [2, 3])

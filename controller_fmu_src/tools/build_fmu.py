@@ -105,18 +105,38 @@ def generate(out_dir: Path, rows=None) -> dict[str, Path]:
     return paths
 
 
-def readme_text(rows=None) -> str:
-    """README.md with its variable tables as the table says."""
+def docs() -> list[Path]:
+    """The docs with generated parts: controller_fmu_src/README.md (the variable tables and
+    counts) and, in a checkout of the repository, the counts of its README.md and
+    docs/other-tools.md."""
+    repo_docs = [REPO / "README.md", REPO / "docs" / "other-tools.md"]
+    in_checkout = (REPO / "pyproject.toml").is_file()
+    return [README] + [p for p in repo_docs if in_checkout and p.is_file()]
+
+
+def doc_text(path: Path, rows=None) -> str:
+    """The text of one of docs() with its generated parts as the table says."""
     gen = _sibling("codegen")
     rows = rows if rows is not None else table()
-    return gen.replace_readme_section(README.read_text(), gen.readme_section(rows))
+    text = Path(path).read_text()
+    if Path(path) == README:
+        text = gen.replace_readme_section(text, gen.readme_section(rows))
+    return gen.replace_counts(text, gen.counts(rows))
 
 
-def write_readme() -> Path:
-    text = readme_text()
-    if text != README.read_text():
-        README.write_text(text)
-    return README
+def readme_text(rows=None) -> str:
+    """controller_fmu_src/README.md with its variable tables and counts as the table says."""
+    return doc_text(README, rows)
+
+
+def write_docs() -> list[Path]:
+    """Rewrite the generated parts of docs() (only the files that change are written)."""
+    rows = table()
+    for path in docs():
+        text = doc_text(path, rows)
+        if text != path.read_text():
+            path.write_text(text)
+    return docs()
 
 
 def fmi_header_dir() -> Path:
@@ -222,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
     parser.add_argument("--readme", action="store_true",
-                        help="rewrite the variable tables of controller_fmu_src/README.md from the table, build nothing")
+                        help="rewrite the generated parts of the docs (the variable tables of "
+                             "controller_fmu_src/README.md, the counts there, in README.md and "
+                             "docs/other-tools.md) from the table, build nothing")
     parser.add_argument("--generate", type=Path, metavar="DIR", default=None,
                         help="write only the generated C files and model descriptions into DIR (CMake uses this)")
     parser.add_argument("--list-sources", action="store_true",
@@ -234,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--out needs --fmi 2 or --fmi 3")
     try:
         if args.readme:
-            print(write_readme())
+            for path in write_docs():
+                print(path)
             return 0
         if args.generate is not None:
             for path in generate(args.generate).values():

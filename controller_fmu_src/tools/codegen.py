@@ -1,6 +1,7 @@
 """Writers for what the build generates from the variable table (variables.py): the C header
 with the value references and instantiation tokens, the C file with names, kinds, ranges and
-the get/set accessors, the FMI 2 and FMI 3 model descriptions and the README's variable tables.
+the get/set accessors, the FMI 2 and FMI 3 model descriptions, the README's variable tables and
+the variable counts the docs quote (marked `<!-- n:KEY -->146<!-- /n -->`).
 
 Pure functions of the rows (standard library only); build_fmu.py calls them. The instantiation
 token of each description is a UUID derived from the description itself, so any change of a
@@ -8,6 +9,7 @@ variable gives new tokens, and the FMI 2 and FMI 3 ones differ.
 """
 from __future__ import annotations
 
+import re
 import uuid
 from xml.sax.saxutils import escape
 
@@ -412,3 +414,28 @@ def replace_readme_section(text: str, section: str) -> str:
         raise ValueError(f"README has no generated variables section (markers {README_BEGIN!r} ... "
                          f"{README_END!r})")
     return text[:a] + section + text[b + len(README_END):]
+
+
+# --- counts in the docs -------------------------------------------------------------------------
+
+COUNT = re.compile(r"<!-- n:(\w*) -->(.*?)<!-- /n -->")
+
+
+def counts(rows) -> dict[str, int]:
+    """The numbers the docs quote: variables, per causality, and the outputs per type."""
+    def n(causality, type_=None):
+        return sum(1 for r in rows if r.causality == causality and type_ in (None, r.type))
+    return {"variables": len(rows), "parameters": n("parameter"), "inputs": n("input"),
+            "outputs": n("output"), "calculated": n("calculatedParameter"),
+            "outputs_real": n("output", "Real"), "outputs_integer": n("output", "Integer"),
+            "outputs_boolean": n("output", "Boolean")}
+
+
+def replace_counts(text: str, numbers: dict[str, int]) -> str:
+    """The text with every marked count (`<!-- n:KEY -->...<!-- /n -->`) set to numbers[KEY]; an
+    unknown KEY is an error naming it."""
+    def one(m):
+        if m.group(1) not in numbers:
+            raise ValueError(f"unknown count <!-- n:{m.group(1)} --> (known: {', '.join(numbers)})")
+        return f"<!-- n:{m.group(1)} -->{numbers[m.group(1)]}<!-- /n -->"
+    return COUNT.sub(one, text)
