@@ -188,6 +188,7 @@ def build_description(fmi_version: int = 2) -> str:
     <SourceFileSet language="C99">
 {files}
     </SourceFileSet>
+    <Library name="m" external="true" description="the C maths library (libm, -lm)"/>
   </BuildConfiguration>
 </fmiBuildDescription>
 """
