@@ -25,7 +25,7 @@ int model_params_problem(const ModelData *d, char *msg, size_t len);
    value: why" in msg; tau_plan_max gets the plan's max |tau_j|. */
 int model_plan_problem(const ModelData *d, double tau_plan_max[2], char *msg, size_t len);
 
-/* The value of a parameter or input as a double, whatever its type (0 for no variable). */
+/* The value of a variable as a double, whatever its type (vr below VR_COUNT). */
 double var_value(const ModelData *d, unsigned int vr);
 /* 1 if value is within the variable's range (exclusive bounds as the table says). */
 int var_in_range(const VarInfo *v, double value);
