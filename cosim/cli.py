@@ -272,7 +272,7 @@ def _plan_config(args, t_t):
 
 def _check_plan_args(args) -> None:
     from cosim import trajectory as P
-    from cosim.scenario import SettingsError, check_number
+    from cosim.scenario import check_number, SettingsError
     if not 0.0 <= args.weight <= 1.0:
         raise ValueError(f"--weight {args.weight} must lie in [0, 1] (0: max joint speed only, "
                          "1: target error only)")

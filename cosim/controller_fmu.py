@@ -18,7 +18,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi3 import FMU3Slave
 
 from cosim.presets import PRESETS, SERIES
-from cosim.scenario import Scenario, check_controller_table, load_scenario, parse_seeds, raise_if
+from cosim.scenario import check_controller_table, load_scenario, parse_seeds, raise_if, Scenario
 
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2

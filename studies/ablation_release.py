@@ -34,7 +34,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from cosim import master# noqa: E402
+from cosim import master  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
 from cosim.controller_fmu import ControllerFMU, ThrowRefused
 from cosim.tasks import make_plant

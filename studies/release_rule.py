@@ -41,7 +41,7 @@ from common import ROOT, fmu_path, gammas, mean_std, run_series, scenario_tables
 sys.path.insert(0, str(ROOT / "tests"))
 import fmu_helpers  # noqa: E402  (the numpy predictor: predict, target_error)
 
-from cosim import master# noqa: E402
+from cosim import master  # noqa: E402
 from cosim.controller_fmu import ControllerFMU, ESTIMATES
 from cosim.presets import PRESETS
 from cosim.tasks import Series, _scenario, carried_estimates, plant_config

@@ -1,15 +1,17 @@
 #!/usr/bin/env python3
-"""Build fmus/ThrowController.fmu (FMI 2.0) and fmus/ThrowController3.fmu (FMI 3.0) from the C sources here.
+"""Build fmus/ThrowController.fmu (FMI 2.0) and fmus/ThrowController3.fmu (FMI 3.0) from the C
+sources of controller_fmu_src (the model in the folder itself, maths/, fmi/).
 
 Needs only Python's standard library, a C compiler (`cc`, or $CC) and the FMI headers that ship
-with the installed fmpy package. The variable table (variables.py) is turned into the C value
-references and accessors (variables.h, variables.c) and both model descriptions in a temporary
-build folder (never in this folder); the two FMUs share the model files and differ in the shell
-(fmi2Functions.c / fmi3Functions.c) and the model description.
+with the installed fmpy package; reads nothing outside controller_fmu_src. The variable table
+(controller_fmu_src/variables.py) is turned into the C value references and accessors
+(variables.h, variables.c) and both model descriptions in a temporary build folder (never in the
+source folders); the two FMUs share the model files and differ in the shell
+(fmi/fmi2Functions.c / fmi/fmi3Functions.c) and the model description.
 
-Usage:  python controller_fmu_src/build_fmu.py [--fmi {2,3,both}] [--out PATH]
-        python controller_fmu_src/build_fmu.py --readme          # rewrite README.md's variable tables
-        python controller_fmu_src/build_fmu.py --generate DIR    # only the generated files, into DIR
+Usage:  python controller_fmu_src/tools/build_fmu.py [--fmi {2,3,both}] [--out PATH]
+        python controller_fmu_src/tools/build_fmu.py --readme         # rewrite the generated parts of the docs
+        python controller_fmu_src/tools/build_fmu.py --generate DIR   # only the generated files, into DIR
 """
 from __future__ import annotations
 
@@ -25,33 +27,37 @@ import zipfile
 from pathlib import Path
 
 MODEL_IDENTIFIER = "ThrowController"
-SRC_DIR = Path(__file__).resolve().parent
+TOOLS_DIR = Path(__file__).resolve().parent
+SRC_DIR = TOOLS_DIR.parent          # controller_fmu_src: the table, the model, its rooms
 REPO = SRC_DIR.parent
 DEFAULT_OUT = REPO / "fmus" / f"{MODEL_IDENTIFIER}.fmu"
 DEFAULT_OUT3 = REPO / "fmus" / f"{MODEL_IDENTIFIER}3.fmu"
 README = SRC_DIR / "README.md"
-# hand-written model files (no FMI header) and the generated ones; then one shell per version
-MODEL_SOURCES = ["model.c", "validate.c", "instance.c", "release.c", "plan_check.c", "plan_grid.c",
-                 "planner.c", "control.c", "predictor.c", "observer.c", "linalg.c", "adapt_setup.c",
-                 "lookahead.c", "observer_setup.c", "belt_bank.c"]
+# The hand-written C of both FMUs, room by room: the model (controller_fmu_src itself), its maths,
+# the FMI instance. A module is a .c with the .h of the same name; then the header-only files and
+# one shell per FMI version. File names are unique across the rooms (the FMU's sources/ folder is
+# flat); tests/controller/test_c_include_graph.py checks that these are exactly the C files of the folders.
+MODULES = {"": ["model", "model_adapt", "model_check", "model_observer", "model_state", "model_step"],
+           "maths": ["belt_bank", "control", "linalg", "lookahead", "observer", "plan_check",
+                     "plan_grid", "planner", "predictor", "release"],
+           "fmi": ["instance"]}
+HEADER_ONLY = {"": ["config", "logger", "status"]}
+ROOMS = tuple(MODULES)
+SHELL = {2: "fmi/fmi2Functions.c", 3: "fmi/fmi3Functions.c"}
 GENERATED_SOURCES = ["variables.c"]
 GENERATED_HEADERS = ["variables.h"]
-SHELL = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
-HEADERS = ["status.h", "model.h", "instance.h", "release.h", "plan_check.h", "plan_grid.h", "planner.h",
-           "control.h", "predictor.h", "observer.h", "linalg.h", "adapt_setup.h", "lookahead.h",
-           "observer_setup.h", "belt_bank.h"]
-# what the generated files are made from (cosim.fmu.is_stale looks at these too)
-TABLE_FILES = [SRC_DIR / "variables.py", SRC_DIR / "codegen.py", REPO / "cosim" / "data" / "paper.toml"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-D_POSIX_C_SOURCE=200112L"]
 
 
 def _sibling(name: str):
-    """variables.py / codegen.py of this folder, loaded by path (this file is itself loaded by path)."""
+    """variables.py (controller_fmu_src) or codegen.py (tools), loaded by path (this file is itself
+    loaded by path)."""
     key = f"throw_controller_{name}"
     if key in sys.modules:
         return sys.modules[key]
-    spec = importlib.util.spec_from_file_location(key, SRC_DIR / f"{name}.py")
+    folder = SRC_DIR if name == "variables" else TOOLS_DIR
+    spec = importlib.util.spec_from_file_location(key, folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[key] = module          # dataclasses look their module up while the class is made
     spec.loader.exec_module(module)
@@ -59,18 +65,26 @@ def _sibling(name: str):
 
 
 def table_module():
-    """variables.py (ROWS, Var, load, SCENARIO_KEYS, ...)."""
+    """variables.py (ROWS, Var, load, check_row, UNITS, ...)."""
     return _sibling("variables")
 
 
 def table():
-    """The variable rows, with their start values from paper.toml filled in."""
+    """The variable rows (checked)."""
     return table_module().load()
 
 
+def room_files(suffix: str) -> list[Path]:
+    """The hand-written .c (suffix ".c") or .h files (".h") of both FMUs, room by room; the shells
+    are not among them."""
+    stems = {room: MODULES[room] + (HEADER_ONLY.get(room, []) if suffix == ".h" else []) for room in ROOMS}
+    return [SRC_DIR / room / f"{stem}{suffix}" for room in ROOMS for stem in stems[room]]
+
+
 def sources(fmi_version: int = 2) -> list[str]:
-    """The .c files compiled into the FMU of that FMI version (generated ones included)."""
-    return MODEL_SOURCES + GENERATED_SOURCES + [SHELL[fmi_version]]
+    """The .c files compiled into the FMU of that FMI version (generated ones included), by the
+    names they have in the FMU's flat sources/ folder."""
+    return [p.name for p in room_files(".c")] + GENERATED_SOURCES + [Path(SHELL[fmi_version]).name]
 
 
 def generate(out_dir: Path, rows=None) -> dict[str, Path]:
@@ -91,18 +105,38 @@ def generate(out_dir: Path, rows=None) -> dict[str, Path]:
     return paths
 
 
-def readme_text(rows=None) -> str:
-    """README.md with its variable tables as the table says."""
+def docs() -> list[Path]:
+    """The docs with generated parts: controller_fmu_src/README.md (the variable tables and
+    counts) and, in a checkout of the repository, the counts of its README.md and
+    docs/other-tools.md."""
+    repo_docs = [REPO / "README.md", REPO / "docs" / "other-tools.md"]
+    in_checkout = (REPO / "pyproject.toml").is_file()
+    return [README] + [p for p in repo_docs if in_checkout and p.is_file()]
+
+
+def doc_text(path: Path, rows=None) -> str:
+    """The text of one of docs() with its generated parts as the table says."""
     gen = _sibling("codegen")
     rows = rows if rows is not None else table()
-    return gen.replace_readme_section(README.read_text(), gen.readme_section(rows))
+    text = Path(path).read_text()
+    if Path(path) == README:
+        text = gen.replace_readme_section(text, gen.readme_section(rows))
+    return gen.replace_counts(text, gen.counts(rows))
 
 
-def write_readme() -> Path:
-    text = readme_text()
-    if text != README.read_text():
-        README.write_text(text)
-    return README
+def readme_text(rows=None) -> str:
+    """controller_fmu_src/README.md with its variable tables and counts as the table says."""
+    return doc_text(README, rows)
+
+
+def write_docs() -> list[Path]:
+    """Rewrite the generated parts of docs() (only the files that change are written)."""
+    rows = table()
+    for path in docs():
+        text = doc_text(path, rows)
+        if text != path.read_text():
+            path.write_text(text)
+    return docs()
 
 
 def fmi_header_dir() -> Path:
@@ -133,11 +167,17 @@ def platform_tuple(fmi_version: int = 2) -> tuple[str, str]:
 
 def source_paths(fmi_version: int, gen_dir: Path) -> list[Path]:
     """Full paths of the .c files of that FMU version, the generated ones in gen_dir."""
-    return [(gen_dir if s in GENERATED_SOURCES else SRC_DIR) / s for s in sources(fmi_version)]
+    return room_files(".c") + [Path(gen_dir) / s for s in GENERATED_SOURCES] + [SRC_DIR / SHELL[fmi_version]]
+
+
+def header_paths(gen_dir: Path) -> list[Path]:
+    """Full paths of every header the FMU's sources include (ours and the generated ones)."""
+    return room_files(".h") + [Path(gen_dir) / h for h in GENERATED_HEADERS]
 
 
 def include_dirs(gen_dir: Path) -> list[Path]:
-    return [gen_dir, SRC_DIR, fmi_header_dir()]
+    """The -I folders of the build: the generated files, the rooms, the FMI headers."""
+    return [Path(gen_dir)] + [SRC_DIR / room for room in ROOMS] + [fmi_header_dir()]
 
 
 def build_description(fmi_version: int = 2) -> str:
@@ -148,6 +188,7 @@ def build_description(fmi_version: int = 2) -> str:
     <SourceFileSet language="C99">
 {files}
     </SourceFileSet>
+    <Library name="m" external="true" description="the C maths library (libm, -lm)"/>
   </BuildConfiguration>
 </fmiBuildDescription>
 """
@@ -187,12 +228,8 @@ def build(out: Path | None = None, cc: str | None = None, verbose: bool = False,
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
             z.write(description, "modelDescription.xml")
             z.write(lib, f"binaries/{binaries}/{MODEL_IDENTIFIER}{suffix}")
-            for path in source_paths(fmi_version, gen_dir):
+            for path in source_paths(fmi_version, gen_dir) + header_paths(gen_dir):
                 z.write(path, f"sources/{path.name}")
-            for name in HEADERS:
-                z.write(SRC_DIR / name, f"sources/{name}")
-            for name in GENERATED_HEADERS:
-                z.write(gen_dir / name, f"sources/{name}")
             z.writestr("sources/buildDescription.xml", build_description(fmi_version))
         os.replace(tmp_fmu, out)
     return out
@@ -206,20 +243,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
     parser.add_argument("--readme", action="store_true",
-                        help="rewrite the variable tables of controller_fmu_src/README.md from the table, build nothing")
+                        help="rewrite the generated parts of the docs (the variable tables of "
+                             "controller_fmu_src/README.md, the counts there, in README.md and "
+                             "docs/other-tools.md) from the table, build nothing")
     parser.add_argument("--generate", type=Path, metavar="DIR", default=None,
                         help="write only the generated C files and model descriptions into DIR (CMake uses this)")
+    parser.add_argument("--list-sources", action="store_true",
+                        help="print the hand-written .c files of both FMUs (without the shells), relative to "
+                             "controller_fmu_src, separated by ';' (CMake uses this)")
     args = parser.parse_args(argv)
     versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
     if args.out is not None and len(versions) > 1:
         parser.error("--out needs --fmi 2 or --fmi 3")
     try:
         if args.readme:
-            print(write_readme())
+            for path in write_docs():
+                print(path)
             return 0
         if args.generate is not None:
             for path in generate(args.generate).values():
                 print(path)
+            return 0
+        if args.list_sources:
+            print(";".join(p.relative_to(SRC_DIR).as_posix() for p in room_files(".c")))
             return 0
         for v in versions:
             print(build(args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
