@@ -27,6 +27,7 @@ typedef struct {
     int belt_identify;            /* 1: the bank of belt observers (belt_bank.h) */
     double belt_identify_lo, belt_identify_hi;  /* N m/rad, its candidate range */
     int belt_identify_points;     /* its candidates */
+    int release_rule;             /* ReleaseRule: 0 smallest |e_y|, 1 the paper's forward search */
     int release_on_grid;          /* GridMode: 0 as given, 1 move t_c, 2 move t_t */
     double t_r_target;            /* s, release time to land on (0: nearest sample) */
     double phi0[2][N_PHI];
@@ -59,6 +60,7 @@ typedef struct {
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
     long long k_release;
     double t_release, t_R, e_y_pred;
+    double release_prev_abs;      /* release_rule 1: the previous sample's |e_y| (-1: none) */
     int sat_count;
     /* outputs of the last sample */
     double qd[2], qd_dot[2], qd_ddot[2];

@@ -122,6 +122,7 @@ static void start_throw(ModelData *d) {
     d->sat_count = 0;
     d->sat_warned = 0;
     d->window_logged = 0;
+    d->release_prev_abs = -1.0;
     d->predictor_warned = 0;
     d->nonfinite_warned = 0;
     d->e_y_pred = 0.0;
@@ -285,6 +286,15 @@ static void modify_release(ModelData *d, Logger *log, long k) {
     }
     predictor_input(d, &pi);
     predictor_start(d, &st);
+    if (d->release_rule == RULE_FORWARD) {
+        double e_now = 0.0;
+        const int valid = predict_target_error(&pi, &d->plan, (const double(*)[N_PHI])d->phi, &st,
+                                               k, 0.0, &e_now);
+        const ReleaseDecision r = release_decide_forward(k, k0, d->k_r, k_last, valid, e_now,
+                                                         &d->release_prev_abs);
+        apply_release(d, log, k, &r);
+        return;
+    }
     predict_release_time(&pi, &d->plan, (const double(*)[N_PHI])d->phi, &st, k, k_last, &res);
     if (!res.ok && !d->predictor_warned) {
         d->predictor_warned = 1;

@@ -293,6 +293,13 @@ static int delay_problem(const ModelData *d, char *msg, size_t len) {
     if (d->released && d->t_R != d->t_release + d->release_delay)
         PROBLEM("field t_R = %.17g is not t_release + release_delay = %.17g after the release",
                 d->t_R, d->t_release + d->release_delay);
+    const double prev = d->release_prev_abs;
+    if (!(prev == -1.0 || (prev >= 0.0 && prev < 1e300)))
+        PROBLEM("field release_prev_abs = %g is neither -1 (no previous prediction) nor a finite "
+                "|e_y| >= 0", prev);
+    if (prev != -1.0 && d->release_rule != 1)
+        PROBLEM("field release_prev_abs = %g is set although release_rule = %d", prev,
+                d->release_rule);
     return 0;
 }
 

@@ -319,6 +319,12 @@ ROWS: list[Var] = [
     out("belt_identified", R, "N.m/rad", "belt_identified", "The belt stiffness of the observer the "
         "predictions use: the identified candidate (belt_identify = 1), else belt_stiffness; frozen at "
         "the release"),
+    # the paper's own reading of its release-time modification (docs/design.md section 4.1)
+    par("release_rule", I, "", 0, "release_rule", "Release rule of mode 2: 0 the candidate with the "
+        "smallest predicted |e_y| over the samples from now to the window's end (between samples with "
+        "release_subsample); 1 the paper's forward search: from the window's start, release at the "
+        "first sample whose predicted |e_y| of releasing now is not smaller than the previous sample's "
+        "(at samples only, release_subsample ignored)", min=0, max=1),
 ]
 
 

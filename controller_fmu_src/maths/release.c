@@ -59,6 +59,27 @@ ReleaseDecision release_decide(long k, long k_r, long k_last, const PredictorRes
     return d;
 }
 
+ReleaseDecision release_decide_forward(long k, long k0, long k_r, long k_last, int valid,
+                                       double e_now, double *prev_abs) {
+    ReleaseDecision d = hold();
+    if (!valid) {
+        if (k >= k_r)
+            d.release = RELEASE_NO_PREDICTION;
+        return d;
+    }
+    d.t_R_sample = k;
+    d.e_y_valid = 1;
+    d.e_y = e_now;
+    const double a = fabs(e_now);
+    if (k >= k_last)
+        d.release = RELEASE_WINDOW_END;
+    else if (k > k0 && *prev_abs >= 0.0 && a >= *prev_abs)
+        d.release = RELEASE_STOPPED_FALLING;
+    else
+        *prev_abs = a;
+    return d;
+}
+
 const char *release_reason_text(ReleaseReason reason) {
     switch (reason) {
     case RELEASE_PLANNED:
@@ -69,6 +90,8 @@ const char *release_reason_text(ReleaseReason reason) {
         return "smallest predicted |e_y| (between samples: its earliest zero)";
     case RELEASE_WINDOW_END:
         return "end of the window";
+    case RELEASE_STOPPED_FALLING:
+        return "predicted |e_y| of releasing now stopped falling (the paper's forward search)";
     default:
         return "not released";
     }

@@ -227,27 +227,36 @@ def test_mode_2_predicts_from_low_passed_rates(fmu_file):
 
 
 def test_paper_scenario_proposed_not_worse_than_the_paper_law(fmu_file):
-    """The paper experiment's 10 proposed throws (seed 1, estimates carried) with the release on
-    the sample nearest the plan (51 samples; release_on_grid = 1, t_r_target = 0): the paper's law
-    (the paper's controller: its law and its predictor) gives mean |e| = 0.024 m (the figure
-    before the extensions, 0.0238 with today's plant); ours with its defaults (the robust law and
-    the release extensions) is not worse (measured 0.0049 m). On the paper scenario's own 54
-    samples the paper's law runs away in throw 6 (96 saturated samples) and throw 7 is refused;
-    ours throws all ten, mean |e| 0.0049 m (below 0.01 m: the ablation's goal)."""
+    """The paper experiment's 10 throws (seed 1, estimates carried), on the sample nearest the plan
+    (51 samples; release_on_grid = 1, t_r_target = 0) and on the paper's own 54: the paper preset
+    (its law and its forward search at the gains of the stated rule, docs/design.md section 3.1)
+    throws all ten without a saturated sample, mean |e| 0.10 m (measured 0.1035 / 0.1006 m: it
+    releases two or three samples early, as the paper did); ours with its defaults is not worse
+    and below 0.01 m (the ablation's goal; measured 0.0065 / 0.0049 m)."""
     from cosim.presets import PRESETS
-    sc = load_scenario(overrides={"controller": {"release_on_grid": 1, "t_r_target": 0.0}})
-    paper, _ = carried_series(fmu_file, sc, PRESETS["paper"], 10)
-    robust, _ = carried_series(fmu_file, sc, {"mode": 2}, 10)
-    e_paper = np.mean([abs(r.target_error) for r in paper])
-    e_robust = np.mean([abs(r.target_error) for r in robust])
-    assert len(paper) == len(robust) == 10
-    assert abs(e_paper - 0.0238) < 0.0005
-    assert e_robust <= e_paper
-    sc54 = load_scenario()
-    paper, refusal = carried_series(fmu_file, sc54, PRESETS["paper"], 10)
-    robust, _ = carried_series(fmu_file, sc54, {"mode": 2}, 10)
+    for over, e_expected in (({"controller": {"release_on_grid": 1, "t_r_target": 0.0}}, 0.1035), ({}, 0.1006)):
+        sc = load_scenario(overrides=over)
+        paper, _ = carried_series(fmu_file, sc, PRESETS["paper"], 10)
+        robust, _ = carried_series(fmu_file, sc, {"mode": 2}, 10)
+        e_paper = np.mean([abs(r.target_error) for r in paper])
+        e_robust = np.mean([abs(r.target_error) for r in robust])
+        assert len(paper) == len(robust) == 10 and all(r.saturated_samples == 0 for r in paper + robust)
+        assert abs(e_paper - e_expected) < 0.002
+        assert e_robust <= e_paper and e_robust < 0.01
+
+
+def test_the_papers_law_at_the_fmus_default_gains_runs_away_on_the_54_samples(fmu_file):
+    """What the stated rule avoids: the paper's law at the FMU's default gains (four times the
+    rule's; 1e-4 inertias, 1e-2 gravity, 1e-3 friction) with the smallest-|e_y| release rule, on
+    the paper scenario's 54 samples (seed 1): throw 6 runs away (the M22 estimate grows until the
+    joint-2 torque saturates for dozens of samples) and a later throw is refused (its carried
+    estimates plan above tau_max2)."""
+    from cosim.presets import DEFAULT_GAMMAS, PAPER_GAMMAS, PRESETS
+    at_defaults = {**PRESETS["paper"], "release_rule": 0,
+                   **{n: DEFAULT_GAMMAS[n.split("_")[1]] for n in PAPER_GAMMAS}}
+    paper, refusal = carried_series(fmu_file, load_scenario(), at_defaults, 10)
     assert 5 <= len(paper) < 10 and "tau_max" in refusal
-    assert len(robust) == 10 and np.mean([abs(r.target_error) for r in robust]) < 0.01
+    assert max(r.saturated_samples for r in paper) > 20
 
 def _chatter(r) -> float:
     """Share of the samples before the release whose torque-2 increment reverses the previous one

@@ -25,9 +25,9 @@ NEAREST_51 = {"release_on_grid": 1, "t_r_target": 0.0}
 def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k):
     """A co-simulated paper throw (cosim.master.run_throw, the plant, the scenario's parameters),
     every log category on: no message of status Warning or worse, the planned and the actual
-    release at k Ts exactly; the log says where the release was put. The paper's law keeps the
-    planned sample in this undisturbed throw (the robust law's tracking differs, so may its
-    release sample: test_fmu_adaptation.py)."""
+    planned release at k Ts exactly and the actual one on the sample grid (the paper preset's
+    forward search releases at samples only, within the window k - 4 .. k + 4: here two samples
+    early, as in the paper); the log says where the release was put."""
     from cosim.controller_fmu import ControllerFMU
     from cosim.master import run_throw
     from cosim.scenario import load_scenario
@@ -42,7 +42,8 @@ def test_paper_throw_releases_on_the_grid_and_logs_no_warning(version, extra, k)
     assert any(f"release on the sample grid (release_on_grid = {params['release_on_grid']})" in m
                for m in result.log)
     assert result.planned_release_time == pytest.approx(k * TS, abs=1e-12)
-    assert result.release_time == pytest.approx(k * TS, abs=1e-12)
+    n = result.release_time / TS
+    assert abs(n - round(n)) < 1e-9 and k - 4 <= round(n) <= k + 4
 
 
 def test_default_plan_moves_t_t_onto_the_papers_54_samples(fmu_file):

@@ -100,3 +100,44 @@ def test_mode_2_with_a_release_latency_predicts_the_state_when_the_object_leaves
     _, e_now0 = predict(r, k_rel, k_rel)
     assert r["e_y_pred"][k_rel] == pytest.approx(e_now, abs=1e-9)
     assert 0.02 < abs(e_now - e_now0) < 0.04
+
+
+def _record_of(result) -> dict:
+    """The arrays fmu_helpers.predict reads, from a co-simulated throw's trace (motor encoders)."""
+    r = {n: result.column(n) for n in result.columns}
+    r["x"] = np.column_stack([result.column(n) for n in ("theta1_m", "theta2_m", "omega1_m", "omega2_m")])
+    r["phi"] = np.stack([result.column(n) for n in ESTIMATES], axis=-1).reshape(-1, 2, 5)
+    r["Ts"] = float(result.column("time")[1] - result.column("time")[0])
+    return r
+
+
+@pytest.mark.parametrize("throw", [0, 3, 6])
+def test_the_papers_forward_search_releases_at_the_sample_its_rule_names(fmu_file, throw):
+    """release_rule = 1 (the paper preset): from the window's start k_r - 4, the release is at the
+    first sample whose predicted |e_y| of releasing now (Eq. 20 from the measured state, Eq. 21;
+    numpy here) is not smaller than the previous sample's, at k_r + 4 at the latest. The rule
+    replayed on the recorded throw names the FMU's release sample, and its prediction is the
+    FMU's e_y_pred (1e-9 m)."""
+    import cosim
+    result = cosim.simulate_throw(controller="paper", throw_index=throw, fmu=fmu_file)
+    r = _record_of(result)
+    k_r = int(round(result.planned_release_time / r["Ts"]))
+    k0, k_last = k_r - 4, k_r + 4
+    now = {k: predict(r, k, k)[1] for k in range(k0, k_last + 1)}
+    expected = next(k for k in range(k0 + 1, k_last + 1) if k == k_last or abs(now[k]) >= abs(now[k - 1]))
+    k_rel = rises_once(result.column("release") > 0.5)
+    assert k_rel == expected, (k_rel, expected, now)
+    assert abs(result.column("e_y_pred")[k_rel] - now[k_rel]) < 1e-9
+    assert result.release_time == pytest.approx(k_rel * r["Ts"], abs=1e-12)      # at samples only
+
+
+def test_release_rule_0_is_the_smallest_error_of_the_window_and_bit_identical_to_before(fmu_file):
+    """release_rule = 0 (the default) is the rule the FMU had: the paper preset with it releases
+    where fmu_helpers.predict's smallest-|e_y| scan of the window says, as before the parameter."""
+    import cosim
+    result = cosim.simulate_throw(controller="paper", throw_index=3, fmu=fmu_file, parameters={"release_rule": 0})
+    r = _record_of(result)
+    k_r = int(round(result.planned_release_time / r["Ts"]))
+    k_rel = rises_once(result.column("release") > 0.5)
+    chosen = next(k for k in range(k_r - 4, k_r + 5) if predict(r, k, k_r + 4)[0] == k or k == k_r + 4)
+    assert k_rel == chosen

@@ -115,34 +115,29 @@ def test_proposed_controller_beats_nominal_over_the_experiment(paper_run):
 
 
 def test_predicted_error_at_release_is_close_to_the_measured_one(paper_run, run_51):
-    # The paper's predicted and measured errors differ by up to 0.22 m (throw 1) and 0.04 m on
-    # average. We ask for 5 cm on average: for our controller over the ten throws of the paper
-    # scenario (its 54 samples), and for the paper's law where it completes them (51 samples).
-    # On the 54 samples the paper's law runs away in throw 6 (the joint-2 loop chatters at its
-    # torque limits, docs/design.md section 7) and its carried estimates are refused from throw 7;
-    # before that it is held to the same 5 cm.
-    for run, name in ((paper_run, "proposed"), (run_51, "proposed"), (run_51, "paper")):
+    # The paper's predicted and measured errors differ by up to 0.23 m (throw 5) and 0.079 m on
+    # average (Table 1). Ours: within 1 cm on average over the ten throws, on the paper's 54
+    # samples and on 51; the paper's law (its predictor, which leaves out the belt and the
+    # solenoid's 2 ms) within the paper's own 0.079 m (measured 0.058 / 0.052 m).
+    for run, name, bound in ((paper_run, "proposed", 0.01), (run_51, "proposed", 0.01), (paper_run, "paper", 0.079),
+                             (run_51, "paper", 0.079)):
         rows = run.series(name)
         assert len(_ran(rows)) == 10, name
         diff = [abs(r["predicted_error_m"] - r["target_error_m"]) for r in rows]
-        assert np.mean(diff) < 0.05, name
-    paper = paper_run.series("paper")
-    ran = _ran(paper)
-    assert 5 <= len(ran) < 10 and all(r["flight_status"] == "refused" for r in paper[len(ran):])
-    calm = [r for r in ran if r["saturated_samples"] == 0]
-    assert len(calm) >= 5
-    assert np.mean([abs(r["predicted_error_m"] - r["target_error_m"]) for r in calm]) < 0.05
+        assert np.mean(diff) < bound, (name, np.mean(diff))
 
 
-def test_the_papers_54_samples_refuse_the_papers_law_and_not_ours(paper_run):
-    """The paper's planned release time (54 samples, t_t moved to 0.822 s): the paper's law drifts
-    until a throw saturates for dozens of samples and the next throws are refused (recorded as
-    "refused" rows, the series goes on); our controller throws all ten within 2 cm."""
-    paper = paper_run.series("paper")
-    assert [r["flight_status"] for r in paper].count("refused") >= 1
-    assert max(r["saturated_samples"] for r in _ran(paper)) > 20
-    ours = np.array([r["target_error_m"] for r in paper_run.series("proposed")])
-    assert np.all(np.isfinite(ours)) and np.max(np.abs(ours)) < 0.02
+def test_the_papers_law_completes_every_throw_of_seeds_1_to_8_at_its_rule_gains(fmu_file, tmp_path):
+    """The paper preset at the gains of the stated rule (docs/design.md section 3.1) completes all
+    ten throws with no saturated sample on each of seeds 1-8 of the paper scenario, releasing
+    early as the paper did (mean release 0.3126 s against the paper's 0.312 s); our controller
+    throws all of them within 2 cm."""
+    res = cosim.run_experiment(out=tmp_path / "seeds", seeds="1-8", fmu=fmu_file, progress=False)
+    paper, ours = res.summary["over_seeds"]["paper"], res.summary["over_seeds"]["proposed"]
+    assert (paper["completed"], paper["refused"], paper["saturated"], paper["hits"]) == (80, 0, 0, 80)
+    assert abs(paper["release_mean_s"] - 0.3126) < 0.001
+    assert (ours["completed"], ours["saturated"]) == (80, 0)
+    assert max(abs(r["target_error_m"]) for r in res.series("proposed")) < 0.02
 
 
 def test_estimates_carry_over_from_throw_to_throw(paper_run, controller, scenario):

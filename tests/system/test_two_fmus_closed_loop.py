@@ -115,11 +115,11 @@ def test_jacobi_with_output_delay_1_over_the_ten_disturbed_throws(fmus, params):
 
 def test_the_papers_own_controller_with_output_delay_1_is_fragile_on_the_disturbed_throws(fmus):
     """Why the SSP's preset is the project's controller: the paper's own law and predictor
-    (preset "paper") with output_delay = 1 in the Jacobi loop. Measured on the ten throws: the
-    Gauss-Seidel loop never saturates; the compensated Jacobi loop saturates in 3 (66-88 samples,
-    the estimates drifting from sample ~41 on, e up to +0.39 m); the other 7 hit within 6 cm of
-    the Gauss-Seidel throw. Bounds: Gauss-Seidel never saturates, Jacobi saturates in 1 to 5."""
+    (preset "paper", its forward search, the rule's gains) with output_delay = 1 in the Jacobi
+    loop. Measured on the ten throws: neither loop saturates and all hit, but the forward search
+    picks other samples in the Jacobi loop: 7 of the 10 land more than 5 cm from the Gauss-Seidel
+    throw (up to 0.23 m). Bounds: no saturation, all hit, at least 3 more than 5 cm apart."""
     ctl, _ = paper_parameters(controller="paper")
     runs = list(_ten_disturbed(fmus, ctl))
-    assert all(gs.hit and gs.saturated_samples == 0 for gs, _ in runs)
-    assert 1 <= sum(jac.saturated_samples > 0 for _, jac in runs) <= 5
+    assert all(gs.hit and jac.hit and gs.saturated_samples == jac.saturated_samples == 0 for gs, jac in runs)
+    assert sum(abs(jac.target_error - gs.target_error) > 0.05 for gs, jac in runs) >= 3
