@@ -29,7 +29,7 @@ import exudyn as _exudyn  # noqa: E402
 from .checks import ConfigError  # noqa: E402
 from .config import PlantConfig, belt_mode_hz  # noqa: E402
 from .rigid import rigid_parameters, rigid_model_torque  # noqa: E402
-from .stepping import Numerics  # noqa: E402
+from .numerics import Numerics  # noqa: E402
 from .arm import ArmPlant, PlantError, PlantState, FlightResult  # noqa: E402
 from .disturbance import Disturbance, DisturbanceRealisation  # noqa: E402
 

@@ -29,7 +29,7 @@ from exudyn.itemInterface import (NodeGenericODE2, ObjectKinematicTree, NodePoin
                                   MarkerNodePosition, LoadForceVector)
 
 from .config import PlantConfig
-from .stepping import Numerics, choose_numerics
+from .numerics import Numerics, choose_numerics
 
 _TWO_PI = 2.0 * math.pi
 

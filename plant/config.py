@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 from .checks import ConfigError, Range, check_fields, split_known
-from .stepping import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
+from .numerics import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
                        NumericsError, belt_mode_hz, choose_numerics, flexible_mass_matrix)
 
 
@@ -73,7 +73,7 @@ class PlantConfig:
     friction_regularisation_rad_per_s: float = 0.0
     """Coulomb friction is F * v / v_reg for |v| <= v_reg and F sgn(v) beyond (Exudyn's
     CoordinateSpringDamperExt with frictionProportionalZone = v_reg). 0 = automatic: the narrowest
-    band RK4 resolves at the internal step, at least 0.025 rad/s (plant/stepping.py)."""
+    band RK4 resolves at the internal step, at least 0.025 rad/s (plant/numerics.py)."""
 
     # --- environment, object, target -----------------------------------------------------------
     gravity_m_per_s2: float = 9.81
@@ -109,7 +109,7 @@ class PlantConfig:
     # --- integration ---------------------------------------------------------------------------
     internal_step_s: float = 0.0
     """Fixed step of the explicit RK4 integrator, a divisor of sample_period_s. 0 = automatic: the
-    largest divisor that resolves the belt mode and the dampers (plant/stepping.py)."""
+    largest divisor that resolves the belt mode and the dampers (plant/numerics.py)."""
     sample_period_s: float = 0.006
     """The master's chunk (paper: Ts = 6 ms); step(h) accepts any multiple of internal_step_s."""
 

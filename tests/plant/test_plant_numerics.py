@@ -1,4 +1,4 @@
-"""The plant chooses its own numerics (plant/stepping.py): the internal RK4 step and the friction
+"""The plant chooses its own numerics (plant/numerics.py): the internal RK4 step and the friction
 band, from the physics, with the reason; a given value is honoured and checked; only what no step
 within the bound of 1000 per sample can simulate is refused."""
 
@@ -8,7 +8,7 @@ import pytest
 
 from plant import ArmPlant, Disturbance, PlantConfig
 from plant_helpers import pd_throw
-from plant.stepping import MAX_STEPS_PER_SAMPLE, V_REG_CAP, V_REG_FLOOR, inverse_mass_rates
+from plant.numerics import MAX_STEPS_PER_SAMPLE, V_REG_CAP, V_REG_FLOOR, inverse_mass_rates
 
 
 def test_disturbed_friction_above_what_the_fixed_band_allowed_is_simulated():
