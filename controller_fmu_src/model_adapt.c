@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "finite.h"
 #include "model_check.h"
 
 #define ROTOR_MARGIN 1.05 /* the M22 estimate stays at least this factor above rotor2_inertia */
@@ -155,7 +156,7 @@ static int config_problem(const ModelData *d, char *msg, size_t len) {
 }
 
 static int finite_problem(const char *name, double value, char *msg, size_t len) {
-    if (isfinite(value))
+    if (num_is_finite(value))
         return 0;
     snprintf(msg, len, "field %s = %g is not finite", name, value);
     return 1;

@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "finite.h"
 #include "plan_check.h"
 
 Status var_unknown(Logger *log, const char *type, unsigned int vr) {
@@ -60,10 +61,10 @@ Status var_check_set(const ModelData *d, Logger *log, unsigned int vr, double va
     char range[120];
     if (check_causality(d, log, vr, v) != StatusOK)
         return StatusError;
-    if (!isfinite(value)) {
+    if (!num_is_finite(value)) {
         model_log(log, StatusError, LOG_ERROR,
                   "Variable %s: %s value refused (must be finite); value not changed", v->name,
-                  isnan(value) ? "NaN" : "infinite");
+                  num_is_nan(value) ? "NaN" : "infinite");
         return StatusError;
     }
     if (!var_in_range(v, value)) {
@@ -104,7 +105,7 @@ static Status check_ranges(const ModelData *d, Logger *log) {
         if (!v || v->causality != CAUS_PARAMETER)
             continue;
         const double value = var_value(d, vr);
-        if (isfinite(value) && var_in_range(v, value))
+        if (num_is_finite(value) && var_in_range(v, value))
             continue;
         var_range_text(v, range, sizeof range);
         snprintf(msg, sizeof msg, "must be finite and %s", range);

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "control.h"
+#include "finite.h"
 #include "model_check.h"
 
 void observer_nominal(const ModelData *d, double phi[2][N_PHI]) {
@@ -179,7 +180,7 @@ void observer_update(ModelData *d, Logger *log, long long k) {
     } else {
         nis = observer_correct(&d->obs_gain, y, d->obs_x);
         for (int i = 0; i < OBS_NX; i++) {
-            if (!isfinite(d->obs_x[i]) || !isfinite(nis)) {
+            if (!num_is_finite(d->obs_x[i]) || !num_is_finite(nis)) {
                 observer_stop(d, log, k, "its state overflowed with the measurements");
                 return;
             }

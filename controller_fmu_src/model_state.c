@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "finite.h"
 #include "model.h"
 #include "model_adapt.h"
 #include "model_check.h"
@@ -30,7 +31,7 @@ static int values_problem(const ModelData *d, char *msg, size_t len) {
         if (!v || (v->causality != CAUS_PARAMETER && v->causality != CAUS_INPUT))
             continue;
         const double value = var_value(d, vr);
-        if (isfinite(value) && var_in_range(v, value))
+        if (num_is_finite(value) && var_in_range(v, value))
             continue;
         var_range_text(v, range, sizeof range);
         PROBLEM("%s %s = %g is not finite or out of range (%s)",
@@ -42,7 +43,7 @@ static int values_problem(const ModelData *d, char *msg, size_t len) {
 
 /* Each finite field: 0, or 1 and its name in msg. */
 static int finite_problem(const char *name, double value, char *msg, size_t len) {
-    if (isfinite(value))
+    if (num_is_finite(value))
         return 0;
     PROBLEM("field %s = %g is not finite", name, value);
 }
@@ -227,11 +228,11 @@ static int bank_problem(const ModelData *d, char *msg, size_t len) {
                     b->k[i], i, b->ok[i]);
         if (!b->ok[i])
             continue;
-        int finite = isfinite(b->sum[i]) && b->sum[i] >= 0.0 && isfinite(b->nis[i]);
+        int finite = num_is_finite(b->sum[i]) && b->sum[i] >= 0.0 && num_is_finite(b->nis[i]);
         for (int j = 0; j < OBS_NX; j++)
-            finite &= isfinite(b->x[i][j]) != 0;
+            finite &= num_is_finite(b->x[i][j]) != 0;
         for (int j = 0; j < OBS_NX * OBS_MAX_MEAS; j++)
-            finite &= isfinite(b->gain[i].K[j / OBS_MAX_MEAS][j % OBS_MAX_MEAS]) != 0;
+            finite &= num_is_finite(b->gain[i].K[j / OBS_MAX_MEAS][j % OBS_MAX_MEAS]) != 0;
         if (!finite)
             PROBLEM("field bank candidate %d has a state, gain or sum that is not finite", i);
     }
@@ -255,7 +256,7 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
-    if (!(d->obs_nis >= 0.0 && d->obs_nis < HUGE_VAL) || d->obs_innovation != sqrt(d->obs_nis))
+    if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) || d->obs_innovation != sqrt(d->obs_nis))
         PROBLEM("field obs_nis = %g is not a finite value >= 0 with obs_innovation its root",
                 d->obs_nis);
     if (d->link_state_source == 0 || !d->obs_on)
@@ -267,7 +268,7 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         PROBLEM("field obs_phi (obs_fallback = %d) is not the observer's model of the parameters",
                 d->obs_fallback);
     for (int i = 0; i < OBS_NX; i++) {
-        if (!isfinite(d->obs_x[i]))
+        if (!num_is_finite(d->obs_x[i]))
             PROBLEM("field obs_x[%d] = %g is not finite", i, d->obs_x[i]);
     }
     if (bank_problem(d, msg, len))
@@ -277,7 +278,7 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         PROBLEM("field obs_traj (%d substeps of %g s) does not cover one sample", t->n, t->h);
     for (int i = 0; i <= t->n; i++) {
         for (int j = 0; j < FLEX_NX; j++) {
-            if (!isfinite(t->x[i][j]) || !isfinite(t->xdot[i][j]))
+            if (!num_is_finite(t->x[i][j]) || !num_is_finite(t->xdot[i][j]))
                 PROBLEM("field obs_traj node %d is not finite", i);
         }
     }
@@ -306,7 +307,7 @@ static int lookahead_problem(const ModelData *d, char *msg, size_t len) {
         flag_problem("ahead.warned", a->warned, 1, msg, len))
         return 1;
     for (int i = 0; i < OBS_NX; i++) {
-        if (!isfinite(a->x[i]) || !isfinite(a->pred[i]))
+        if (!num_is_finite(a->x[i]) || !num_is_finite(a->pred[i]))
             PROBLEM("field ahead.x[%d] = %g or ahead.pred[%d] = %g is not finite", i, a->x[i], i,
                     a->pred[i]);
     }

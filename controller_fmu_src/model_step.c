@@ -6,6 +6,7 @@
 #include <limits.h>
 #include <math.h>
 
+#include "finite.h"
 #include "model.h"
 
 /* One doStep covers at most this many sample periods (those after the throw are fast-forwarded,
@@ -42,14 +43,14 @@ static long long samples_before(const ModelData *d, double t_end, double *time) 
 
 static Status check_step(const ModelData *d, Logger *log, double t, double h, double *m) {
     const double now = d->time;
-    if (!(fabs(t - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
+    if (!num_is_finite(t) || !(fabs(t - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
         model_log(log, StatusError, LOG_ERROR,
                   "doStep: currentCommunicationPoint = %.17g s is not the FMU's current time "
                   "%.17g s", t, now);
         return StatusError;
     }
     *m = h / d->Ts;
-    if (!(h > 0.0) || !(*m <= MAX_STEP_SAMPLES)) {
+    if (!num_is_finite(h) || !(h > 0.0) || !(*m <= MAX_STEP_SAMPLES)) {
         model_log(log, StatusError, LOG_ERROR,
                   "doStep: communicationStepSize = %.17g s must be > 0 and at most %g samples "
                   "of Ts = %.17g s (one doStep may not cover more); nothing was computed", h,

@@ -3,6 +3,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "finite.h"
+
 static void with_belt(const FlexModel *base, double k, FlexModel *m) {
     *m = *base;
     m->k_belt = k;
@@ -74,9 +76,9 @@ int bank_correct(BeltBank *b, const double y[OBS_MAX_MEAS]) {
         if (!b->ok[i])
             continue;
         const double nis = observer_correct(&b->gain[i], y, b->x[i]);
-        int finite = isfinite(nis) && isfinite(b->sum[i] + nis);
+        int finite = num_is_finite(nis) && num_is_finite(b->sum[i] + nis);
         for (int j = 0; j < OBS_NX; j++)
-            finite &= isfinite(b->x[i][j]) != 0;
+            finite &= num_is_finite(b->x[i][j]) != 0;
         if (!finite) {
             b->ok[i] = 0;      /* dropped: its state is not used (nor checked) again */
             continue;

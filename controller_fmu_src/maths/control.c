@@ -2,6 +2,8 @@
 
 #include <math.h>
 
+#include "finite.h"
+
 double sgn(double x) {
     return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
 }
@@ -39,7 +41,7 @@ static void errors(const ControlGains *g, const double qd[2], const double qd_do
 /* Joint j's output: the demand clipped to +-tau_max; a NaN demand gives 0 (never output NaN). */
 static void saturate_joint(ControlOutput *out, int j, double m) {
     const double t = out->tau_unsat[j];
-    if (isnan(t)) {
+    if (num_is_nan(t)) {
         out->tau[j] = 0.0;
         out->saturated |= 1 << j;
         out->nonfinite |= 1 << j;
@@ -74,7 +76,7 @@ static int paper_step(const ControlGains *g, double zeta[2][N_PHI], const Contro
     next[1][0] += g->gamma[1][0] * g->lambda_pen[1] * diff / 2.0;
     for (int j = 0; j < 2; j++) {
         for (int i = 0; i < N_PHI; i++)
-            finite &= isfinite(next[j][i]) != 0;
+            finite &= num_is_finite(next[j][i]) != 0;
     }
     return finite;
 }
@@ -228,7 +230,7 @@ int adapt_admissible(const AdaptConfig *a, const double phi[2][N_PHI]) {
    overflows is not taken: the filter keeps its value, so its state stays finite. */
 static double lowpass_step(double y, double x, double alpha) {
     const double next = alpha >= 1.0 ? x : y + alpha * (x - y);
-    return isfinite(next) ? next : y;
+    return num_is_finite(next) ? next : y;
 }
 
 static void filter_s(const ControlGains *g, const AdaptConfig *a, AdaptState *st,
@@ -286,7 +288,7 @@ static int all_finite(double phi[2][N_PHI]) {
     int finite = 1;
     for (int j = 0; j < 2; j++) {
         for (int i = 0; i < N_PHI; i++)
-            finite &= isfinite(phi[j][i]) != 0;
+            finite &= num_is_finite(phi[j][i]) != 0;
     }
     return finite;
 }
@@ -321,9 +323,9 @@ static void blend_rates(const AdaptConfig *a, AdaptState *st, const double q_dot
     for (int j = 0; j < 2; j++) {
         const double b = a->rate_blend;
         const double mixed = (1.0 - b) * q_dot[j] + b * st->omega_prev[j];
-        w[j] = (b > 0.0 && st->have_prev && isfinite(mixed)) ? mixed : q_dot[j];
+        w[j] = (b > 0.0 && st->have_prev && num_is_finite(mixed)) ? mixed : q_dot[j];
         same = same && st->omega_prev[j] == q_dot[j];
-        st->omega_prev[j] = isfinite(q_dot[j]) ? q_dot[j] : st->omega_prev[j];
+        st->omega_prev[j] = num_is_finite(q_dot[j]) ? q_dot[j] : st->omega_prev[j];
     }
     st->have_prev = 1;
     st->rates_settled = same;
@@ -348,7 +350,7 @@ void control_adaptive_robust(const ControlGains *g, const AdaptConfig *a, AdaptS
         return;
     }
     robust_step(g, a, st, out, zeta, phi, next);
-    if (!isfinite(out->tau_f[0]) || !isfinite(out->tau_f[1]) || !all_finite(next)) {
+    if (!num_is_finite(out->tau_f[0]) || !num_is_finite(out->tau_f[1]) || !all_finite(next)) {
         out->update_rejected = 1; /* absurd (finite) inputs: an overflow must not poison phi */
         torque(g, zeta, phi, out);
         return;

@@ -2,6 +2,8 @@
 
 #include <math.h>
 
+#include "finite.h"
+
 void mat_mul(int n, const double *A, const double *B, double *C) {
     for (int i = 0; i < n; i++) {
         for (int j = 0; j < n; j++) {
@@ -20,7 +22,7 @@ static double norm_inf(int n, const double *A) {
     for (int i = 0; i < n; i++) {
         double r = 0.0;
         for (int j = 0; j < n; j++) {
-            if (!isfinite(A[i * n + j])) {
+            if (!num_is_finite(A[i * n + j])) {
                 return NAN;
             }
             r += fabs(A[i * n + j]);
@@ -38,7 +40,7 @@ int expm_n(int n, const double *A, double *E) {
         return 0;
     }
     const double norm = norm_inf(n, A);
-    if (!isfinite(norm)) {
+    if (!num_is_finite(norm)) {
         return 0;
     }
     int s = 0;

@@ -3,6 +3,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "finite.h"
+
 void lookahead_start(Lookahead *s, const double tau_preview[2]) {
     memset(s, 0, sizeof *s);
     s->tau_flight[0] = tau_preview[0];
@@ -11,7 +13,7 @@ void lookahead_start(Lookahead *s, const double tau_preview[2]) {
 
 static int finite_state(const double x[OBS_NX]) {
     for (int i = 0; i < OBS_NX; i++) {
-        if (!isfinite(x[i]))
+        if (!num_is_finite(x[i]))
             return 0;
     }
     return 1;

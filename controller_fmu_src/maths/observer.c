@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "finite.h"
 #include "linalg.h"
 
 /* Noise model of the observer design (docs/design.md, "Belt-aware prediction"): white torque
@@ -23,7 +24,8 @@ static int link_mass(const FlexModel *m, double c, LinkMass *lm) {
     lm->m12 = 0.5 * (m->phi[0][0] + m->phi[1][0]) * c;
     lm->J2 = m->phi[1][1] - m->J_rotor;
     lm->det = lm->M11 * lm->J2 - lm->m12 * lm->m12;
-    return lm->M11 > 0.0 && lm->J2 > 0.0 && lm->det > 0.0 && m->J_rotor > 0.0 && isfinite(lm->det);
+    return lm->M11 > 0.0 && lm->J2 > 0.0 && lm->det > 0.0 && m->J_rotor > 0.0 &&
+           num_is_finite(lm->det);
 }
 
 int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau[2],
@@ -51,7 +53,7 @@ int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau
     xdot[FX_W2] = (lm.M11 * g2 - lm.m12 * g1) / lm.det;
     xdot[FX_WPHI] = (tau[1] - belt) / m->J_rotor;
     for (int i = 0; i < FLEX_NX; i++) {
-        if (!isfinite(xdot[i])) {
+        if (!num_is_finite(xdot[i])) {
             return 0;
         }
     }

@@ -4,6 +4,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "finite.h"
+
 #define N_T_C 800          /* t_c scan: t_t i / N_T_C, i = 1 .. N_T_C - 1 */
 #define N_T_T 2400         /* t_t scan: 2 ms steps over [GRID_T_T_MIN, GRID_T_T_MAX] */
 #define MAX_BRACKETS 64    /* sign changes refined per sample, nearest first */
@@ -61,7 +63,7 @@ static int bisect(const Scan *s, double a, double b, double fa, double target, d
     for (int it = 0; it < MAX_HALVINGS && b - a > 1e-15; it++) {
         const double m = a + 0.5 * (b - a);
         const double fm = t_r_at(s, m) - target;
-        if (isnan(fm))
+        if (num_is_nan(fm))
             return 0;
         if (fm == 0.0) {
             *root = m;
@@ -83,7 +85,7 @@ static int bisect(const Scan *s, double a, double b, double fa, double target, d
 static int try_bracket(Scan *s, int i, double target, double *root, int *tried) {
     const double f0 = t_r_point(s, i) - target;
     const double f1 = t_r_point(s, i + 1) - target;
-    if (isnan(f0) || isnan(f1) || f0 * f1 > 0.0)
+    if (num_is_nan(f0) || num_is_nan(f1) || f0 * f1 > 0.0)
         return 0;
     (*tried)++;
     if (f0 == 0.0) {
@@ -122,7 +124,7 @@ static void no_root(Scan *s, const long k[2], int nk, double Ts, char *msg, size
     double r_lo = INFINITY, r_hi = -INFINITY, x_lo = INFINITY, x_hi = -INFINITY;
     char tried[120];
     for (int i = 0; i < s->n; i++) {
-        if (isnan(t_r_point(s, i)))
+        if (num_is_nan(t_r_point(s, i)))
             continue;
         r_lo = fmin(r_lo, s->t_r[i]);
         r_hi = fmax(r_hi, s->t_r[i]);

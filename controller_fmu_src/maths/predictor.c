@@ -3,6 +3,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "finite.h"
+
 static void matmul4(const double A[16], const double B[16], double C[16]) {
     for (int i = 0; i < 4; i++) {
         for (int j = 0; j < 4; j++) {
@@ -78,7 +80,7 @@ int target_error(const PredictorInput *in, const double q[2], const double q_dot
     if (!(tf > 0.0))
         return 0;
     const double ey = in->y_e - (y + yd * tf - 0.5 * in->g * tf * tf);
-    if (!isfinite(ey))
+    if (!num_is_finite(ey))
         return 0; /* absurd measurements overflow: no valid candidate, not a NaN prediction */
     *e_y = ey;
     return 1;

@@ -2,6 +2,8 @@
 
 #include <math.h>
 
+#include "finite.h"
+
 static ReleaseDecision hold(void) {
     ReleaseDecision d;
     d.release = RELEASE_NOT_YET;
@@ -27,7 +29,7 @@ ReleaseDecision release_decide_planned(long k, long k_rel, double delay, int e_y
 
 /* The predicted error of releasing now, if the predictor had one. */
 static void take_now(ReleaseDecision *d, const PredictorResult *res) {
-    if (isnan(res->e_y_now))
+    if (num_is_nan(res->e_y_now))
         return;
     d->e_y_valid = 1;
     d->e_y = res->e_y_now;
