@@ -49,6 +49,10 @@ foreach(fmi 2 3)
   target_compile_definitions(${target} PRIVATE _POSIX_C_SOURCE=200112L)
   if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  endif()
+  # libm (sin, cos, exp, ...: buildDescription.xml declares it): NEEDED in the library, so a host
+  # that has not loaded it itself (a C host's dlopen with RTLD_NOW) resolves every symbol
+  if(NOT MSVC)
     target_link_libraries(${target} PRIVATE m)
   endif()
 endforeach()

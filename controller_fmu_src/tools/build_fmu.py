@@ -9,7 +9,7 @@ with the installed fmpy package; reads nothing outside controller_fmu_src. The v
 source folders); the two FMUs share the model files and differ in the shell
 (fmi/fmi2Functions.c / fmi/fmi3Functions.c) and the model description.
 
-Usage:  python controller_fmu_src/tools/build_fmu.py [--fmi {2,3,both}] [--out PATH]
+Usage:  python controller_fmu_src/tools/build_fmu.py [--fmi {2,3,both}] [--out PATH] [--cflags FLAGS]
         python controller_fmu_src/tools/build_fmu.py --readme         # rewrite the generated parts of the docs
         python controller_fmu_src/tools/build_fmu.py --generate DIR   # only the generated files, into DIR
 """
@@ -41,10 +41,13 @@ MODULES = {"": ["model", "model_adapt", "model_check", "model_observer", "model_
            "maths": ["belt_bank", "control", "linalg", "lookahead", "observer", "plan_check",
                      "plan_grid", "planner", "predictor", "release"],
            "fmi": ["instance"]}
-HEADER_ONLY = {"": ["config", "logger", "status"]}
+HEADER_ONLY = {"": ["config", "logger", "status"], "maths": ["finite"]}
 ROOMS = tuple(MODULES)
 SHELL = {2: "fmi/fmi2Functions.c", 3: "fmi/fmi3Functions.c"}
 GENERATED_SOURCES = ["variables.c"]
+# The libraries the binary links, declared in buildDescription.xml (name -> description): a host
+# needs nothing else but the C library.
+LIBRARIES = {"m": "the C maths library (libm, -lm)"}
 GENERATED_HEADERS = ["variables.h"]
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-D_POSIX_C_SOURCE=200112L"]
@@ -182,24 +185,41 @@ def include_dirs(gen_dir: Path) -> list[Path]:
 
 def build_description(fmi_version: int = 2) -> str:
     files = "\n".join(f'      <SourceFile name="{s}"/>' for s in sources(fmi_version))
+    libraries = "\n".join(f'    <Library name="{n}" external="true" description="{LIBRARIES[n]}"/>'
+                          for n in library_names())
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">
     <SourceFileSet language="C99">
 {files}
     </SourceFileSet>
-    <Library name="m" external="true" description="the C maths library (libm, -lm)"/>
+{libraries}
   </BuildConfiguration>
 </fmiBuildDescription>
 """
 
 
-def compile_library(out_lib: Path, gen_dir: Path, cc: str | None = None, verbose: bool = False,
-                    fmi_version: int = 2) -> None:
-    cc_cmd = shlex.split(cc or os.environ.get("CC", "cc"))
-    incs = [a for d in include_dirs(gen_dir) for a in ("-I", str(d))]
-    cmd = cc_cmd + CFLAGS + ["-shared", *incs, "-o", str(out_lib)] + \
-        [str(p) for p in source_paths(fmi_version, gen_dir)] + ["-lm"]
+def library_names() -> list[str]:
+    """The libraries the FMU's binary links (-l<name>), as buildDescription.xml declares them."""
+    return list(LIBRARIES)
+
+
+def cmake_options_for(unzipdir: Path) -> dict[str, str]:
+    """The cmake_options that make fmpy.build.build_platform_binary(unzipdir, cmake_options=...)
+    link the libraries that unzipdir/sources/buildDescription.xml declares (<Library name=...>):
+    fmpy's CMake project compiles the declared source files but links no library, so without
+    them the rebuilt binary needs a host that has loaded libm itself."""
+    import xml.etree.ElementTree as ET
+    path = Path(unzipdir) / "sources" / "buildDescription.xml"
+    if not path.is_file():
+        raise RuntimeError(f"no {path}: not a source-code FMU (unpacked)")
+    names = [lib.get("name") for lib in ET.parse(path).getroot().iter("Library") if lib.get("name")]
+    if not names or platform.system() == "Windows":   # MSVC has no libm: the C runtime has it
+        return {}
+    return {"CMAKE_C_STANDARD_LIBRARIES:STRING": " ".join(f"-l{n}" for n in names)}
+
+
+def _run(cmd: list[str], verbose: bool) -> None:
     if verbose:
         print(" ".join(shlex.quote(c) for c in cmd))
     result = subprocess.run(cmd, capture_output=True, text=True)
@@ -207,9 +227,31 @@ def compile_library(out_lib: Path, gen_dir: Path, cc: str | None = None, verbose
         raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{result.stdout}{result.stderr}")
 
 
-def build(out: Path | None = None, cc: str | None = None, verbose: bool = False, fmi_version: int = 2) -> Path:
+def compile_library(out_lib: Path, gen_dir: Path, cc: str | None = None, verbose: bool = False,
+                    fmi_version: int = 2, cflags: list[str] | tuple[str, ...] = ()) -> None:
+    """Compile and link the FMU's shared library (linked with libm). cflags come after CFLAGS
+    (so they win, e.g. -O3 -ffast-math) and are given to the compiler only, not to the link:
+    GCC before 13 would otherwise link crtfastmath.o for -ffast-math into the library, whose
+    constructor sets flush-to-zero and denormals-are-zero in the host process that loads it."""
+    cc_cmd = shlex.split(cc or os.environ.get("CC", "cc"))
+    incs = [a for d in include_dirs(gen_dir) for a in ("-I", str(d))]
+    srcs = [str(p) for p in source_paths(fmi_version, gen_dir)]
+    libs = [f"-l{n}" for n in library_names()]
+    if not cflags:
+        _run(cc_cmd + CFLAGS + ["-shared", *incs, "-o", str(out_lib)] + srcs + libs, verbose)
+        return
+    with tempfile.TemporaryDirectory() as obj_dir:
+        objs = [str(Path(obj_dir) / f"{i:02d}_{Path(src).stem}.o") for i, src in enumerate(srcs)]
+        for src, obj in zip(srcs, objs):
+            _run(cc_cmd + CFLAGS + list(cflags) + ["-c", *incs, "-o", obj, src], verbose)
+        _run(cc_cmd + ["-shared", "-o", str(out_lib)] + objs + libs, verbose)
+
+
+def build(out: Path | None = None, cc: str | None = None, verbose: bool = False, fmi_version: int = 2,
+          cflags: list[str] | tuple[str, ...] = ()) -> Path:
     """Generate, compile and zip the FMU of that FMI version (2 or 3): binary + sources, so it is
-    a source-code FMU too. Default output: fmus/ThrowController.fmu (2), fmus/ThrowController3.fmu (3)."""
+    a source-code FMU too. Default output: fmus/ThrowController.fmu (2), fmus/ThrowController3.fmu (3).
+    cflags: extra compiler flags after the default ones (compile_library)."""
     if fmi_version not in (2, 3):
         raise RuntimeError(f"fmi_version must be 2 or 3, not {fmi_version!r}")
     out = Path(out or (DEFAULT_OUT3 if fmi_version == 3 else DEFAULT_OUT))
@@ -222,7 +264,7 @@ def build(out: Path | None = None, cc: str | None = None, verbose: bool = False,
         except ValueError as exc:
             raise RuntimeError(f"variable table: {exc}") from None
         lib = Path(tmp) / f"{MODEL_IDENTIFIER}{suffix}"
-        compile_library(lib, gen_dir, cc=cc, verbose=verbose, fmi_version=fmi_version)
+        compile_library(lib, gen_dir, cc=cc, verbose=verbose, fmi_version=fmi_version, cflags=cflags)
         tmp_fmu = out.with_name(f".{out.name}.{os.getpid()}.tmp")  # unique: parallel builds do not collide
         description = generated["modelDescription3.xml" if fmi_version == 3 else "modelDescription.xml"]
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
@@ -241,6 +283,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None,
                         help=f"FMU file to write, with --fmi 2 or 3 (default: {DEFAULT_OUT} / {DEFAULT_OUT3})")
     parser.add_argument("--cc", default=None, help="C compiler command (default: $CC or cc)")
+    parser.add_argument("--cflags", default="", metavar="FLAGS",
+                        help="extra compiler flags after the default ones, e.g. \"-O3 -ffast-math\" "
+                             "(compiler only: the link gets none of them)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print the compiler command")
     parser.add_argument("--readme", action="store_true",
                         help="rewrite the generated parts of the docs (the variable tables of "
@@ -268,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
             print(";".join(p.relative_to(SRC_DIR).as_posix() for p in room_files(".c")))
             return 0
         for v in versions:
-            print(build(args.out, cc=args.cc, verbose=args.verbose, fmi_version=v))
+            print(build(args.out, cc=args.cc, verbose=args.verbose, fmi_version=v,
+                        cflags=shlex.split(args.cflags)))
     except (RuntimeError, ValueError) as exc:
         print(f"build_fmu: error: {exc}", file=sys.stderr)
         return 1
