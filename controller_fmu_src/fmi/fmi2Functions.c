@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "finite.h"
 #include "fmi2Functions.h"
 #include "instance.h"
 #include "model.h"
@@ -74,8 +75,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     if (!functions || !functions->logger)
         return NULL;
-    if (!instanceName || !*instanceName) {
-        early_error(functions, "?", "fmi2Instantiate: missing instance name");
+    if (!instance_name_ok(instanceName)) {
+        early_error(functions, "?", "fmi2Instantiate: missing instance name (NULL, empty or "
+                    "only white space)");
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
@@ -107,11 +109,16 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real stopTime) {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     CHECK(fmi2SetupExperiment, Instantiated);
-    if (!isfinite(startTime)) {
-        instance_log(M, StatusError, LOG_ERROR, "fmi2SetupExperiment: startTime must be finite");
+    if (!num_is_finite(startTime)) {
+        instance_log(M, StatusError, LOG_ERROR,
+                     "fmi2SetupExperiment: startTime = %g s must be finite", startTime);
+        return fmi2Error;
+    }
+    if (stopTimeDefined && !(num_is_finite(stopTime) && stopTime >= startTime)) {
+        instance_log(M, StatusError, LOG_ERROR,
+                     "fmi2SetupExperiment: stopTime = %.17g s must be finite and >= startTime = "
+                     "%.17g s (or stopTimeDefined = fmi2False)", stopTime, startTime);
         return fmi2Error;
     }
     M->d.startTime = startTime;
@@ -254,17 +261,14 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     CHECK(fmi2FreeFMUstate, MASK_STATE);
-    instance_state_free(FMUstate);
-    return fmi2OK;
+    return (fmi2Status)instance_state_free(M, FMUstate, "fmi2FreeFMUstate");
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    (void)FMUstate;
     CHECK(fmi2SerializedFMUstateSize, MASK_STATE);
     if (!size)
         return unsupported(c, "fmi2SerializedFMUstateSize with size == NULL", fmi2Error);
-    *size = instance_state_size();
-    return fmi2OK;
+    return (fmi2Status)instance_state_size_of(M, FMUstate, size, "fmi2SerializedFMUstateSize");
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,

@@ -95,8 +95,9 @@ static void early_error(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironme
 /* The reason an instantiation is refused, or NULL. */
 static const char *refusal(fmi3String instanceName, fmi3String token, fmi3Boolean eventModeUsed,
                            size_t nRequiredIntermediateVariables) {
-    if (!instanceName || !*instanceName)
-        return "fmi3InstantiateCoSimulation: missing instance name";
+    if (!instance_name_ok(instanceName))
+        return "fmi3InstantiateCoSimulation: missing instance name (NULL, empty or only white "
+               "space)";
     if (!token || strcmp(token, INSTANTIATION_TOKEN_FMI3) != 0)
         return "fmi3InstantiateCoSimulation: wrong instantiationToken (modelDescription.xml and "
                "binary do not match)";
@@ -421,17 +422,14 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     CHECK(fmi3FreeFMUState, MASK_STATE);
-    instance_state_free(FMUState);
-    return fmi3OK;
+    return (fmi3Status)instance_state_free(M, FMUState, "fmi3FreeFMUState");
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
-    (void)FMUState;
     CHECK(fmi3SerializedFMUStateSize, MASK_STATE);
     if (!size)
         return unsupported(instance, "fmi3SerializedFMUStateSize with size == NULL");
-    *size = instance_state_size();
-    return fmi3OK;
+    return (fmi3Status)instance_state_size_of(M, FMUState, size, "fmi3SerializedFMUStateSize");
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,

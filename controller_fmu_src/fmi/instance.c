@@ -1,5 +1,6 @@
 #include "instance.h"
 
+#include <ctype.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -35,8 +36,21 @@ ModelInstance *instance_new(size_t size, const char *instanceName, int loggingOn
 void instance_free(ModelInstance *comp) {
     if (!comp)
         return;
+    for (size_t i = 0; i < comp->held.n; i++)
+        free(comp->held.items[i]);
+    free(comp->held.items);
     free(comp->log.instanceName);
     free(comp);
+}
+
+int instance_name_ok(const char *name) {
+    if (!name)
+        return 0;
+    for (const char *p = name; *p; p++) {
+        if (!isspace((unsigned char)*p))
+            return 1;
+    }
+    return 0;
 }
 
 static void vlog(Logger *log, Status status, LogCategory category, int force, const char *fmt,
@@ -135,20 +149,77 @@ static int snapshot_ok(const Snapshot *s) {
     return s && s->magic == SNAPSHOT_MAGIC && s->size == sizeof(ModelData);
 }
 
-size_t instance_state_size(void) {
-    return sizeof(Snapshot);
+/* The position of state among the instance's states, or -1: found by its address alone, so a
+   pointer that is not one of them is never read. */
+static long held_index(const ModelInstance *comp, const void *state) {
+    for (size_t i = 0; state && i < comp->held.n; i++) {
+        if (comp->held.items[i] == state)
+            return (long)i;
+    }
+    return -1;
+}
+
+/* The state if the instance holds it; else logs why it is refused and returns NULL. */
+static Snapshot *held_state(ModelInstance *comp, const void *state, const char *fn) {
+    const long i = held_index(comp, state);
+    if (i >= 0)
+        return (Snapshot *)comp->held.items[i];
+    instance_log(comp, StatusError, LOG_ERROR,
+                 "%s: %s", fn, state ? "not an FMU state of this instance (another instance's, "
+                 "or one already freed); states are used through the instance that made them"
+                 : "FMU state is NULL");
+    return NULL;
+}
+
+/* A new state block, held by the instance; NULL (logged) at INSTANCE_MAX_STATES or out of
+   memory. */
+static Snapshot *held_new(ModelInstance *comp, const char *fn) {
+    HeldStates *h = &comp->held;
+    if (h->n >= INSTANCE_MAX_STATES) {
+        instance_log(comp, StatusError, LOG_ERROR,
+                     "%s: the instance already holds %d FMU states, the most it keeps; free "
+                     "states it no longer needs first", fn, INSTANCE_MAX_STATES);
+        return NULL;
+    }
+    if (h->n == h->cap) {
+        const size_t cap = h->cap ? 2 * h->cap : 8;
+        void **items = (void **)realloc(h->items, cap * sizeof *items);
+        if (!items) {
+            instance_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn);
+            return NULL;
+        }
+        h->items = items;
+        h->cap = cap;
+    }
+    Snapshot *s = (Snapshot *)calloc(1, sizeof *s);
+    if (!s) {
+        instance_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn);
+        return NULL;
+    }
+    h->items[h->n++] = s;
+    return s;
+}
+
+/* *state, one of the instance's, or a new one when *state is NULL. */
+static Snapshot *target_state(ModelInstance *comp, void **state, const char *fn) {
+    Snapshot *s = *state ? held_state(comp, *state, fn) : held_new(comp, fn);
+    if (s)
+        *state = s;
+    return s;
+}
+
+Status instance_state_size_of(ModelInstance *comp, const void *state, size_t *size,
+                              const char *fn) {
+    if (!held_state(comp, state, fn))
+        return StatusError;
+    *size = sizeof(Snapshot);
+    return StatusOK;
 }
 
 Status instance_state_get(ModelInstance *comp, void **state, const char *fn) {
-    Snapshot *s = (Snapshot *)*state;
-    if (!s) {
-        s = (Snapshot *)calloc(1, sizeof *s);
-        if (!s) {
-            instance_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn);
-            return StatusError;
-        }
-        *state = s;
-    }
+    Snapshot *s = target_state(comp, state, fn);
+    if (!s)
+        return StatusError;
     s->magic = SNAPSHOT_MAGIC;
     s->size = (uint32_t)sizeof(ModelData);
     s->d = comp->d;
@@ -168,7 +239,9 @@ static int consistent(ModelInstance *comp, const ModelData *d, const char *fn) {
 }
 
 Status instance_state_set(ModelInstance *comp, const void *state, const char *fn) {
-    const Snapshot *s = (const Snapshot *)state;
+    const Snapshot *s = held_state(comp, state, fn);
+    if (!s)
+        return StatusError;
     if (!snapshot_ok(s)) {
         instance_log(comp, StatusError, LOG_ERROR, "%s: not an FMU state of this FMU", fn);
         return StatusError;
@@ -179,16 +252,26 @@ Status instance_state_set(ModelInstance *comp, const void *state, const char *fn
     return StatusOK;
 }
 
-void instance_state_free(void **state) {
-    if (!state)
-        return;
-    free(*state);
+Status instance_state_free(ModelInstance *comp, void **state, const char *fn) {
+    if (!state || !*state)
+        return StatusOK;
+    const long i = held_index(comp, *state);
+    if (i < 0) {
+        held_state(comp, *state, fn);
+        return StatusError;
+    }
+    HeldStates *h = &comp->held;
+    free(h->items[i]);
+    h->items[i] = h->items[--h->n];
     *state = NULL;
+    return StatusOK;
 }
 
 Status instance_state_serialize(ModelInstance *comp, const void *state, unsigned char *buf,
                                 size_t size, const char *fn) {
-    const Snapshot *s = (const Snapshot *)state;
+    const Snapshot *s = held_state(comp, state, fn);
+    if (!s)
+        return StatusError;
     if (!snapshot_ok(s) || !buf || size < sizeof(Snapshot)) {
         instance_log(comp, StatusError, LOG_ERROR,
                      "%s: invalid FMU state or buffer smaller than %lu bytes", fn,
@@ -215,15 +298,9 @@ Status instance_state_deserialize(ModelInstance *comp, const unsigned char *buf,
     }
     if (!consistent(comp, &tmp.d, fn))
         return StatusError;
-    Snapshot *s = (Snapshot *)*state;
-    if (!s) {
-        s = (Snapshot *)malloc(sizeof *s);
-        if (!s) {
-            instance_log(comp, StatusError, LOG_ERROR, "%s: out of memory", fn);
-            return StatusError;
-        }
-        *state = s;
-    }
+    Snapshot *s = target_state(comp, state, fn);
+    if (!s)
+        return StatusError;
     *s = tmp;
     return StatusOK;
 }

@@ -21,9 +21,21 @@ struct Logger {
     int logCategories[LOG_N_CATEGORIES];
 };
 
+/* An instance holds at most this many FMU states at a time (16 kB each): a host that gets a
+   state at every step and never frees one is told so, instead of exhausting the memory. */
+#define INSTANCE_MAX_STATES 1024
+
+/* The FMU states an instance has handed out and not yet taken back (FreeFMUstate), each a
+   block of its own; fmi2FreeInstance / fmi3FreeInstance frees those still held. */
+typedef struct {
+    void **items;
+    size_t n, cap;                /* cap grows by doubling up to INSTANCE_MAX_STATES */
+} HeldStates;
+
 typedef struct {
     Logger log;
     ModelData d;                  /* the model's data: all of the FMU state */
+    HeldStates held;              /* its FMU states (not part of one) */
 } ModelInstance;
 
 extern const char *const log_category_names[LOG_N_CATEGORIES];
@@ -33,7 +45,12 @@ extern const char *const log_category_names[LOG_N_CATEGORIES];
    model at its start values; NULL when out of memory. */
 ModelInstance *instance_new(size_t size, const char *instanceName, int loggingOn,
                             LogMessageFn logMessage, void *shell);
+/* Frees the instance and every FMU state it still holds (FMI: freeInstance frees all the memory
+   the FMU's functions allocated). A state cannot outlive its instance: every function that takes
+   a state also takes the instance, which no longer exists. */
 void instance_free(ModelInstance *comp);
+/* 1 if name can name an instance: not NULL, at least one character that is not white space. */
+int instance_name_ok(const char *name);
 
 /* model_log of the instance's Logger. */
 void instance_log(ModelInstance *comp, Status status, LogCategory category, const char *fmt, ...)
@@ -57,12 +74,20 @@ Status instance_set_debug_logging(ModelInstance *comp, int loggingOn, size_t nCa
                                   const char *const categories[], const char *function);
 
 /* FMU state: a tagged copy of ModelData (callbacks, names and logging flags stay with the
-   instance), checked field by field before it is used. Serialized, a state is the same bytes, so
-   it can be restored in another instance of this build. `fn` names the API function. */
-size_t instance_state_size(void);
+   instance), checked field by field before it is used. A state belongs to the instance that
+   handed it out (get or deserialize) and is used, overwritten, serialized and freed only through
+   it: a pointer the instance does not hold (another instance's state, a freed one, garbage) is
+   refused with an error before it is read. Serialized, a state is the same bytes, so it can be
+   restored in another instance of this build. `fn` names the API function. */
+/* The serialized size of a state this instance holds. */
+Status instance_state_size_of(ModelInstance *comp, const void *state, size_t *size,
+                              const char *fn);
+/* *state NULL: a new state (at most INSTANCE_MAX_STATES held); else one of the instance's,
+   overwritten. */
 Status instance_state_get(ModelInstance *comp, void **state, const char *fn);
 Status instance_state_set(ModelInstance *comp, const void *state, const char *fn);
-void instance_state_free(void **state);
+/* Frees *state and sets it to NULL; state or *state NULL: nothing to do. */
+Status instance_state_free(ModelInstance *comp, void **state, const char *fn);
 Status instance_state_serialize(ModelInstance *comp, const void *state, unsigned char *buf,
                                 size_t size, const char *fn);
 Status instance_state_deserialize(ModelInstance *comp, const unsigned char *buf, size_t size,

@@ -9,6 +9,9 @@ compiled here into a temporary folder (so they run on a fresh clone; no binaries
                   invalid access (and a deliberately leaking build is caught, so the check works).
 - threads_fmi2.c: 32 instances stepped concurrently from pthreads give the same outputs, bit for
                   bit, as one at a time; once more under ThreadSanitizer.
+- states_held.c:  FMU states the host never frees are freed by freeInstance (FMI 2 and FMI 3, under
+                  AddressSanitizer's leak check and valgrind); another instance's state is refused
+                  by every function; an instance holds at most INSTANCE_MAX_STATES states.
 Plus 32 ControllerFMU instances (FMI 2 and FMI 3 binaries from the FMU files) in Python threads:
 ctypes releases the GIL during each FMI call, so the calls do overlap.
 """
@@ -128,6 +131,42 @@ def test_valgrind_catches_a_deliberate_leak(tmp_path):
     r = subprocess.run([VALGRIND, "-q", "--leak-check=full", "--error-exitcode=1", str(exe), "3"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 1 and "definitely lost" in r.stderr
+
+
+STATES_OUT = "cycles=3 held=129 cross_refused=15 limit=1024 failures=0"  # with N = 64
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmu_states_left_to_free_instance_leak_nothing_under_asan(tmp_path, version):
+    """Two instances per cycle hold 43 and 1024 states when they are freed; the host has dropped
+    its pointers, so a state freeInstance left behind would be a leak LeakSanitizer reports."""
+    exe = _compile("states_held.c", tmp_path / f"states{version}", SANITIZE + [f"-DFMI_VERSION={version}"],
+                   shell=f"fmi{version}Functions.c")
+    r = subprocess.run([str(exe), "64"], capture_output=True, text=True, env=_env(), timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr[-4000:]
+    assert r.stdout.strip() == STATES_OUT
+    assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr[-4000:]
+
+
+def test_the_leak_check_sees_instances_that_are_not_freed(tmp_path):
+    """Negative control: the same driver leaving the last cycle's instances unfreed exits with
+    LeakSanitizer's code and names their FMU states (allocated by held_new)."""
+    exe = _compile("states_held.c", tmp_path / "states_leak", SANITIZE + ["-DFMI_VERSION=2", "-DLEAK_ON_PURPOSE"])
+    r = subprocess.run([str(exe), "64"], capture_output=True, text=True, env=_env(), timeout=300)
+    assert r.returncode == 86 and "LeakSanitizer: detected memory leaks" in r.stderr
+    assert "held_new" in r.stderr and "instance_new" in r.stderr
+
+
+@pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed (apt-get install valgrind)")
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmu_states_left_to_free_instance_leak_nothing_under_valgrind(tmp_path, version):
+    exe = _compile("states_held.c", tmp_path / f"states_vg{version}", ["-g", "-O1", f"-DFMI_VERSION={version}"],
+                   shell=f"fmi{version}Functions.c")
+    r = subprocess.run([VALGRIND, "-q", "--leak-check=full", "--show-leak-kinds=all", "--errors-for-leak-kinds=all",
+                        "--error-exitcode=1", str(exe), "64"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr[-4000:]
+    assert r.stdout.strip() == STATES_OUT
+    assert r.stderr.strip() == ""
 
 
 def test_32_instances_in_pthreads_equal_one_at_a_time(tmp_path):

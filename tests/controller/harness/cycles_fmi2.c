@@ -1,10 +1,11 @@
 /* N full life cycles of a controller FMU instance through the FMI 2.0 API, for a leak check under
    valgrind (tests/controller/test_robustness_native.py): instantiate, set up, initialise (the FMU plans the
-   throw), 60 samples with inputs, FMU state get/serialize/deserialize/set/free, terminate, reset,
+   throw), 60 samples with inputs, FMU state get/serialize/deserialize/set/free, three more FMU
+   states that are never freed by the host (fmi2FreeInstance must free them), terminate, reset,
    an error path (a refused parameter and a failed exitInitializationMode), free. Linked statically
    with the model sources and fmi2Functions.c.
    Usage: cycles_fmi2 N        exit code 1 if any call that must succeed did not.
-   With -DLEAK_ON_PURPOSE the last cycle leaks one FMU state (to show that the check sees leaks). */
+   With -DLEAK_ON_PURPOSE the last instance is not freed (to show that the check sees leaks). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -39,13 +40,14 @@ int main(int argc, char **argv) {
         MUST(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
         MUST(fmi2EnterInitializationMode(c));
         MUST(fmi2ExitInitializationMode(c));
-        fmi2FMUstate st = NULL, st2 = NULL;
+        fmi2FMUstate st = NULL, st2 = NULL, kept[3] = { NULL, NULL, NULL };
         for (int k = 0; k < 60; k++) {
             u[0] = 0.001 * k; u[1] = -0.0005 * k; u[2] = 0.1; u[3] = -0.05;
             MUST(fmi2SetReal(c, vin, 4, u));
             MUST(fmi2DoStep(c, 0.006 * k, 0.006, fmi2True));
             MUST(fmi2GetReal(c, vout, 2, tau));
             if (k == 30) MUST(fmi2GetFMUstate(c, &st));
+            if (k % 20 == 10) MUST(fmi2GetFMUstate(c, &kept[k / 20])); /* left to FreeInstance */
         }
         size_t size = 0;
         MUST(fmi2SerializedFMUstateSize(c, st, &size));
@@ -58,12 +60,12 @@ int main(int argc, char **argv) {
         MUST(fmi2DoStep(c, 0.006 * 31, 0.006, fmi2True));
         free(buf);
         MUST(fmi2FreeFMUstate(c, &st));
-#ifdef LEAK_ON_PURPOSE
-        if (i == n - 1) st2 = NULL; /* negative control of the test: valgrind must report this block */
-#endif
         MUST(fmi2FreeFMUstate(c, &st2));
         MUST(fmi2Terminate(c));
         MUST_FAIL(fmi2DoStep(c, 0.0, 0.006, fmi2True));          /* illegal call sequence */
+#ifdef LEAK_ON_PURPOSE
+        if (i == n - 1) continue; /* negative control of the test: valgrind must report this */
+#endif
         fmi2FreeInstance(c);
     }
     printf("cycles=%ld failures=%d\n", n, failures);

@@ -5,7 +5,8 @@
    Usage: fuzz_fmi2 SEED NCALLS
    Up to four instances live at a time; every call picks an instance and a function at random, with
    arguments drawn from valid values, edge values (NaN, +-inf, DBL_MAX, denormals, wrong sizes, NULL)
-   and stale-but-legal objects (FMU states of other instances). Checked after every call:
+   and stale-but-legal objects (FMU states of other instances, which are refused; instances freed
+   with their states held). Checked after every call:
      - no crash and no sanitizer report (the sanitizers abort the process),
      - a status is one of fmi2OK .. fmi2Fatal, and every non-OK status came with a log message,
      - every message is non-empty, contains no '%', and has a declared category.
@@ -100,18 +101,30 @@ static fmi2ValueReference any_vr(void) {
 /* One random value array of n (<= 4) entries, or NULL. */
 static void fill_vrs(fmi2ValueReference vr[4], size_t n) { for (size_t i = 0; i < n; i++) vr[i] = any_vr(); }
 
-static void free_states(Slot *s) {
-    for (int i = 0; i < N_STATES; i++)
-        if (s->states[i]) { fmi2FreeFMUstate(s->c, &s->states[i]); s->states[i] = NULL; }
+/* Before freeing an instance: its states freed by the host or, as often, left to the instance
+   (freeInstance frees them); either way the host forgets them. */
+static void drop_states(Slot *s) {
+    const int free_them = chance(50);
+    for (int i = 0; i < N_STATES; i++) {
+        if (s->states[i] && free_them) fmi2FreeFMUstate(s->c, &s->states[i]);
+        s->states[i] = NULL;
+    }
+}
+
+/* An FMU state of any live instance, or NULL; *owner gets its slot. Another instance's state is
+   refused by every function but never harmed (each state belongs to the instance that made it). */
+static fmi2FMUstate state_of_any(Slot **owner) {
+    *owner = NULL;
+    for (int tries = 0; tries < 4; tries++) {
+        Slot *s = &slots[pick(N_SLOTS)];
+        if (s->c) { fmi2FMUstate st = s->states[pick(N_STATES)]; if (st) { *owner = s; return st; } }
+    }
+    return NULL;
 }
 
 static fmi2FMUstate any_state(void) {
-    /* an FMU state of any live instance (they are plain snapshots, valid in every instance) or NULL */
-    for (int tries = 0; tries < 4; tries++) {
-        Slot *s = &slots[pick(N_SLOTS)];
-        if (s->c) { fmi2FMUstate st = s->states[pick(N_STATES)]; if (st) return st; }
-    }
-    return NULL;
+    Slot *owner;
+    return state_of_any(&owner);
 }
 
 static void check(fmi2Status status, long before) {
@@ -165,7 +178,7 @@ static void one_call(void) {
     const unsigned op = follow ? protocol_op(s) : pick(27);
     switch (op) {
     case 0:
-        if (chance(20)) { current = "fmi2FreeInstance"; free_states(s); fmi2FreeInstance(c); s->c = NULL; }
+        if (chance(20)) { current = "fmi2FreeInstance"; drop_states(s); fmi2FreeInstance(c); s->c = NULL; }
         break;
     case 1: {
         static const char *cats[] = { "logEvents", "logStatusWarning", "logStatusError", "logAll", "bogus", NULL };
@@ -267,6 +280,16 @@ static void one_call(void) {
     }
     case 20: {
         const int i = (int)pick(N_STATES);
+        Slot *owner;
+        fmi2FMUstate other = state_of_any(&owner);
+        if (chance(20) && owner && owner != s) {
+            long before = n_messages;
+            current = "fmi2FreeFMUstate";
+            fmi2Status st = fmi2FreeFMUstate(c, &other);
+            check(st, before);
+            if (st == fmi2OK || !other) violation("freed another instance's FMU state");
+            break;
+        }
         CALL("fmi2FreeFMUstate", fmi2FreeFMUstate(c, chance(97) ? &s->states[i] : NULL));
         break;
     }
@@ -332,7 +355,7 @@ int main(int argc, char **argv) {
     const long ncalls = strtol(argv[2], NULL, 10);
     while (n_calls < ncalls) one_call();
     for (int i = 0; i < N_SLOTS; i++)
-        if (slots[i].c) { free_states(&slots[i]); fmi2FreeInstance(slots[i].c); slots[i].c = NULL; }
+        if (slots[i].c) { drop_states(&slots[i]); fmi2FreeInstance(slots[i].c); slots[i].c = NULL; }
     printf("calls=%ld ok=%ld warning=%ld discard=%ld error=%ld steps=%ld messages=%ld violations=%ld\n", n_calls,
            by_status[0], by_status[1], by_status[2], by_status[3], n_steps, n_messages, violations);
     return violations ? 1 : 0;

@@ -81,17 +81,30 @@ static fmi3ValueReference any_vr(void) {
     }
 }
 
-static void free_states(Slot *s) {
-    for (int i = 0; i < N_STATES; i++)
-        if (s->states[i]) { fmi3FreeFMUState(s->c, &s->states[i]); s->states[i] = NULL; }
+/* Before freeing an instance: its states freed by the host or, as often, left to the instance
+   (freeInstance frees them); either way the host forgets them. */
+static void drop_states(Slot *s) {
+    const int free_them = chance(50);
+    for (int i = 0; i < N_STATES; i++) {
+        if (s->states[i] && free_them) fmi3FreeFMUState(s->c, &s->states[i]);
+        s->states[i] = NULL;
+    }
+}
+
+/* An FMU state of any live instance, or NULL; *owner gets its slot. Another instance's state is
+   refused by every function but never harmed (each state belongs to the instance that made it). */
+static fmi3FMUState state_of_any(Slot **owner) {
+    *owner = NULL;
+    for (int tries = 0; tries < 4; tries++) {
+        Slot *s = &slots[pick(N_SLOTS)];
+        if (s->c) { fmi3FMUState st = s->states[pick(N_STATES)]; if (st) { *owner = s; return st; } }
+    }
+    return NULL;
 }
 
 static fmi3FMUState any_state(void) {
-    for (int tries = 0; tries < 4; tries++) {
-        Slot *s = &slots[pick(N_SLOTS)];
-        if (s->c) { fmi3FMUState st = s->states[pick(N_STATES)]; if (st) return st; }
-    }
-    return NULL;
+    Slot *owner;
+    return state_of_any(&owner);
 }
 
 static void check(fmi3Status status, long before) {
@@ -153,7 +166,7 @@ static void one_call(void) {
     const unsigned op = follow ? protocol_op(s) : pick(24);
     switch (op) {
     case 0:
-        if (chance(20)) { current = "fmi3FreeInstance"; free_states(s); fmi3FreeInstance(c); s->c = NULL; }
+        if (chance(20)) { current = "fmi3FreeInstance"; drop_states(s); fmi3FreeInstance(c); s->c = NULL; }
         break;
     case 1: {
         static const char *cats[] = { "logEvents", "logStatusWarning", "logStatusError", "logAll", "bogus", NULL };
@@ -271,6 +284,16 @@ static void one_call(void) {
     }
     case 19: {
         const int i = (int)pick(N_STATES);
+        Slot *owner;
+        fmi3FMUState other = state_of_any(&owner);
+        if (chance(20) && owner && owner != s) {
+            long before = n_messages;
+            current = "fmi3FreeFMUState";
+            fmi3Status st = fmi3FreeFMUState(c, &other);
+            check(st, before);
+            if (st == fmi3OK || !other) violation("freed another instance's FMU state");
+            break;
+        }
         CALL("fmi3FreeFMUState", fmi3FreeFMUState(c, chance(97) ? &s->states[i] : NULL));
         break;
     }
@@ -330,7 +353,7 @@ int main(int argc, char **argv) {
     const long ncalls = strtol(argv[2], NULL, 10);
     while (n_calls < ncalls) one_call();
     for (int i = 0; i < N_SLOTS; i++)
-        if (slots[i].c) { free_states(&slots[i]); fmi3FreeInstance(slots[i].c); slots[i].c = NULL; }
+        if (slots[i].c) { drop_states(&slots[i]); fmi3FreeInstance(slots[i].c); slots[i].c = NULL; }
     printf("calls=%ld ok=%ld warning=%ld discard=%ld error=%ld steps=%ld messages=%ld violations=%ld\n", n_calls,
            by_status[0], by_status[1], by_status[2], by_status[3], n_steps, n_messages, violations);
     return violations ? 1 : 0;
