@@ -69,6 +69,22 @@ def test_cmake_builds_both_libraries_with_the_fmi_symbols_only(cmake_build, vers
     assert {"fmi2DoStep", "fmi2Instantiate"} <= syms if version == 2 else {"fmi3DoStep"} <= syms
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ELF shared libraries")
+@pytest.mark.parametrize("version", [2, 3])
+def test_both_builds_name_libm_in_the_library(cmake_build, version, tmp_path):
+    """tools/build_fmu.py and the CMake build link libm: NEEDED libm.so.6, so a C host's
+    dlopen(RTLD_NOW) resolves sin, cos, ... without having loaded libm itself."""
+    from fmu_helpers import fmu_binary, needed_libraries
+    ours = fmu_binary(build_fmu(fmi_version=version), tmp_path)
+    theirs = cmake_build / f"fmi{version}" / "ThrowController.so"
+    for lib in (ours, theirs):
+        needed = needed_libraries(lib)
+        if needed is None:
+            pytest.skip("readelf (binutils) not installed")
+        assert "libm.so.6" in needed and "libc.so.6" in needed, (lib, needed)
+        assert set(needed) <= {"libm.so.6", "libc.so.6"}, (lib, needed)      # nothing else
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_the_cmake_binary_gives_the_same_throw(cmake_build, version, tmp_path):
     ours = build_fmu(fmi_version=version)

@@ -38,6 +38,26 @@ def fmu_source(fmu_file, name: str) -> str:
         return z.read(f"sources/{name}").decode()
 
 
+def needed_libraries(library) -> list[str]:
+    """The NEEDED entries of an ELF shared library's dynamic section (readelf -d): the libraries
+    the dynamic loader brings in with it. None where readelf is not installed."""
+    import re
+    import subprocess
+    if shutil.which("readelf") is None:
+        return None
+    out = subprocess.run(["readelf", "-d", str(library)], capture_output=True, text=True, check=True).stdout
+    return re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", out)
+
+
+def fmu_binary(fmu_file, out_dir) -> Path:
+    """The FMU's binary for this platform (FMI 2 or FMI 3 folder), extracted into out_dir."""
+    with zipfile.ZipFile(fmu_file) as z:
+        name = next(n for n in z.namelist() if n.startswith("binaries/") and n.endswith(
+            "/ThrowController.so") and ("linux64" in n or "x86_64-linux" in n or "aarch64-linux" in n))
+        z.extract(name, out_dir)
+    return Path(out_dir) / name
+
+
 def hand_written_c() -> str:
     """All C files of controller_fmu_src, concatenated (for checks on what the code uses)."""
     return "".join(p.read_text() for p in sorted(SRC.rglob("*.c")))
