@@ -1,7 +1,6 @@
 /* FMI 2.0 co-simulation shell (as fmi2Functions.c of the Reference FMUs) over the model (model.h,
    model_step.h, the generated accessors of variables.h) and instance.c: the FMI 2 spelling of
    every function, its call-sequence mask and the logger callback. */
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 

@@ -305,3 +305,47 @@ def test_instances_are_independent(fmu_file):
         assert trace(a, 30) == ra
     with Controller(fmu_file, {"mode": 0}) as b:
         assert trace(b, 30) == rb
+
+
+# --- instantiation and setupExperiment ----------------------------------------------------------
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("name", ["", " ", " \t\n"])
+def test_an_instance_name_of_white_space_only_is_refused_with_a_message(version, name, tmp_path):
+    """FMI 2 and 3: the instance name must have a character that is not white space."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    from cosim.fmus import build_fmu
+    fmu = build_fmu(fmi_version=version)
+    md = read_model_description(str(fmu))
+    d = extract(str(fmu), unzipdir=str(tmp_path / "fmu"))
+    messages = []
+    args = dict(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier)
+    if version == 2:
+        from fmpy.fmi2 import (calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: messages.append(msg.decode()))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        slave = FMU2Slave(instanceName=name, **args)
+        with pytest.raises(Exception, match="instantiate"):
+            slave.instantiate(callbacks=cb)
+    else:
+        slave = FMU3Slave(instanceName=name, **args)
+        with pytest.raises(Exception, match="instantiate"):
+            slave.instantiate(logMessage=lambda env, status, cat, msg: messages.append(msg.decode()))
+    assert any("missing instance name" in m and "white space" in m for m in messages), messages
+    slave.freeLibrary()
+
+
+def test_setup_experiment_refuses_a_stop_time_before_the_start_or_not_finite(fmu_file):
+    for start, stop in ((0.0, -0.006), (1.0, 0.999), (0.0, math.nan), (0.0, math.inf), (math.nan, 1.0)):
+        with Controller(fmu_file, initialize=False) as c:
+            assert c.status(c.slave.setupExperiment, None, start, stop) == ERROR, (start, stop)
+            log = c.log_text(ERROR)
+            assert "fmi2SetupExperiment" in log and ("stopTime" in log or "startTime" in log), log
+            assert c.status(c.slave.enterInitializationMode) == 0    # still instantiated, usable
+    with Controller(fmu_file, initialize=False) as c:                 # stop = start, or none, is fine
+        assert c.status(c.slave.setupExperiment, None, 0.5, 0.5) == 0
