@@ -6,6 +6,7 @@
 
 #include "belt_bank.h"
 #include "control.h"
+#include "landing.h"
 #include "lookahead.h"
 #include "observer.h"
 #include "planner.h"
@@ -62,6 +63,18 @@ typedef struct {
     double t_release, t_R, e_y_pred;
     double release_prev_abs;      /* release_rule 1: the previous sample's |e_y| (-1: none) */
     int sat_count;
+    /* landing feedback and trust (model_landing.h, docs/design.md section 10) */
+    LandingConfig landing;        /* parameters landing_* */
+    double trust_innovation_max, trust_settle_tol;
+    double landing_z;             /* input target_error: this throw's measured y_e - y_hit */
+    int landing_hit;              /* input hit: target_error is valid */
+    LandingBelief landing_next;   /* outputs landing_bias, _sd, _scatter, _contradicted */
+    double landing_residual;      /* output: measured minus predicted */
+    int landing_updated;          /* output: this throw's landing was taken */
+    int landing_pred_valid;       /* the release had a valid prediction */
+    double trust_settle;          /* how far the estimates moved in this throw (relative) */
+    double e_y_pred_sd;           /* output: how far to trust e_y_pred */
+    int trust_flags;              /* output: TrustFlag bits */
     /* outputs of the last sample */
     double qd[2], qd_dot[2], qd_ddot[2];
     ControlOutput ctl;

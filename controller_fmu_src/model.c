@@ -9,6 +9,7 @@
 
 #include "model_adapt.h"
 #include "model_check.h"
+#include "model_landing.h"
 #include "model_observer.h"
 #include "plan_grid.h"
 #include "release.h"
@@ -31,6 +32,8 @@ static void predictor_input(const ModelData *d, PredictorInput *pi) {
     pi->g = d->g;
     pi->x_e = d->x_e;
     pi->y_e = d->y_e;
+    if (d->landing.feedback)
+        pi->y_e += landing_aim(d); /* the predictions are of e_y + b (section 10) */
     pi->Ts = d->Ts;
     pi->latency = d->release_latency;
     pi->subsample = d->release_subsample;
@@ -150,6 +153,7 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
         return StatusError;
     d->plan_ok = 1;
     start_throw(d);
+    landing_start(d);
     if (observer_init(d, log) != StatusOK || lookahead_init(d, log) != StatusOK) {
         d->plan_ok = 0;
         return StatusError;
@@ -175,8 +179,10 @@ static void apply_release(ModelData *d, Logger *log, long long k, const ReleaseD
         d->t_R = d->startTime + (double)r->t_R_sample * d->Ts + r->t_R_delay;
     if (r->e_y_valid)
         d->e_y_pred = r->e_y;
-    if (r->release != RELEASE_NOT_YET)
+    if (r->release != RELEASE_NOT_YET) {
+        landing_released(d, r->e_y_valid);
         do_release(d, log, k, r->delay, release_reason_text(r->release));
+    }
 }
 
 static int stage_at(const Plan *p, double t) {
@@ -324,7 +330,7 @@ static void planned_release(ModelData *d, Logger *log, long k) {
 
 /* Before the release the observer takes this sample's measurement first; the control law
    stays on the motor encoders (the paper's). */
-void model_sample(ModelData *d, Logger *log, long long k, int preview) {
+static void sample_law(ModelData *d, Logger *log, long long k, int preview) {
     if (!preview && d->obs_on && !d->released && d->output_delay == 0)
         observer_update(d, log, k);
     control(d, k, preview);
@@ -347,6 +353,16 @@ void model_sample(ModelData *d, Logger *log, long long k, int preview) {
         return;
     }
     planned_release(d, log, (long)k);
+}
+
+/* The landing first (after the release), the law, the trust up to the release. */
+void model_sample(ModelData *d, Logger *log, long long k, int preview) {
+    const int held = !d->released;
+    if (!preview)
+        landing_observe(d, log, k);
+    sample_law(d, log, k, preview);
+    if (held)
+        landing_trust(d);
 }
 
 void model_sample_ahead(ModelData *d, Logger *log, long long k) {

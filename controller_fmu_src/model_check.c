@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "model_landing.h"
 #include "plan_check.h"
 
 Status var_unknown(Logger *log, const char *type, unsigned int vr) {
@@ -137,6 +138,8 @@ int model_params_problem(const ModelData *d, char *msg, size_t len) {
     if (!(d->phi0[0][1] * d->phi0[1][1] > m12 * m12))
         return param_problem(msg, len, "phi1_M12_0", d->phi0[0][0], "the initial inertia matrix "
                              "must be positive definite: M11 M22 > M12^2");
+    if (landing_params_problem(d, msg, len))
+        return 1;
     if (d->belt_identify && !(d->belt_identify_hi >= 2.0 * d->belt_identify_lo)) {
         snprintf(why, sizeof why, "must be at least twice belt_identify_lo = %.12g (the range "
                  "of the candidate belts)", d->belt_identify_lo);

@@ -10,6 +10,7 @@
 #include "model.h"
 #include "model_adapt.h"
 #include "model_check.h"
+#include "model_landing.h"
 #include "model_observer.h"
 
 #define PROBLEM(...)                            \
@@ -365,5 +366,6 @@ int model_state_problem(const ModelData *d, char *msg, size_t len) {
         return 0; /* the run state is set anew at exitInitializationMode */
     if (plan_problem(d, msg, len) || time_problem(d, msg, len))
         return 1;
-    return release_problem(d, msg, len) || adapt_state_problem(d, msg, len);
+    return release_problem(d, msg, len) || adapt_state_problem(d, msg, len) ||
+           landing_state_problem(d, msg, len);
 }

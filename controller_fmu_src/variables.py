@@ -53,8 +53,11 @@ def par(name, type_, unit, start, field, description, *, min=None, max=None, gt=
     return Var(name, type_, "parameter", "fixed", unit, start, min, max, gt, field, description)
 
 
-def inp(name, unit, field, description) -> Var:
-    return Var(name, "Real", "input", "continuous", unit, 0.0, None, None, False, field, description)
+def inp(name, unit, field, description, *, type_="Real", min=None, max=None) -> Var:
+    """An input (a Real is continuous, starting at 0; a Boolean discrete, starting false)."""
+    if type_ == "Boolean":
+        return Var(name, type_, "input", "discrete", unit, False, None, None, False, field, description)
+    return Var(name, type_, "input", "continuous", unit, 0.0, min, max, False, field, description)
 
 
 def out(name, type_, unit, field, description) -> Var:
@@ -325,6 +328,83 @@ ROWS: list[Var] = [
         "release_subsample); 1 the paper's forward search: from the window's start, release at the "
         "first sample whose predicted |e_y| of releasing now is not smaller than the previous sample's "
         "(at samples only, release_subsample ignored)", min=0, max=1),
+    # landing feedback and the trust in the prediction (docs/design.md section 10)
+    par("landing_feedback", I, "", 1, "landing.feedback", "Landing feedback: 1 learn the bias "
+        "landing_bias of the predicted target error from the measured landings (inputs target_error, "
+        "hit) and aim the release at predicted + bias = 0 (e_y_pred includes it); 0 the paper's "
+        "open-loop prediction (the landing_* parameters only pass through to the outputs)",
+        min=0, max=1),
+    par("landing_bias_0", R, "m", 0.0, "landing.bias_0", "Bias b of the predicted target error at "
+        "the start of this throw: the previous throw's output landing_bias (carried like the "
+        "estimates); |b| <= landing_bias_max", min=-1.0, max=1.0),
+    par("landing_bias_sd_0", R, "m", 0.03, "landing.bias_sd_0", "Standard deviation of "
+        "landing_bias_0 (carried: the previous throw's landing_bias_sd); the prior of a first throw",
+        min=0.0, max=1.0),
+    par("landing_scatter_0", R, "m", 0.006, "landing.scatter_0", "Scatter (rms) of the landings "
+        "about their predictions learnt so far (carried: the previous throw's landing_scatter)",
+        min=0.0, max=1.0),
+    par("landing_contradicted_0", B, "", False, "landing.contradicted_0", "The previous landing "
+        "contradicted its prediction (carried: the previous throw's landing_contradicted)"),
+    par("landing_last_residual_0", R, "m", 0.0, "landing.last_residual_0", "Residual of the last "
+        "landing learnt from (carried: the previous throw's landing_last_residual); the scatter is "
+        "learnt from successive residuals", min=-1.0, max=1.0),
+    par("landing_count_0", I, "", 0, "landing.count_0", "Landings learnt from so far (carried: the "
+        "previous throw's landing_count); 0: none yet", min=0, max=1000000000),
+    par("landing_noise_sd", R, "m", 0.005, "landing.noise_sd", "Smallest scatter of a landing about "
+        "its prediction the filter assumes (its measurement noise is max(landing_noise_sd, "
+        "landing_scatter_0)^2)", min=0.0, max=1.0, gt=True),
+    par("landing_drift_sd", R, "m", 0.0005, "landing.drift_sd", "Random walk of the bias per throw "
+        "(process noise of the filter): its gain in steady state is about landing_drift_sd / "
+        "landing_noise_sd", min=0.0, max=1.0),
+    par("landing_jump_sigma", R, "1", 4.0, "landing.jump_sigma", "Change detector: a residual beyond "
+        "this many standard deviations contradicts the prediction, inflates the bias variance (the "
+        "bias is relearnt within a few throws) and sets landing_contradicted", min=1.0, max=1000.0),
+    par("landing_gain_max", R, "1", 0.5, "landing.gain_max", "Largest gain of one landing: the bias "
+        "moves by at most this share of a residual (the correction converges while the landing "
+        "responds to the aim with up to 2 / landing_gain_max times the model's sensitivity)",
+        min=0.0, max=1.0, gt=True),
+    par("landing_bias_max", R, "m", 0.1, "landing.bias_max", "Bound of the learnt bias: "
+        "|landing_bias| <= landing_bias_max", min=0.0, max=1.0),
+    par("landing_scatter_weight", R, "1", 0.2, "landing.scatter_weight", "Weight of one landing in "
+        "the learnt scatter (an exponential average over about 1 / landing_scatter_weight throws)",
+        min=0.0, max=1.0, gt=True),
+    par("trust_innovation_max", R, "1", 0.04, "trust_innovation_max", "obs_innovation above this "
+        "sets bit 1 of trust_flags and scales e_y_pred_sd by obs_innovation / trust_innovation_max",
+        min=0.0, gt=True),
+    par("trust_settle_tol", R, "1", 0.02, "trust_settle_tol", "Estimates that moved by more than "
+        "this in the throw (|phi_j - phi_j,start| / |phi_j,start|, the larger joint) set bit 2 of "
+        "trust_flags and scale e_y_pred_sd by the ratio", min=0.0, gt=True),
+    inp("target_error", "m", "landing_z", "Measured target error y_e - y_hit of this throw (a camera "
+        "or a sensor at the mark; the plant FMU's target_error), read once hit is true",
+        min=-100.0, max=100.0),
+    inp("hit", "", "landing_hit", "The object crossed the mark's plane and target_error is valid "
+        "(the plant FMU's hit): the first sample after the release with hit true learns from it",
+        type_=B),
+    out("landing_bias", R, "m", "landing_next.bias", "Bias of the predicted target error for the "
+        "next throw (landing_bias_0 until this throw's landing is learnt; carry it to "
+        "landing_bias_0)"),
+    out("landing_bias_sd", R, "m", "landing_next.bias_sd", "Its standard deviation (carry it to "
+        "landing_bias_sd_0)"),
+    out("landing_scatter", R, "m", "landing_next.scatter", "Landing scatter learnt (carry it to "
+        "landing_scatter_0)"),
+    out("landing_contradicted", B, "", "landing_next.contradicted", "This throw's landing "
+        "contradicted its prediction (beyond landing_jump_sigma sd; carry it to "
+        "landing_contradicted_0); landing_contradicted_0 until the landing"),
+    out("landing_last_residual", R, "m", "landing_next.last_residual", "Residual of the last landing "
+        "learnt from (carry it to landing_last_residual_0)"),
+    out("landing_count", I, "", "landing_next.count", "Landings learnt from (carry it to "
+        "landing_count_0)"),
+    out("landing_residual", R, "m", "landing_residual", "Measured minus predicted target error of "
+        "this throw (target_error - e_y_pred); 0 until the landing is learnt"),
+    out("landing_updated", B, "", "landing_updated", "This throw's landing was taken (once per "
+        "throw, the first sample after the release with hit true)"),
+    out("e_y_pred_sd", R, "m", "e_y_pred_sd", "How far to trust e_y_pred: its standard deviation "
+        "sqrt(landing_bias_sd_0^2 + R) (R: the landing scatter), scaled up by the flags of "
+        "trust_flags; frozen at release"),
+    out("trust_flags", I, "", "trust_flags", "Why not to trust e_y_pred, bits: 1 observer innovation "
+        "high, 2 estimates not settled, 4 torque saturated, 8 landing bias not converged, 16 the last "
+        "landing contradicted its prediction, 32 observer on the nominal fallback or stopped, 64 no "
+        "valid prediction at the release; frozen at release, bit 16 set by this throw's landing"),
 ]
 
 
@@ -355,8 +435,8 @@ def check_row(row: Var) -> None:
         if (lo is not None and (row.start < lo or (row.min_exclusive and row.start == lo))) or \
                 (hi is not None and row.start > hi):
             raise ValueError(f"variables.py: {row.name}: start {row.start} outside its range")
-    if row.type == "Boolean" and row.causality == "input":
-        raise ValueError(f"variables.py: {row.name}: a Boolean input needs support in codegen.py first")
+    if row.type == "Boolean" and row.causality == "input" and row.variability != "discrete":
+        raise ValueError(f"variables.py: {row.name}: a Boolean input is discrete")
     if row.type == "Boolean" and row.start is not None and not isinstance(row.start, bool):
         raise ValueError(f"variables.py: {row.name}: Boolean start {row.start!r} is not true or false")
     if row.type == "Boolean" and (row.min is not None or row.max is not None):

@@ -24,6 +24,13 @@ INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2
 ESTIMATES = ("phi1_M12", "phi1_M11", "phi1_Mg1", "phi1_D1", "phi1_F1",
              "phi2_M12", "phi2_M22", "phi2_Mg2", "phi2_D2", "phi2_F2")
+# landing feedback (docs/design.md section 10): the inputs a camera at the mark feeds (the plant
+# FMU's outputs of the same names), the outputs that are the learnt state, carried to the next
+# throw's parameters of the same name with "_0" (as the estimates), and what else it reports
+LANDING_INPUTS = ("target_error", "hit")
+LANDING_CARRIED = ("landing_bias", "landing_bias_sd", "landing_scatter", "landing_contradicted",
+                   "landing_last_residual", "landing_count")
+LANDING_OUTPUTS = LANDING_CARRIED + ("landing_residual", "landing_updated", "e_y_pred_sd", "trust_flags")
 
 
 class Sample(NamedTuple):
@@ -112,6 +119,7 @@ class ControllerFMU:
         # prebuilt ctypes buffers for the per-sample exchange (the hot loop)
         self.has_link_input = LINK_INPUT in self.variables
         self.has_release_delay = "release_delay" in self.variables
+        self.has_landing = all(n in self.variables for n in LANDING_INPUTS + LANDING_OUTPUTS)
         self._n_in = 5 if self.has_link_input else 4
         self._vr_in = self._vr_array(INPUTS + ((LINK_INPUT,) if self.has_link_input else ()))
         self._u = (ctypes.c_double * self._n_in)()
@@ -227,6 +235,14 @@ class ControllerFMU:
             raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                   f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
         return Sample(self._tau[0], self._tau[1], bool(self._rel[0]), self._tau[2] if n_out == 3 else 0.0)
+
+    def land(self, t: float, inputs, hit: bool, target_error: float, link_angle: float = 0.0) -> dict:
+        """The landing of the throw for the FMU (docs/design.md section 1): set its inputs hit and
+        target_error (the measured y_e - y_hit, 0 when not hit), do one more sample at t (the next
+        sample time) so that the FMU learns from it, and return the landing outputs by name."""
+        self.set_values({"target_error": float(target_error) if hit else 0.0, "hit": bool(hit)})
+        self.sample(t, inputs, link_angle)
+        return dict(zip(LANDING_OUTPUTS, self.get(LANDING_OUTPUTS)))
 
     def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
         """All outputs (in `output_names` order) as floats, written into `into` if given."""

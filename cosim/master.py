@@ -13,6 +13,17 @@ An FMU with the input ``theta2_l`` (a link-side encoder on link 2) gets the plan
 angle there (an ideal encoder); one without ``release_delay`` releases at the sample.
 
 So the torque over [t_k, t_k+1) comes from the measurements at t_k (Gauss-Seidel, no extra delay).
+
+The landing (an FMU with the inputs ``target_error`` and ``hit``, docs/design.md section 10): the
+loop ends once the flight has an outcome (the object flown out if it is still in the air); then
+
+6. ``setReal(target_error)``, ``setBoolean(hit)``   the plant's y_e - y_hit and whether it crossed
+                                            the mark's plane (a camera at the mark)
+7. ``doStep(t_n, Ts)``                      one more sample: the FMU learns from the landing
+8. ``getReal/getInteger/getBoolean(landing_*, e_y_pred_sd, trust_flags)``
+
+The outcome of the throw (its trace, e_y_pred, the estimates, sat_count) is read before step 6;
+`carried` gives the next throw's parameters (the estimates and the learnt landing state).
 """
 from __future__ import annotations
 
@@ -21,7 +32,7 @@ import math
 
 import numpy as np
 
-from cosim.controller_fmu import ESTIMATES, INPUTS, ControllerError, ControllerFMU, ThrowRefused
+from cosim.controller_fmu import ESTIMATES, INPUTS, LANDING_CARRIED, ControllerError, ControllerFMU, ThrowRefused
 from cosim.trace import PLANT_COLUMNS, ThrowResult, _plant_row
 
 
@@ -68,10 +79,24 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
     e_pred, t_plan, n_sat = controller.get(["e_y_pred", "t_r_plan", "sat_count"])
     target = flight.target_error if flight.target_error is not None else math.nan
+    landing = {}
+    if controller.has_landing:
+        landing = controller.land(n * Ts, plant.sensors(), flight.status == "hit",
+                                  target if flight.status == "hit" else 0.0,
+                                  plant.state().theta2 if link_encoder else 0.0)
     return ThrowResult(columns=columns, units=units, data=data[:n] if record else data,
                        release_time=released_at, predicted_error=e_pred, target_error=target,
                        flight=_as_dict(flight), final_estimates=est, planned_release_time=t_plan,
-                       log=list(controller.messages), saturated_samples=int(n_sat))
+                       log=list(controller.messages), saturated_samples=int(n_sat), landing=landing)
+
+
+def carried(result: ThrowResult, estimates: bool = True) -> dict:
+    """The parameters the next throw starts from: the final estimates (phi*_0; not with
+    `estimates` False, as for the nominal compensator) and the learnt landing state
+    (landing_*_0, when the FMU has landing feedback)."""
+    out = {f"{k}_0": v for k, v in result.final_estimates.items()} if estimates else {}
+    out.update({f"{k}_0": result.landing[k] for k in LANDING_CARRIED if k in result.landing})
+    return out
 
 
 def _as_dict(flight) -> dict:

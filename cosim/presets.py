@@ -1,13 +1,15 @@
 """Controller presets: the FMU parameters that make each controller, on top of the scenario.
 
-    nominal    the nominal compensator (mode 0, Eq. 3 + 5): the paper's baseline
+    nominal    the nominal compensator (mode 0, Eq. 3 + 5): the paper's baseline (no landing
+               feedback: its prediction open loop, as the paper's)
     adaptive   the adaptive compensator without the release-time modification (mode 1)
     paper      the paper's proposed controller as published: Eq. 11-14 and the predictor of
                Eq. 20-21 (adapt_robust off, release at samples, no latency, the motor
-               encoders), its forward search for the release (release_rule 1, docs/design.md
-               section 4.1), at adaptation gains chosen by a stated rule (PAPER_GAIN_SCALE)
+               encoders, no landing feedback), its forward search for the release (release_rule
+               1, docs/design.md section 4.1), at adaptation gains chosen by a stated rule
+               (PAPER_GAIN_SCALE)
     proposed   ours: the FMU's defaults, the paper's method with every extension that is on by
-               default (controller_fmu_src/README.md)
+               default (controller_fmu_src/README.md), the landing feedback among them
 """
 from __future__ import annotations
 
@@ -35,9 +37,9 @@ PAPER_GAMMAS = {f"gamma{j}_{p}": DEFAULT_GAMMAS[p] * PAPER_GAIN_SCALE
 # defaults with every extension that is on by default (the same rule does not improve its
 # gains: mean |e| 5.2 mm at scale 0.24, 0.5, 1 and 2 over seeds 1-16).
 PRESETS = {
-    "nominal": {"mode": 0},
+    "nominal": {"mode": 0, "landing_feedback": 0},
     "adaptive": {"mode": 1},
     "paper": {"mode": 2, "adapt_robust": False, "release_subsample": 0, "release_latency": 0.0,
-              "link_state_source": 0, "release_rule": 1, **PAPER_GAMMAS},
+              "link_state_source": 0, "release_rule": 1, "landing_feedback": 0, **PAPER_GAMMAS},
     "proposed": {"mode": 2},
 }

@@ -11,8 +11,11 @@ component, both parameter sets named `paper`: the paper scenario as cosim.scenar
 the nominal model's initial estimates; every plant parameter) and `output_delay = 1`, since every master that reads an SSP
 steps the FMUs in parallel (the controller's outputs take effect one sample later).
 Connections are made name to name: every output of one FMU that has an input of the
-same name in the other (plant `theta1_m` ... `omega2_m` -> controller, controller `tau1`, `tau2`,
-`release` -> plant). docs/other-tools.md says how libcosim, Ecos and fmpy load it.
+same name in the other (plant `theta1_m` ... `omega2_m` and the landing `target_error`, `hit` ->
+controller, controller `tau1`, `tau2`, `release`, `release_delay` -> plant). The controller learns
+from the landing of the run's throw (docs/design.md section 10); a master carries what it learnt
+to the next run (the outputs `landing_*` into the parameters `landing_*_0`, docs/other-tools.md).
+docs/other-tools.md says how libcosim, Ecos and fmpy load it.
 """
 from __future__ import annotations
 
@@ -45,7 +48,10 @@ for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 # outputs declared as connectors although nothing consumes them: what a user of the SSP observes
-OBSERVED = {CONTROLLER: ("saturated", "sat_count", "t_release", "e_y_pred", "stage"),
+OBSERVED = {CONTROLLER: ("saturated", "sat_count", "t_release", "e_y_pred", "stage", "e_y_pred_sd",
+                         "trust_flags", "landing_residual", "landing_updated", "landing_bias",
+                         "landing_bias_sd", "landing_scatter", "landing_contradicted",
+                         "landing_last_residual", "landing_count"),
             PLANT: ("theta1", "theta2", "object_x", "object_y", "hit", "target_error",
                     "flight_status")}
 

@@ -4,8 +4,9 @@ the carried estimates, a reference to the FMU), the plant of a throw (the scenar
 seeded disturbance of that throw), and the row a finished throw leaves (`throw_row`,
 `refused_row`). A worker process builds its FMU wrapper and plant once and reuses them.
 
-Throw i of a series depends on throw i - 1 only through the carried estimates, so results do not
-depend on the number of workers, their order or the engine (cosim.executor).
+Throw i of a series depends on throw i - 1 only through what is carried (the estimates and the
+learnt landing state, `carried_estimates`), so results do not depend on the number of workers,
+their order or the engine (cosim.executor).
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.controller_fmu import ESTIMATES, ControllerFMU, ThrowRefused
+from cosim.controller_fmu import ESTIMATES, LANDING_CARRIED, ControllerFMU, ThrowRefused
 from cosim import master
 from cosim.scenario import load_scenario
 from cosim.trace import ThrowResult
@@ -63,7 +64,8 @@ class ThrowTask:
     settings: dict                 # the point's complete scenario tables
     series: Series
     throw: int                     # 0-based index in the series
-    carried: dict                  # initial estimates carried from the previous throw (FMU names)
+    carried: dict                  # what the previous throw passes on: initial estimates and the
+                                   # landing state (FMU parameter names, carried_estimates)
     fmu: FmuRef
     t_max: float
 
@@ -177,17 +179,44 @@ def throw_row(series: Series, throw: int, result: ThrowResult) -> dict:
         "hit": flight["status"] == "hit",
         "saturated_samples": result.saturated_samples,
     })
+    row.update(_landing_columns(result.landing))
     row.update({f"final_{k}": float(v) for k, v in result.final_estimates.items()})
     return row
 
 
+# the row's columns of the landing outputs (docs/design.md section 10), FMU name -> column
+LANDING_COLUMNS = {"e_y_pred_sd": "predicted_sd_m", "trust_flags": "trust_flags",
+                   "landing_residual": "landing_residual_m", "landing_updated": "landing_updated",
+                   "landing_bias": "landing_bias_m", "landing_bias_sd": "landing_bias_sd_m",
+                   "landing_scatter": "landing_scatter_m", "landing_contradicted": "landing_contradicted",
+                   "landing_last_residual": "landing_last_residual_m", "landing_count": "landing_count"}
+_LANDING_KINDS = {"trust_flags": int, "landing_updated": bool, "landing_contradicted": bool, "landing_count": int}
+
+
+def _landing_columns(landing: dict) -> dict:
+    """The landing columns of a row (NaN / 0 / False for an FMU without landing feedback)."""
+    out = {}
+    for name, column in LANDING_COLUMNS.items():
+        kind = _LANDING_KINDS.get(name, float)
+        value = landing.get(name)
+        out[column] = kind(value) if value is not None else (math.nan if kind is float else kind())
+    return out
+
+
 def carried_estimates(series: Series, row: dict) -> dict:
-    """The initial estimates of the next throw: the final ones of this throw, for the adaptive
-    controllers; nothing for the nominal compensator (its model never changes). A refused throw
-    passes on what it was given (nothing: the nominal model)."""
-    if series.preset.get("mode", 2) == 0 or row.get(f"final_{ESTIMATES[0]}") is None:
-        return {}
-    return {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
+    """What the next throw starts from: the final estimates of this throw, for the adaptive
+    controllers (nothing for the nominal compensator: its model never changes), and the landing
+    state the FMU learnt (each output of LANDING_CARRIED as the parameter of that name with "_0",
+    for every controller). A refused throw passes on what it was given."""
+    out = {}
+    if series.preset.get("mode", 2) != 0 and row.get(f"final_{ESTIMATES[0]}") is not None:
+        out = {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
+    for name in LANDING_CARRIED:
+        value = row.get(LANDING_COLUMNS[name])
+        if value is not None and not (isinstance(value, float) and math.isnan(value)):
+            kind = _LANDING_KINDS.get(name, float)
+            out[f"{name}_0"] = kind(value)
+    return out
 
 
 def refused_row(task: ThrowTask, message: str) -> dict:
@@ -197,6 +226,8 @@ def refused_row(task: ThrowTask, message: str) -> dict:
            "planned_release_s": math.nan, "release_s": math.nan, "release_instant_s": math.nan,
            "predicted_error_m": math.nan, "target_error_m": math.nan, "flight_status": "refused",
            "hit": False, "saturated_samples": 0}
+    row.update(_landing_columns({}))
+    row.update({LANDING_COLUMNS[k]: task.carried[f"{k}_0"] for k in LANDING_CARRIED if f"{k}_0" in task.carried})
     row.update({f"final_{k}": task.carried.get(f"{k}_0") for k in ESTIMATES})
     row["error"] = message
     return row

@@ -45,6 +45,9 @@ class ThrowResult:
     planned_release_time: float = math.nan
     log: list[str] = field(default_factory=list)
     saturated_samples: int = 0        # samples whose torque the controller saturated
+    landing: dict = field(default_factory=dict)  # the FMU's landing outputs after it learnt from
+                                      # the landing (cosim.controller_fmu.LANDING_OUTPUTS; empty
+                                      # for an FMU without landing feedback)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]

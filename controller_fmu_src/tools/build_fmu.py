@@ -37,8 +37,9 @@ README = SRC_DIR / "README.md"
 # the FMI instance. A module is a .c with the .h of the same name; then the header-only files and
 # one shell per FMI version. File names are unique across the rooms (the FMU's sources/ folder is
 # flat); tests/controller/test_c_include_graph.py checks that these are exactly the C files of the folders.
-MODULES = {"": ["model", "model_adapt", "model_check", "model_observer", "model_state", "model_step"],
-           "maths": ["belt_bank", "control", "linalg", "lookahead", "observer", "plan_check",
+MODULES = {"": ["model", "model_adapt", "model_check", "model_landing", "model_observer", "model_state",
+               "model_step"],
+           "maths": ["belt_bank", "control", "landing", "linalg", "lookahead", "observer", "plan_check",
                      "plan_grid", "planner", "predictor", "release"],
            "fmi": ["instance"]}
 HEADER_ONLY = {"": ["config", "logger", "status"]}

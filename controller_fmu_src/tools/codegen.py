@@ -390,7 +390,7 @@ def _cell(text: str) -> str:
 def readme_section(rows) -> str:
     out = [README_BEGIN]
     for causality, title in README_SECTIONS.items():
-        with_range = causality == "parameter"
+        with_range = causality in ("parameter", "input")
         cols = ["VR", "name", "type", "unit", "start"] + (["range"] if with_range else []) + ["description"]
         out += ["", f"### {title}", "", "| " + " | ".join(cols) + " |",
                 "|---:|" + "---|" * (len(cols) - 1)]

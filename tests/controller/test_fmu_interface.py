@@ -32,6 +32,7 @@ PARAMETERS_REAL = _names("parameter", "Real")
 PARAMETERS_INT = _names("parameter", "Integer")
 PARAMETERS_BOOL = _names("parameter", "Boolean")
 INPUTS = _names("input", "Real")
+INPUTS_BOOL = _names("input", "Boolean")       # hit (landing feedback)
 OUTPUTS = {t: _names("output", t) for t in ("Real", "Integer", "Boolean")}
 CALCULATED = {t: _names("calculatedParameter", t) for t in ("Real", "Integer")}
 DEFAULTS = {r.name: r.start for r in ROWS if r.causality == "parameter" and r.type != "Boolean"}
@@ -79,7 +80,7 @@ def test_variable_list_names_types_causalities_and_defaults(fmu_file):
     for t, names in CALCULATED.items():
         for n in names:
             assert (v[n].type, v[n].causality, v[n].variability) == (t, "calculatedParameter", "fixed"), n
-    n_expected = len(PARAMETERS_REAL) + len(PARAMETERS_INT) + len(PARAMETERS_BOOL) + len(INPUTS) + sum(map(len, OUTPUTS.values())) \
+    n_expected = len(PARAMETERS_REAL) + len(PARAMETERS_INT) + len(PARAMETERS_BOOL) + len(INPUTS) + len(INPUTS_BOOL) + sum(map(len, OUTPUTS.values())) \
         + sum(map(len, CALCULATED.values()))
     assert len(v) == n_expected
     for n, d in DEFAULTS.items():

@@ -9,6 +9,9 @@ stepped by fmpy, in one of the two orders a co-simulation master can use.
   but the plant applies the controller's outputs of sample k-1 (at k = 0 the preview the
   controller computed at exitInitializationMode), one sample late.
 
+The plant's landing outputs (target_error, hit) go to the controller's inputs of the same names
+with the sensors, as the SSP connects them (the controller learns from the landing at the step
+after the crossing; with stop_at_outcome the loop ends at the crossing, before that step).
 Every output of both FMUs is recorded after each step. Both are initialised as the master does:
 the plant first, then the controller with the plant's initial sensors as its inputs.
 """
@@ -26,6 +29,7 @@ from fmpy.fmi2 import FMU2Slave
 
 ORDERS = ("gauss-seidel", "jacobi")
 SENSORS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
+LANDING = ("target_error", "hit")     # plant outputs -> controller inputs (landing feedback)
 FINAL_FLIGHT = (2, 3, 4, 5)     # plant flight_status: hit, landed, away, timeout
 
 
@@ -133,6 +137,8 @@ def run_loop(controller_fmu: Path, plant_fmu: Path, controller_parameters: dict,
             t = k * Ts
             y = [0.0] * 4 if zero_start and k == 0 else arm.get(SENSORS)
             ctl.set(dict(zip(SENSORS, y)))
+            landing = [n for n in LANDING if n in ctl.vars and ctl.vars[n].causality == "input"]
+            ctl.set(dict(zip(landing, arm.get(landing))))
             ctl.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=Ts)
             now = ctl.get(link)
             applied = now if order == "gauss-seidel" else held

@@ -48,13 +48,14 @@ def gauss_seidel(fmu_file):
 
 def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
     """fmpy's reader validates SystemStructure.ssd and both .ssv files against the SSP 1.0
-    schemas; the connections are the four sensors plant -> controller and tau1, tau2, release,
-    release_delay controller -> plant, each between connectors of the same name; the archive
-    holds both FMUs."""
+    schemas; the connections are the four sensors and the landing (target_error, hit: the
+    controller's landing feedback) plant -> controller and tau1, tau2, release, release_delay
+    controller -> plant, each between connectors of the same name; the archive holds both FMUs."""
     ssd = read_ssd(str(ssp), validate=True)
     links = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
              for c in ssd.system.connections}
-    want = {(PLANT, n, CONTROLLER, n) for n in ("theta1_m", "theta2_m", "omega1_m", "omega2_m")}
+    want = {(PLANT, n, CONTROLLER, n) for n in ("theta1_m", "theta2_m", "omega1_m", "omega2_m",
+                                                "target_error", "hit")}
     want |= {(CONTROLLER, n, PLANT, n) for n in ("tau1", "tau2", "release", "release_delay")}
     assert links == want
     names = zipfile.ZipFile(ssp).namelist()

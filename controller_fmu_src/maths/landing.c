@@ -1,0 +1,68 @@
+#include "landing.h"
+
+#include <math.h>
+
+static double clamp(double x, double lo, double hi) {
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+double landing_noise_var(const LandingConfig *c, double scatter) {
+    const double s = fmax(c->noise_sd, scatter);
+    return s * s;
+}
+
+LandingBelief landing_prior(const LandingConfig *c) {
+    LandingBelief b;
+    b.bias = c->bias_0;
+    b.bias_sd = c->bias_sd_0;
+    b.scatter = c->scatter_0;
+    b.contradicted = c->contradicted_0 != 0;
+    b.last_residual = c->last_residual_0;
+    b.count = c->count_0;
+    return b;
+}
+
+/* The scatter after a landing with residual r (not contradicted). */
+static double next_scatter(const LandingConfig *c, const LandingBelief *prior, double r) {
+    if (prior->count < 1 || prior->contradicted)
+        return prior->scatter;
+    const double w = c->scatter_weight;
+    const double d = r - prior->last_residual;
+    const double s2 = (1.0 - w) * prior->scatter * prior->scatter + w * 0.5 * d * d;
+    return sqrt(fmin(s2, LANDING_SD_MAX * LANDING_SD_MAX));
+}
+
+int landing_update(const LandingConfig *c, const LandingBelief *prior, double z, double p,
+                   LandingUpdate *u) {
+    const double var_max = LANDING_SD_MAX * LANDING_SD_MAX;
+    const double P = prior->bias_sd * prior->bias_sd;
+    const double R = landing_noise_var(c, prior->scatter);
+    const double r = z - p;
+    if (!isfinite(z) || !isfinite(p) || !isfinite(r) || !isfinite(r * r))
+        return 0;
+    const double S = P + R;
+    const int contradicted = fabs(r) > c->jump_sigma * sqrt(S);
+    LandingUpdate out;
+    out.residual = r;
+    out.innovation_sd = sqrt(S);
+    out.gain = 0.0;
+    out.next = *prior;
+    out.next.contradicted = contradicted;
+    out.next.last_residual = clamp(r, -LANDING_SD_MAX, LANDING_SD_MAX);
+    out.next.count = prior->count < LANDING_COUNT_MAX ? prior->count + 1 : LANDING_COUNT_MAX;
+    if (!contradicted)
+        out.next.scatter = next_scatter(c, prior, r);
+    if (c->feedback) {
+        const double Pm = contradicted ? fmax(P, r * r) : P;
+        const double K = fmin(Pm / (Pm + R), c->gain_max);
+        double Pp = (1.0 - K) * (1.0 - K) * Pm + K * K * R;
+        if (contradicted)
+            Pp = fmax(Pp, 0.25 * (K * r) * (K * r));
+        Pp = fmin(Pp + c->drift_sd * c->drift_sd, var_max);
+        out.gain = K;
+        out.next.bias = clamp(prior->bias + K * r, -c->bias_max, c->bias_max);
+        out.next.bias_sd = sqrt(Pp);
+    }
+    *u = out;
+    return 1;
+}
