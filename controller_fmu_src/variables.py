@@ -359,10 +359,14 @@ ROWS: list[Var] = [
     par("landing_jump_sigma", R, "1", 4.0, "landing.jump_sigma", "Change detector: a residual beyond "
         "this many standard deviations contradicts the prediction, inflates the bias variance (the "
         "bias is relearnt within a few throws) and sets landing_contradicted", min=1.0, max=1000.0),
-    par("landing_gain_max", R, "1", 0.5, "landing.gain_max", "Largest gain of one landing: the bias "
+    par("landing_gain_max", R, "1", 0.3, "landing.gain_max", "Largest gain of one landing: the bias "
         "moves by at most this share of a residual (the correction converges while the landing "
         "responds to the aim with up to 2 / landing_gain_max times the model's sensitivity)",
         min=0.0, max=1.0, gt=True),
+    par("landing_jump_gain", R, "1", 0.5, "landing.jump_gain", "Largest gain of the first landing "
+        "(landing_count_0 = 0) and of a landing that contradicts its prediction (beyond "
+        "landing_jump_sigma): a change of the robot is learnt by this share at once", min=0.0, max=1.0,
+        gt=True),
     par("landing_bias_max", R, "m", 0.1, "landing.bias_max", "Bound of the learnt bias: "
         "|landing_bias| <= landing_bias_max", min=0.0, max=1.0),
     par("landing_scatter_weight", R, "1", 0.2, "landing.scatter_weight", "Weight of one landing in "

@@ -3,6 +3,7 @@ the sample period, runs the paper experiment and campaigns, writes traces, table
 
     import cosim
     throw = cosim.simulate_throw()                 # one throw of the paper scenario (a ThrowResult)
+    series = cosim.simulate_throws(throws=10)      # a carried series (estimates, landing learnt)
     cosim.plot_result(throw)                       # a figure of it
     exp = cosim.run_experiment()                   # the paper experiment into runs/paper/
     camp = cosim.run_campaign("C.toml", out="runs/c")
@@ -30,9 +31,10 @@ checks it, and that there is no import circle):
     ssp                   the SSP of the closed loop (controller and plant FMU)
     api, cli              one call per job; the `cosim` command
 """
-from cosim.api import build, calibrate_belt, plan, plot_result, run_campaign, run_experiment, simulate_throw
+from cosim.api import (build, calibrate_belt, plan, plot_result, run_campaign, run_experiment, simulate_throw,
+                       simulate_throws)
 
-__all__ = ["simulate_throw", "run_experiment", "run_campaign", "calibrate_belt", "plan", "build", "plot_result"]
+__all__ = ["simulate_throw", "simulate_throws", "run_experiment", "run_campaign", "calibrate_belt", "plan", "build", "plot_result"]
 
 # the layers of the docstring, top (imported by the others) to bottom
 LAYERS = (

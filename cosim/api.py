@@ -2,6 +2,7 @@
 
     import cosim
     throw = cosim.simulate_throw()                        # one throw of the paper scenario
+    series = cosim.simulate_throws(throws=10, throw_index=0)   # ten carried throws, learning
     cosim.plot_result(throw)                              # its angles, torques, estimates, flight
     exp = cosim.run_experiment(out="runs/paper")          # the paper experiment (Table 1, Fig. 9)
     camp = cosim.run_campaign("examples/campaign_belt_payload.toml", out="runs/c")
@@ -30,7 +31,7 @@ from cosim.presets import PRESETS
 from cosim.tasks import make_plant
 from cosim.trace import ThrowResult
 
-__all__ = ["simulate_throw", "run_experiment", "run_campaign", "calibrate_belt", "plan", "build", "plot_result"]
+__all__ = ["simulate_throw", "simulate_throws", "run_experiment", "run_campaign", "calibrate_belt", "plan", "build", "plot_result"]
 
 
 def simulate_throw(config=None, controller: str = "proposed", *, throw_index: int | None = None,
@@ -53,6 +54,44 @@ def simulate_throw(config=None, controller: str = "proposed", *, throw_index: in
     plant = make_plant(scenario, scenario.experiment.seed, throw_index)
     with ControllerFMU(path) as ctl:
         return master.run_throw(ctl, plant, params, t_max=t_max or scenario.experiment.t_max, record=record)
+
+
+MAX_SERIES = 1000
+
+
+def simulate_throws(config=None, controller: str = "proposed", *, throws: int = 10,
+                    throw_index: int | None = None, fmi_version: int = 2, fmu: str | Path | None = None,
+                    parameters: dict | None = None, t_max: float | None = None, record: bool = False,
+                    on_throw=None) -> list[ThrowResult]:
+    """A carried series of `throws` throws (1 to 1000) of one controller: each starts from what
+    the previous one leaves (cosim.master.carried: the final estimates, for the adaptive
+    controllers, and the landing state the FMU learnt), as the experiment's throws do. Throw i
+    sees the disturbance of throw throw_index + i of the experiment's seed (throw_index None:
+    every throw undisturbed). on_throw(i, result) is called after each throw. record: keep the
+    trace of every throw (else of the last only)."""
+    if controller not in PRESETS:
+        raise ValueError(f"controller = {controller!r}; allowed: {', '.join(PRESETS)}")
+    if isinstance(throws, bool) or not isinstance(throws, int) or not 1 <= throws <= MAX_SERIES:
+        raise ValueError(f"throws = {throws!r} must be an integer in [1, {MAX_SERIES}]")
+    if throw_index is not None and (isinstance(throw_index, bool) or not isinstance(throw_index, int)
+                                    or not 0 <= throw_index <= 10**6):
+        raise ValueError(f"throw_index = {throw_index!r} must be an integer in [0, 1000000] or None")
+    path = controller_fmu(fmi_version, fmu)
+    scenario = checked_scenario(config, path, check=False)
+    preset = {**PRESETS[controller], **(parameters or {})}
+    estimates = int(preset.get("mode", 2)) != 0
+    results, carried = [], {}
+    with ControllerFMU(path) as ctl:
+        for i in range(throws):
+            params = scenario.controller_parameters({**preset, **carried})
+            plant = make_plant(scenario, scenario.experiment.seed, None if throw_index is None else throw_index + i)
+            r = master.run_throw(ctl, plant, params, t_max=t_max or scenario.experiment.t_max,
+                                 record=record or i == throws - 1)
+            results.append(r)
+            carried = master.carried(r, estimates=estimates)
+            if on_throw is not None:
+                on_throw(i, r)
+    return results
 
 
 def run_experiment(config=None, *, out: str | Path | None = None, seed: int | None = None, seeds=None,

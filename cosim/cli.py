@@ -60,9 +60,14 @@ def add_throw(p):
     p.add_argument("--controller", choices=list(PRESETS), default="proposed",
                    help="nominal compensator, adaptive only, the paper's proposed controller, or ours (default)")
     p.add_argument("--throw-index", type=int, default=None,
-                   help="use the disturbance realisation of this throw (default: undisturbed)")
+                   help="use the disturbance realisation of this throw (default: undisturbed); with --throws, "
+                        "of the first throw, then the next ones")
+    p.add_argument("--throws", type=int, default=1,
+                   help="a carried series of N throws, 1 to 1000, each starting from the estimates and the "
+                        "landing state the previous one left (one line per throw; default 1)")
     p.add_argument("--trace", metavar="CSV", help="trace file to write, with its units (CSV.units.json) and the "
-                   "settings of the throw (CSV.settings.toml) beside it (default: no trace file)")
+                   "settings of the throw (CSV.settings.toml) beside it (default: no trace file); with "
+                   "--throws, of the last throw")
     p.add_argument("--animate", metavar="FILE", type=Path,
                    help="write an animation of the throw: .gif (pillow) or .mp4 (needs ffmpeg)")
     _animation_options(p)
@@ -107,6 +112,16 @@ def _write_animation(args, trace, geometry, out: Path, title: str, option: str) 
           f"{'s' if args.stride > 1 else ''}; {anim.flight.outcome})")
 
 
+def _print_series_throw(i: int, r) -> None:
+    lnd = r.landing
+    measured = f"{r.target_error:+13.4f}" if r.flight["status"] == "hit" else f"{r.flight['status']:>13}"
+    if lnd:
+        print(f"{i + 1:4d}  {r.release_time:11.4f}  {r.predicted_error:+13.4f}  {lnd['e_y_pred_sd']:11.4f}  {measured}"
+              f"  {lnd['landing_residual']:+12.4f}  {lnd['landing_bias']:+16.4f}  {lnd['trust_flags']:5d}")
+    else:
+        print(f"{i + 1:4d}  {r.release_time:11.4f}  {r.predicted_error:+13.4f}  {'':>11}  {measured}")
+
+
 def cmd_throw(args) -> int:
     from cosim import api
     from cosim.controller_fmu import checked_scenario
@@ -118,7 +133,18 @@ def cmd_throw(args) -> int:
         _writable_file(trace, "--trace")
     if args.animate is not None:
         _check_animation(args, args.animate, "--animate")
-    result = api.simulate_throw(scenario, args.controller, throw_index=args.throw_index, fmu=fmu)
+    if not 1 <= args.throws <= api.MAX_SERIES:
+        raise ValueError(f"--throws {args.throws}: allowed 1 to {api.MAX_SERIES}")
+    if args.throws == 1:
+        result = api.simulate_throw(scenario, args.controller, throw_index=args.throw_index, fmu=fmu)
+    else:
+        print(f"controller {args.controller}, {args.throws} throws carried (estimates, landing state); e = y_e - y_hit")
+        print(" No.  release (s)  predicted (m)    +- sd (m)  measured (m)  residual (m)  landing_bias (m)  flags")
+        result = api.simulate_throws(scenario, args.controller, throws=args.throws, throw_index=args.throw_index,
+                                     fmu=fmu, on_throw=_print_series_throw)[-1]
+        print("flags (trust_flags): 1 observer innovation high, 2 estimates not settled, 4 torque saturated, "
+              "8 landing bias not converged, 16 last landing contradicted its prediction, 32 observer fallback, "
+              "64 no prediction")
     f = result.flight
     print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, "
           f"actual {result.release_time:.4f} s")

@@ -5,10 +5,12 @@ its links are relative paths into the run folder (traces, tables, settings), so 
 moved or zipped whole. It is written with the other reports of a run (cosim.experiment and
 cosim.campaign `write_reports`): at completion and, for what has finished, at an interruption.
 
-Experiment: the settings, Table 1 beside the paper's numbers (and table1.csv as it is), Fig. 9,
+Experiment: the settings, Table 1 beside the paper's numbers (and table1.csv as it is), the trust
+in the predictions and the landing feedback (per controller, and throw by throw for ours), Fig. 9,
 the per-throw errors (errors.png), the flight paths of all throws with the mark (flights.png) and
 links to the traces. Campaign: the settings, its maps (figures/*.png), summary.csv as a table,
-the per-throw errors and, when it keeps traces, their flight paths and links.
+the trust per controller, the per-throw errors and, when it keeps traces, their flight paths and
+links.
 
 The page is deterministic (no time stamp): a resumed run writes the same bytes as an
 uninterrupted one with the same settings and folder.
@@ -188,6 +190,58 @@ def page(title: str, subtitle: str, sections: list[tuple[str, str, str]]) -> str
             f"<main>\n{body}\n</main>\n</body>\n</html>\n")
 
 
+# the bits of the FMU's trust_flags (controller_fmu_src/model_landing.h), as the pages name them
+TRUST_BITS = ((1, "observer innovation high"), (2, "estimates not settled"), (4, "torque saturated"),
+              (8, "landing bias not converged"), (16, "last landing contradicted its prediction"),
+              (32, "observer fallback"), (64, "no prediction"))
+
+
+def trust_text(flags) -> str:
+    """trust_flags as words ('' for none; 'n/a' for a row without them)."""
+    if flags is None or (isinstance(flags, float) and not math.isfinite(flags)) or int(flags) < 0:
+        return "n/a"
+    return ", ".join(name for bit, name in TRUST_BITS if int(flags) & bit) or "none"
+
+
+def _num(v, digits=4, sign=True) -> str:
+    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return "n/a"
+    return f"{v:+.{digits}f}" if sign else f"{v:.{digits}f}"
+
+
+def trust_section(rows: list, names, per_throw: str | None = None) -> str:
+    """How far the predictions were to be trusted: per controller the mean predicted sd
+    (e_y_pred_sd), the share of hits that landed within 2 sd of their prediction, the landings that
+    contradicted their prediction and the landing bias the last throw left; with per_throw the
+    throws of that controller one by one (predicted ± sd, measured, residual, bias, flags)."""
+    head = ["controller", "hits", "mean predicted sd (m)", "landed within 2 sd", "contradicted",
+            "mean |pred - meas| (m)", "landing bias at the end (m)"]
+    body = []
+    for c in names:
+        st = series_stats([r for r in rows if r["controller"] == c])
+        body.append([LABELS.get(c, c), str(st["hits"]), _num(st["predicted_sd_mean_m"], sign=False),
+                     _num(st["within_2sd"], 2, sign=False), str(st["contradicted"]),
+                     _num(st["mean_abs_gap_m"], sign=False), _num(st["landing_bias_last_m"])])
+    out = ("<p>e_y_pred_sd is the controller's own standard deviation of its predicted error (the learnt landing "
+           "bias's uncertainty and the landing scatter, scaled up by the reasons in trust_flags); a landing beyond "
+           "landing_jump_sigma of them contradicts the prediction. The landing feedback learns the bias of the "
+           "prediction from the measured landings (off for the nominal and the paper's controllers).</p>"
+           + table(head, body, id="trust", text_columns=1))
+    if per_throw is not None:
+        mine = sorted((r for r in rows if r["controller"] == per_throw), key=lambda r: (r["seed"], r["throw"]))
+        several = len({r["seed"] for r in mine}) > 1
+        head = (["seed"] if several else []) + ["No.", "predicted (m)", "± sd (m)", "measured (m)", "residual (m)",
+                                                "landing bias after (m)", "trust flags"]
+        body = [([str(r["seed"])] if several else []) + [
+            str(r["throw"] + 1), _num(r.get("predicted_error_m")), _num(r.get("predicted_sd_m"), sign=False),
+            _num(r.get("target_error_m")),
+            _num(r.get("landing_residual_m")) if r.get("landing_updated") else "not learnt",
+            _num(r.get("landing_bias_m")), trust_text(r.get("trust_flags"))] for r in mine[:MAX_TABLE_ROWS]]
+        out += (f"<h3>{esc(LABELS.get(per_throw, per_throw))}, throw by throw</h3>"
+                + table(head, body, id="trust-throws", text_columns=0))
+    return out
+
+
 def _status(done: int, total: int, what: str) -> str:
     if done >= total:
         return f'<span class="status complete">complete</span> {done} of {total} throws'
@@ -259,6 +313,8 @@ def experiment_report(folder: Path, rows: list, scenario, names=None, summ: dict
         t1 += ('<details><summary>The same numbers as in <a href="table1.csv">table1.csv</a>, unrounded</summary>'
                + csv_table(folder / "table1.csv", id="table1-csv") + "</details>")
     sections.append(("table1", "Table 1" + (f" (seed {seeds[0]})" if several else ""), t1 or "<p>(not written yet)</p>"))
+    sections.append(("trust", "Trust and landing feedback",
+                     trust_section(rows, names, "proposed" if "proposed" in names else None)))
     if several and (folder / "over_seeds.md").is_file():
         head, body = markdown_table((folder / "over_seeds.md").read_text())
         per_seed = "".join(f'<li><a href="seeds/{seed}/table1.md">seed {seed}</a></li>' for seed in seeds
@@ -345,8 +401,11 @@ def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenari
     if (folder / "summary.csv").is_file():
         sections.append(("summary", "Summary per point and controller",
                          "<p>As in <a href=\"summary.csv\">summary.csv</a>: mean and sample std of e, mean |e|, the "
-                         "share within 5 cm (a refused throw or one without a hit counts as outside).</p>"
+                         "share within 5 cm (a refused throw or one without a hit counts as outside), the mean "
+                         "predicted sd, the share of hits within 2 sd of their prediction and the landing bias the "
+                         "point's last throw left.</p>"
                          + csv_table(folder / "summary.csv", id="summary-csv")))
+    sections.append(("trust", "Trust and landing feedback", trust_section(rows, spec.controllers)))
     sections.append(("errors", "Target error per throw",
                      figure(errors_png, "The target error of every throw over its point number")))
     if flights_png is not None:

@@ -38,8 +38,15 @@ def sorted_rows(rows) -> list:
     return sorted(rows, key=lambda r: (r["point"], order.get(r["controller"], 99), r["controller"], r["throw"]))
 
 
+# the columns of the proposed controller's trust after those of the paper's Table 1 (the FMU's
+# e_y_pred_sd, trust_flags and the landing bias it learnt; docs/design.md section 10)
+TRUST_COLUMNS = (("predicted_sd_m", "predicted_sd_m", math.nan), ("trust_flags", "trust_flags", -1),
+                 ("landing_bias_m", "landing_bias_m", math.nan))
+
+
 def table1_rows(rows, n_throws: int) -> list[dict]:
-    """One row per throw number; a throw that was not run (an interrupted experiment) is NaN."""
+    """One row per throw number; a throw that was not run (an interrupted experiment) is NaN. The
+    columns of the paper's table first, then the proposed controller's trust (TRUST_COLUMNS)."""
     by = {(r["controller"], r["throw"]): r for r in rows}
     out = []
     for i in range(n_throws):
@@ -50,6 +57,10 @@ def table1_rows(rows, n_throws: int) -> list[dict]:
             row[f"{name}_predicted_m"] = r["predicted_error_m"] if r else math.nan
             row[f"{name}_measured_m"] = r["target_error_m"] if r else math.nan
             row[f"{name}_status"] = r["flight_status"] if r else "not run"
+        r = by.get(("proposed", i))
+        for column, key, missing in TRUST_COLUMNS:
+            value = r.get(key) if r else None
+            row[f"proposed_{column}"] = missing if value is None else value
         out.append(row)
     return out
 
@@ -79,7 +90,9 @@ def table1_markdown(rows, n_throws: int) -> str:
         if not np.isfinite(r[f"{name}_release_s"]):
             return ["not run"] * (2 if name == "nominal" else 3)
         c = [f"{r[f'{name}_release_s']:.4f}"]
-        if name != "nominal":
+        if name == "proposed" and np.isfinite(r["proposed_predicted_sd_m"]):
+            c.append(f"{_fmt(r[f'{name}_predicted_m'])} ± {r['proposed_predicted_sd_m']:.3f}")
+        elif name != "nominal":
             c.append(_fmt(r[f"{name}_predicted_m"]))
         return c + [_fmt(r[f"{name}_measured_m"])]
 
@@ -121,16 +134,24 @@ def series_stats(rows) -> dict:
     e = [r["target_error_m"] for r in hits]
     m, sd = mean_std(e)
     rel_m, rel_sd = mean_std([r["release_s"] for r in done])
+    sds = [r for r in hits if np.isfinite(r.get("predicted_sd_m", math.nan)) and r["predicted_sd_m"] > 0]
     return {"throws": len(rows), "completed": len(done), "refused": len(rows) - len(done),
             "saturated": sum(1 for r in done if r.get("saturated_samples", 0) > 0), "hits": len(hits),
+            "contradicted": sum(1 for r in hits if r.get("landing_contradicted")),
             "mean_m": m, "std_m": sd, "mean_abs_m": mean_std([abs(v) for v in e])[0],
             "release_mean_s": rel_m, "release_std_s": rel_sd,
             "predicted_mean_m": mean_std([r["predicted_error_m"] for r in hits])[0],
-            "mean_abs_gap_m": mean_std([abs(r["predicted_error_m"] - r["target_error_m"]) for r in hits])[0]}
+            "mean_abs_gap_m": mean_std([abs(r["predicted_error_m"] - r["target_error_m"]) for r in hits])[0],
+            "predicted_sd_mean_m": mean_std([r["predicted_sd_m"] for r in sds])[0],
+            "within_2sd": float(np.mean([abs(r["target_error_m"] - r["predicted_error_m"]) <= 2.0 * r["predicted_sd_m"]
+                                         for r in sds])) if sds else math.nan,
+            "landing_bias_last_m": float(max(done, key=lambda r: r.get("throw", 0)).get("landing_bias_m", math.nan))
+            if done else math.nan}
 
 
-COUNTS = ("throws", "completed", "refused", "saturated", "hits")
-FIGURES = ("mean_m", "std_m", "mean_abs_m", "release_mean_s", "predicted_mean_m", "mean_abs_gap_m")
+COUNTS = ("throws", "completed", "refused", "saturated", "hits", "contradicted")
+FIGURES = ("mean_m", "std_m", "mean_abs_m", "release_mean_s", "predicted_mean_m", "mean_abs_gap_m",
+           "predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")
 
 
 def seeds_of(rows) -> list[int]:
@@ -208,7 +229,7 @@ def over_seeds_markdown(summ: dict, names=SERIES) -> str:
     and the mean over the seeds ± the spread across them of the mean e, the std of e, mean |e|,
     the release time and mean |predicted - measured|."""
     head = ["controller", "seeds", "completed / throws", "refused", "saturated", "mean e (m)", "std e (m)",
-            "mean abs(e) (m)", "release (s)", "abs(pred - meas) (m)"]
+            "mean abs(e) (m)", "release (s)", "abs(pred - meas) (m)", "predicted sd (m)", "within 2 sd"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for n in names:
         o = summ["over_seeds"][n]
@@ -216,7 +237,8 @@ def over_seeds_markdown(summ: dict, names=SERIES) -> str:
         out.append("| " + " | ".join([LABELS.get(n, n), str(o["seeds"]), f"{o['completed']} / {o['throws']}",
                                        str(o["refused"]), str(o["saturated"]), f("mean_m"), f("std_m", sign=False),
                                        f("mean_abs_m", sign=False), f("release_mean_s", digits=4, sign=False),
-                                       f("mean_abs_gap_m", sign=False)]) + " |")
+                                       f("mean_abs_gap_m", sign=False), f("predicted_sd_mean_m", sign=False),
+                                       f("within_2sd", digits=2, sign=False)]) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -232,12 +254,14 @@ def fig9_key(rows):
 
 WITHIN_M = 0.05          # "share within 5 cm"
 SUMMARY_FIELDS = ("point", "controller", "throws", "hits", "refused", "mean_m", "std_m", "mean_abs_m",
-                  "share_within_5cm")
+                  "share_within_5cm", "predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")
 
 
 def summarise(rows, spec: CampaignSpec) -> list[dict]:
     """Per point and controller: mean and sample std of the signed error, mean |e|, the share of
-    throws within 5 cm (a throw that misses the plane or is refused counts as outside)."""
+    throws within 5 cm (a throw that misses the plane or is refused counts as outside), and the
+    trust: the mean e_y_pred_sd, the share of hits within 2 of it of their prediction and the
+    landing bias learnt by the last throw (series_stats)."""
     by = {}
     for r in rows:
         by.setdefault((r["point"], r["controller"]), []).append(r)
@@ -247,6 +271,7 @@ def summarise(rows, spec: CampaignSpec) -> list[dict]:
             rs = by.get((i, c), [])
             e = np.array([r["target_error_m"] for r in rs], dtype=float)
             ok = e[np.isfinite(e)]
+            st = series_stats(rs)
             out.append({"point": i, "controller": c, **values, "throws": len(rs),
                         "hits": int(np.isfinite(e).sum()),
                         "refused": sum(1 for r in rs if r["flight_status"] == "refused"),
@@ -254,7 +279,8 @@ def summarise(rows, spec: CampaignSpec) -> list[dict]:
                         "std_m": float(ok.std(ddof=1)) if len(ok) > 1 else (0.0 if len(ok) else math.nan),
                         "mean_abs_m": float(np.abs(ok).mean()) if len(ok) else math.nan,
                         "share_within_5cm": float(np.mean(np.abs(np.nan_to_num(e, nan=np.inf)) <= WITHIN_M))
-                        if len(rs) else math.nan})
+                        if len(rs) else math.nan,
+                        **{k: st[k] for k in ("predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")}})
     return out
 
 

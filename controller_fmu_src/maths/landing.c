@@ -54,7 +54,9 @@ int landing_update(const LandingConfig *c, const LandingBelief *prior, double z,
         out.next.scatter = next_scatter(c, prior, r);
     if (c->feedback) {
         const double Pm = contradicted ? fmax(P, r * r) : P;
-        const double K = fmin(Pm / (Pm + R), c->gain_max);
+        /* the first landing (nothing learnt yet) and a change take the larger cap */
+        const double cap = (contradicted || prior->count < 1) ? c->jump_gain : c->gain_max;
+        const double K = fmin(Pm / (Pm + R), cap);
         double Pp = (1.0 - K) * (1.0 - K) * Pm + K * K * R;
         if (contradicted)
             Pp = fmax(Pp, 0.25 * (K * r) * (K * r));

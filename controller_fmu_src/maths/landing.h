@@ -24,6 +24,8 @@ typedef struct {
     double drift_sd;          /* m per throw, random walk of b */
     double jump_sigma;        /* a residual beyond this many sd is a change (or an outlier) */
     double gain_max;          /* the largest gain K of one landing, (0, 1] */
+    double jump_gain;         /* the largest gain K of the first landing and of one that
+                                 contradicts its prediction, (0, 1] */
     double bias_max;          /* m, |b| <= bias_max */
     double scatter_weight;    /* weight of one landing in the scatter, (0, 1] */
 } LandingConfig;
@@ -54,7 +56,8 @@ LandingBelief landing_prior(const LandingConfig *c);
 /* The update by one landing: measured z (y_e - y_hit) against the throw's prediction p (which
    includes b with feedback). r = z - p, S = P + R (P = bias_sd^2); contradicted when
    |r| > jump_sigma sqrt(S). With feedback: P- = P (contradicted: max(P, r^2)),
-   K = min(P- / (P- + R), gain_max), b+ = clamp(b + K r, +-bias_max),
+   K = min(P- / (P- + R), gain_max) (contradicted or the first landing, count 0: jump_gain),
+   b+ = clamp(b + K r, +-bias_max),
    P+ = (1 - K)^2 P- + K^2 R (contradicted: at least (K r / 2)^2, the spread between "a change
    of K r" and "an outlier" taken as equally likely), then P+ + drift_sd^2, at most
    LANDING_SD_MAX^2. The scatter, from successive residuals (insensitive to a bias not yet
