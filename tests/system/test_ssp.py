@@ -191,7 +191,9 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_ze
     preload twist) and the plant gets 0 N m. Measured: no saturated sample, a hit at
     e = -0.0262 m (libcosim -0.0252 m). The run equals tests/helpers/two_fmus.py's Jacobi loop
     with zero_start (same saturation count, target error to 1e-12), so the difference to libcosim
-    is that start, nothing else."""
+    is that start, nothing else. The plant's target_error and hit reach the controller: one step
+    after the crossing it learns from the landing, once (landing_residual = target_error -
+    e_y_pred)."""
     from fmpy.ssp.simulation import simulate_ssp
     ps = fmpy_parameter_set(ssp)
     assert {f"controller.{PROBE}", "plant.air_drag", "plant.encoder_counts_per_rev"} <= {
@@ -208,6 +210,11 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_ze
     assert n_sat == emulated.saturated_samples
     assert r[f"{PLANT}.hit"][-1] and emulated.hit
     assert abs(r[f"{PLANT}.target_error"][-1] - emulated.target_error) <= 1e-12
+    # the landing reaches the controller through the connections: it learnt from it, once
+    assert r[f"{CONTROLLER}.landing_updated"][-1] and r[f"{CONTROLLER}.landing_count"][-1] == 1
+    assert r[f"{CONTROLLER}.landing_residual"][-1] == \
+        r[f"{PLANT}.target_error"][-1] - r[f"{CONTROLLER}.e_y_pred"][-1]
+    assert not r[f"{CONTROLLER}.landing_updated"][int(np.argmax(r[f"{PLANT}.hit"]))]
 
 
 def test_cosim_build_writes_both_fmus_and_the_ssp(capsys):
