@@ -91,7 +91,7 @@ void landing_trust(ModelData *d) {
     const double R = landing_noise_var(c, prior.scatter);
     double f = 1.0;
     int flags = 0;
-    if (prior.bias_sd > 0.5 * sqrt(R))
+    if (prior.bias_sd * prior.bias_sd > R)
         flags |= TRUST_LANDING_UNSURE;
     if (prior.contradicted)
         flags |= TRUST_CONTRADICTED;

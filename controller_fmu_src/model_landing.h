@@ -15,7 +15,7 @@ typedef enum {
     TRUST_INNOVATION = 1,         /* the belt observer's innovation above trust_innovation_max */
     TRUST_NOT_SETTLED = 2,        /* the estimates moved more than trust_settle_tol in the throw */
     TRUST_SATURATED = 4,          /* a torque saturated before the release */
-    TRUST_LANDING_UNSURE = 8,     /* the bias is known worse than half a landing's scatter */
+    TRUST_LANDING_UNSURE = 8,     /* the bias is known worse than a landing's scatter */
     TRUST_CONTRADICTED = 16,      /* the last landing contradicted its prediction */
     TRUST_OBS_FALLBACK = 32,      /* the observer runs on the nominal model (the fallback) */
     TRUST_NO_PREDICTION = 64      /* the release had no valid prediction */

@@ -91,7 +91,7 @@ def table1_markdown(rows, n_throws: int) -> str:
             return ["not run"] * (2 if name == "nominal" else 3)
         c = [f"{r[f'{name}_release_s']:.4f}"]
         if name == "proposed" and np.isfinite(r["proposed_predicted_sd_m"]):
-            c.append(f"{_fmt(r[f'{name}_predicted_m'])} ± {r['proposed_predicted_sd_m']:.3f}")
+            c.append(f"{_fmt(r[f'{name}_predicted_m'])} (sd {r['proposed_predicted_sd_m']:.3f})")
         elif name != "nominal":
             c.append(_fmt(r[f"{name}_predicted_m"]))
         return c + [_fmt(r[f"{name}_measured_m"])]

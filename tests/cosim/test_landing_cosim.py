@@ -77,7 +77,7 @@ def test_the_experiment_keeps_the_nominal_and_paper_columns_and_shows_the_trust(
     assert all(r["landing_bias_m"] == 0.0 for r in res.series("nominal") + res.series("paper"))
     page = (tmp_path / "exp" / "report.html").read_text()
     assert 'id="trust"' in page and 'id="trust-throws"' in page and "landing bias not converged" in page
-    assert "± 0.0" in (tmp_path / "exp" / "table1.md").read_text()
+    assert "+0.000 (sd 0.0" in (tmp_path / "exp" / "table1.md").read_text()
 
 
 def _late(rows) -> float:
