@@ -1,6 +1,5 @@
 """Drive the controller FMU with plain fmpy, the plant from plant/ (what cosim.master.run_throw
-does, written out): the FMU's start values are the paper scenario, so it only needs its inputs.
-
+does, written out, the landing included): the FMU's start values are the paper scenario.
     cosim build --fmi 2 && python examples/drive_controller_fmu.py [fmus/ThrowController.fmu]
 """
 import sys
@@ -27,13 +26,15 @@ for k in range(int(2.0 / Ts)):
     ctl.setReal(inputs, list(plant.sensors()))       # the encoders at t_k
     ctl.doStep(currentCommunicationPoint=k * Ts, communicationStepSize=Ts)
     tau1, tau2, delay = ctl.getReal([vr["tau1"], vr["tau2"], vr["release_delay"]])
-    release = ctl.getBoolean([vr["release"]])[0]
-    plant.step((tau1, tau2), release=release, release_delay=delay)   # held over [t_k, t_k + Ts)
+    plant.step((tau1, tau2), release=ctl.getBoolean([vr["release"]])[0], release_delay=delay)  # over [t_k, t_k+1)
     if plant.flight_result().status not in ("held", "pending"):
         break
 flight = plant.finish_flight()
-t_release, e_pred = ctl.getReal([vr["t_release"], vr["e_y_pred"]])
+ctl.setReal([vr["target_error"]], [flight.target_error if flight.hit else 0.0])  # the landing (a camera at the
+ctl.setBoolean([vr["hit"]], [flight.hit])                # mark); one more sample learns from it (design.md 10)
+ctl.doStep(currentCommunicationPoint=(k + 1) * Ts, communicationStepSize=Ts)
+t_release, e_pred, bias = ctl.getReal([vr["t_release"], vr["e_y_pred"], vr["landing_bias"]])
 ctl.terminate()
 ctl.freeInstance()
-print(f"planned release {t_plan:.3f} s, released at {t_release + delay:.4f} s; predicted {e_pred:+.4f} m, "
-      f"measured {flight.target_error:+.4f} m ({flight.status})")
+print(f"released {t_release + delay:.4f} s (plan {t_plan:.3f}), e {flight.target_error:+.4f} m (predicted {e_pred:+.4f}), "
+      f"learnt bias {bias:+.4f} m: {flight.status}")
