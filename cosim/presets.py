@@ -33,9 +33,11 @@ PAPER_GAMMAS = {f"gamma{j}_{p}": DEFAULT_GAMMAS[p] * PAPER_GAIN_SCALE
 # a controller preset: the FMU parameters that make the controller (on top of the scenario).
 # "paper" is the paper's proposed controller (adapt_robust off: Eq. 11-14 and the predictor as
 # published; release_latency 0; the release at the first sample of the window whose predicted
-# |e_y| stops falling) at the gains of the rule above; "proposed" is ours, the FMU's
-# defaults with every extension that is on by default (the same rule does not improve its
-# gains: mean |e| 5.2 mm at scale 0.24, 0.5, 1 and 2 over seeds 1-16).
+# |e_y| stops falling; no landing feedback: the prediction open loop) at the gains of the rule
+# above; "nominal" has no landing feedback either (the paper's baseline); "proposed" is ours, the
+# FMU's defaults with every extension that is on by default, the landing feedback among them (the
+# same rule does not improve its gains: mean |e| 5.2 mm at scale 0.24, 0.5, 1 and 2 over seeds
+# 1-16, measured before the landing feedback).
 PRESETS = {
     "nominal": {"mode": 0, "landing_feedback": 0},
     "adaptive": {"mode": 1},
