@@ -4,6 +4,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "finite.h"
 #include "landing.h"
 
 int landing_params_problem(const ModelData *d, char *msg, size_t len) {
@@ -79,7 +80,7 @@ static double settle_measure(const ModelData *d) {
             num += dp * dp;
             den += d->phi_start[j][i] * d->phi_start[j][i];
         }
-        if (den > 0.0 && isfinite(num))
+        if (den > 0.0 && num_is_finite(num))
             worst = fmax(worst, sqrt(num / den));
     }
     return worst;
@@ -119,7 +120,7 @@ void landing_trust(ModelData *d) {
         flags |= TRUST_NO_PREDICTION;
         sd = fmax(2.0 * sd, c->bias_max);
     }
-    d->e_y_pred_sd = isfinite(sd) ? fmin(sd, TRUST_SD_MAX) : TRUST_SD_MAX;
+    d->e_y_pred_sd = num_is_finite(sd) ? fmin(sd, TRUST_SD_MAX) : TRUST_SD_MAX;
     d->trust_flags = flags;
 }
 
@@ -157,7 +158,7 @@ int landing_state_problem(const ModelData *d, char *msg, size_t len) {
                 "0 or 1", d->landing_updated, d->landing_pred_valid, d->landing_hit);
     if (d->landing_updated && !d->released)
         PROBLEM("field landing_updated = 1 before the release");
-    if (!isfinite(d->landing_residual) || (!d->landing_updated && d->landing_residual != 0.0))
+    if (!num_is_finite(d->landing_residual) || (!d->landing_updated && d->landing_residual != 0.0))
         PROBLEM("field landing_residual = %g is not finite, or not 0 before the landing",
                 d->landing_residual);
     if (!d->landing_updated &&

@@ -2,6 +2,8 @@
 
 #include <math.h>
 
+#include "finite.h"
+
 static double clamp(double x, double lo, double hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
@@ -38,7 +40,7 @@ int landing_update(const LandingConfig *c, const LandingBelief *prior, double z,
     const double P = prior->bias_sd * prior->bias_sd;
     const double R = landing_noise_var(c, prior->scatter);
     const double r = z - p;
-    if (!isfinite(z) || !isfinite(p) || !isfinite(r) || !isfinite(r * r))
+    if (!num_is_finite(z) || !num_is_finite(p) || !num_is_finite(r) || !num_is_finite(r * r))
         return 0;
     const double S = P + R;
     const int contradicted = fabs(r) > c->jump_sigma * sqrt(S);
