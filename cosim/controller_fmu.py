@@ -104,6 +104,7 @@ class ControllerFMU:
                      "get_int": "fmi2GetInteger", "get_bool": "fmi2GetBoolean"}
             c_int, c_bool = ctypes.c_int, ctypes.c_int
         self._v3 = self.fmi_version == 3
+        self._lean = None            # the FMU's functions for sampler(), looked up once
         self._fresh = True
         self.Ts = float(self.variables["Ts"].start)
         # the raw ctypes functions for the hot loop (fmpy's wrappers cost a few us per call)
@@ -161,6 +162,42 @@ class ControllerFMU:
         return [v.name for v in self.model_description.modelVariables if v.causality == "parameter"]
 
     def set_values(self, values: dict):
+        """Set parameters or inputs by name. Each type's values go in one call (the FMU sets them
+        one by one, in this order); if anything is wrong, name by name, so the error names the
+        first bad one as it would alone."""
+        n0 = len(self.messages)
+        if self._set_batched(values):
+            return
+        del self.messages[n0:]
+        self._set_one_by_one(values)
+
+    def _set_batched(self, values: dict) -> bool:
+        groups = {"r": ([], []), "i": ([], []), "b": ([], [])}
+        try:
+            for name, value in values.items():
+                v = self.variables[name]
+                if v.causality not in ("parameter", "input"):
+                    return False
+                kind = "r" if v.type in REAL_TYPES else "i" if v.type in INT_TYPES else "b" if v.type in BOOL_TYPES else None
+                if kind is None:
+                    return False
+                vrs, vals = groups[kind]
+                vrs.append(v.valueReference)
+                vals.append(float(value) if kind == "r" else int(value) if kind == "i" else bool(value))
+        except (KeyError, TypeError, ValueError):
+            return False
+        s = self.slave
+        setters = {"r": s.setFloat64 if self._v3 else s.setReal, "i": s.setInt32 if self._v3 else s.setInteger,
+                   "b": s.setBoolean}
+        try:
+            for kind, (vrs, vals) in groups.items():
+                if vrs:
+                    setters[kind](vrs, vals)
+        except FMICallException:
+            return False
+        return True
+
+    def _set_one_by_one(self, values: dict):
         for name, value in values.items():
             v = self.variables.get(name)
             if v is None or v.causality not in ("parameter", "input"):
@@ -177,15 +214,20 @@ class ControllerFMU:
                 raise ValueError(f"controller parameter '{name}' has unsupported type {v.type}")
 
     def get(self, names):
-        """Values of any variables by name (Real, Integer, Boolean), in the given order."""
-        out = []
-        for name in names:
+        """Values of any variables by name (Real, Integer, Boolean), in the given order (one
+        call per type)."""
+        s = self.slave
+        getters = {"Real": getattr(s, "getReal", None), "Integer": getattr(s, "getInteger", None),
+                   "Float64": getattr(s, "getFloat64", None), "Int32": getattr(s, "getInt32", None),
+                   "Boolean": s.getBoolean}
+        by_type: dict = {}
+        for i, name in enumerate(names):
             v = self.variables[name]
-            s = self.slave
-            getter = {"Real": getattr(s, "getReal", None), "Integer": getattr(s, "getInteger", None),
-                      "Float64": getattr(s, "getFloat64", None), "Int32": getattr(s, "getInt32", None),
-                      "Boolean": s.getBoolean}[v.type]
-            out.append(getter([v.valueReference])[0])
+            by_type.setdefault(v.type, []).append((i, v.valueReference))
+        out = [None] * len(names)
+        for vtype, items in by_type.items():
+            for (i, _), value in zip(items, getters[vtype]([vr for _, vr in items])):
+                out[i] = value
         return out
 
     # --- a throw ---------------------------------------------------------------------------
@@ -227,6 +269,54 @@ class ControllerFMU:
             raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                   f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(self.messages[-5:]))
         return Sample(self._tau[0], self._tau[1], bool(self._rel[0]), self._tau[2] if n_out == 3 else 0.0)
+
+    def sampler(self):
+        """`sample` as a function f(t, inputs, link_angle) -> (tau1, tau2, release,
+        release_delay) for a master's hot loop (cosim.master.run_throw_in_solver), the same
+        values: the FMU's four functions called without ctypes' argument conversion and without
+        releasing the GIL (ctypes.PyDLL on the loaded library; arguments prebuilt in the C
+        types of the FMI headers), about half the cost of `sample`. Valid until the next
+        start_throw (it takes the current Ts) or close."""
+        fns = self._lean
+        if fns is None:
+            lib = ctypes.PyDLL(self.slave.dll._name, handle=self.slave.dll._handle)
+            p = "fmi3" if self._v3 else "fmi2"
+            fns = self._lean = tuple(getattr(lib, p + n) for n in (
+                ("SetFloat64", "DoStep", "GetFloat64", "GetBoolean") if self._v3 else
+                ("SetReal", "DoStep", "GetReal", "GetBoolean")))
+        set_real, do_step, get_real, get_bool = fns
+        c = ctypes.c_void_p(self.slave.component)
+        u, vr_in, tau, vr_tau, rel, vr_rel = self._u, self._vr_in, self._tau, self._vr_tau, self._rel, self._vr_rel
+        n_in, n_tau = ctypes.c_size_t(self._n_in), ctypes.c_size_t(self._n_tau)
+        one = ctypes.c_size_t(1)
+        tc, hc = ctypes.c_double(), ctypes.c_double(self.Ts)
+        link, delay3 = self._n_in == 5, self._n_tau == 3
+        messages = self.messages
+        if self._v3:
+            true, out = ctypes.c_bool(True), self._step_ref
+
+            def step(t):
+                tc.value = t
+                return max(set_real(c, vr_in, n_in, u, n_in), do_step(c, tc, hc, true, *out),
+                           get_real(c, vr_tau, n_tau, tau, n_tau), get_bool(c, vr_rel, one, rel, one))
+        else:
+            true = ctypes.c_int(1)
+
+            def step(t):
+                tc.value = t
+                return max(set_real(c, vr_in, n_in, u), do_step(c, tc, hc, true),
+                           get_real(c, vr_tau, n_tau, tau), get_bool(c, vr_rel, one, rel))
+
+        def sample(t, inputs, link_angle=0.0):
+            u[0], u[1], u[2], u[3] = inputs
+            if link:
+                u[4] = link_angle
+            status = step(t)
+            if status > 1:
+                raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
+                                      f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(messages[-5:]))
+            return tau[0], tau[1], bool(rel[0]), tau[2] if delay3 else 0.0
+        return sample
 
     def outputs(self, into: np.ndarray | None = None) -> np.ndarray:
         """All outputs (in `output_names` order) as floats, written into `into` if given."""

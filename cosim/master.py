@@ -26,10 +26,15 @@ from cosim.trace import PLANT_COLUMNS, ThrowResult, _plant_row
 
 
 def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,
-              record: bool = True) -> ThrowResult:
+              record: bool = True, in_solver: bool | None = None) -> ThrowResult:
     """Co-simulate one throw from rest until the object's flight has an outcome (it crosses the
     mark plane, lands or flies away) or t_max; then the object is flown out with the arm unpowered
-    if it is still in the air. `parameters` are the controller FMU's (by name)."""
+    if it is still in the air. `parameters` are the controller FMU's (by name).
+    in_solver: None (default) samples the controller from inside the plant's solver when the
+    plant offers it (`run_samples`, the Exudyn plant ArmPlant: run_throw_in_solver, the same
+    result bit for bit), False steps the plant sample by sample (any plant, plant/README.md)."""
+    if in_solver or (in_solver is None and hasattr(plant, "run_samples")):
+        return run_throw_in_solver(controller, plant, parameters, t_max=t_max, record=record)
     q0 = (float(parameters.get("theta1_0", 0.0)), float(parameters.get("theta2_0", 0.0)))
     plant.reset(q0=q0)
     try:
@@ -78,3 +83,56 @@ def _as_dict(flight) -> dict:
     d = dataclasses.asdict(flight)
     d["status"] = flight.status
     return d
+
+
+def run_throw_in_solver(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,
+                        record: bool = True) -> ThrowResult:
+    """run_throw with the samples taken from inside the plant's solver: one `plant.run_samples`
+    call integrates the whole throw and calls back at each sample's start, where the master
+    does what run_throw's loop does, in its order (sensors -> setReal -> doStep -> getReal /
+    getBoolean -> the chunk with that torque and release). The same result as run_throw with
+    in_solver=False, bit for bit (tests/cosim/test_master_in_solver.py)."""
+    q0 = (float(parameters.get("theta1_0", 0.0)), float(parameters.get("theta2_0", 0.0)))
+    plant.reset(q0=q0)
+    try:
+        controller.start_throw(parameters, plant.sensors())
+    except ControllerError as exc:
+        raise ThrowRefused(str(exc)) from None
+    Ts = controller.Ts
+    n_max = int(math.floor(t_max / Ts + 1e-9))
+    out_names = controller.output_names
+    columns = ["time", "plant_time", *INPUTS, *out_names, *[c for c, _ in PLANT_COLUMNS]]
+    units = ["s", "s", "rad", "rad", "rad/s", "rad/s",
+             *[controller.variables[n].unit or "" for n in out_names], *[u for _, u in PLANT_COLUMNS]]
+    data = np.full((n_max if record else 0, len(columns)), np.nan)
+    a, b = 6, 6 + len(out_names)       # the controller outputs' columns
+    link_encoder = controller.has_link_input and int(parameters.get("link_state_source", 0)) == 2
+    sample, sensors, flight_result = controller.sampler(), plant.sensors, plant.flight_result
+    released = [math.nan]
+
+    def on_sample(k):
+        if k and flight_result().status not in ("held", "pending"):
+            return None
+        t = k * Ts
+        y = sensors()
+        u = sample(t, y, plant.state().theta2 if link_encoder else 0.0)
+        if u[2] and released[0] != released[0]:
+            released[0] = t + u[3]
+        if record:
+            row = data[k]
+            row[0], row[1], row[2:6] = t, plant.t, y
+            controller.outputs(into=row[a:b])
+            row[b:] = _plant_row(plant.state())
+        return u
+
+    n = plant.run_samples(n_max, on_sample, Ts)
+    flight = plant.flight_result()
+    if flight.status in ("held", "pending"):
+        flight = plant.finish_flight()
+    est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
+    e_pred, t_plan, n_sat = controller.get(["e_y_pred", "t_r_plan", "sat_count"])
+    target = flight.target_error if flight.target_error is not None else math.nan
+    return ThrowResult(columns=columns, units=units, data=data[:n] if record else data,
+                       release_time=released[0], predicted_error=e_pred, target_error=target,
+                       flight=_as_dict(flight), final_estimates=est, planned_release_time=t_plan,
+                       log=list(controller.messages), saturated_samples=int(n_sat))

@@ -46,6 +46,11 @@ MAX_COORDINATE = 1.0e5
 #: steps, in one call, so that one call cannot block its caller for minutes.
 MAX_CHUNK_S = 60.0
 MAX_STEPS_PER_CALL = 100_000
+#: run_samples takes at most this many internal steps in one call (about a minute of computing).
+MAX_STEPS_PER_RUN = 10_000_000
+
+#: Encoder noise is drawn this many values at a time (ArmPlant._normal).
+NOISE_BLOCK = 256
 
 
 class PlantError(RuntimeError):
@@ -409,6 +414,7 @@ class ArmPlant:
         self._away = False
         self._result = FlightResult("held")
         self._rng = np.random.default_rng(c.encoder_noise_seed)
+        self._noise, self._noise_i = [], 0
         q = self._sd.GetODE2Coordinates()
         self._q, self._v = q.copy(), np.zeros_like(q)
         self._update_sensors(at_rest=True)
@@ -500,10 +506,7 @@ class ArmPlant:
         """PlantError if the state is non-finite or ran away (after each chunk)."""
         i = self._iq
         vl, ql = self._v.tolist(), self._q.tolist()
-        # written so that NaN fails each comparison (plain floats: a numpy reduction per check
-        # cost a sixth of the whole throw)
-        if (all(abs(x) <= self._max_arm_rate for x in vl[i:i + 3])
-                and all(abs(x) <= MAX_RATE for x in vl) and all(abs(x) <= MAX_COORDINATE for x in ql)):
+        if _state_within_bounds(ql, vl, i, self._max_arm_rate):
             return
         q, v = self._q, self._v
         what = "ran away" if all(math.isfinite(x) for x in vl + ql) else "became non-finite"
@@ -546,6 +549,34 @@ class ArmPlant:
             raise ValueError(f"step: release_delay = {d!r} s is invalid; allowed: [0, h = {h:.6g})"
                              f" s, the time after the current one at which the hand opens")
         return float(d)
+
+    def run_samples(self, n_samples: int, on_sample, h: Optional[float] = None) -> int:
+        """Up to n_samples chunks of h (default sample_period_s), each with the inputs that
+        `on_sample(k)` returns for chunk k: (tau1, tau2, release, release_delay), or None to stop
+        before chunk k. Returns the number of chunks taken. The same, bit for bit, as
+
+            for k in range(n_samples):
+                u = on_sample(k)
+                if u is None: break
+                plant.step(u[:2], u[2], h, release_delay=u[3])
+
+        (on_sample reads sensors(), state(), flight_result() as they are at the start of chunk
+        k), but in one call of Exudyn's solver for all the chunks: on_sample is called from a
+        post-step function at each chunk's start (tests/plant/test_plant_run_samples.py). An
+        exception of on_sample, or a PlantError, stops the run at that chunk's start and is
+        raised from here; the plant stays as the loop above would leave it then."""
+        m = self._chunk_steps(h)
+        hn = self._h_nominal
+        ok = isinstance(n_samples, numbers.Integral) and not isinstance(n_samples, bool)
+        if not (ok and 0 <= n_samples and n_samples * m <= MAX_STEPS_PER_RUN):
+            raise ValueError(f"run_samples: n_samples = {n_samples!r} is invalid; allowed: an "
+                             f"integer in [0, {MAX_STEPS_PER_RUN // m}] (at most "
+                             f"{MAX_STEPS_PER_RUN} internal steps of {hn:.6g} s)")
+        if self._failed is not None:
+            raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
+        if n_samples == 0:
+            return 0
+        return _run_in_solver(self, int(n_samples), m, on_sample)
 
     def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
         """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
@@ -615,17 +646,26 @@ class ArmPlant:
         from t_rel to t_b ballistically (gravity and, if on, the drag at t_rel; < 1 internal step).
         The object's mass leaves link 2 at t_b (it is carried at most one internal step longer).
         """
-        c = self.config
         p_a, v_a = self._hand(self._q, self._v)
         if self._release_frac == 0.0:
+            self._detach_at(p_a, v_a, None)
+        else:
+            self._advance(1)
+            self._detach_at(p_a, v_a, self._hand(self._q, self._v))
+
+    def _detach_at(self, p_a, v_a, hand_b) -> None:
+        """_detach from the hand's state (p_a, v_a) at the grid point t_a at or before the release
+        and, for a release between grid points, hand_b = (p_b, v_b) one internal step later (the
+        plant stands there); hand_b None: the release is on the grid, at t_a = now."""
+        c = self.config
+        if hand_b is None:
             p, v = p_a, v_a
             if c.release_kick_x_m_per_s or c.release_kick_y_m_per_s:
                 v = v + np.array([c.release_kick_x_m_per_s, c.release_kick_y_m_per_s])
             t_rel = self.t
             p_set, v_set = p, v
         else:
-            self._advance(1)
-            p_b, v_b = self._hand(self._q, self._v)
+            p_b, v_b = hand_b
             s = self._release_frac / self._hi
             p, v = _hermite(p_a, v_a, p_b, v_b, self._hi, s)
             if c.release_kick_x_m_per_s or c.release_kick_y_m_per_s:
@@ -673,11 +713,20 @@ class ArmPlant:
         """Could the object reach the plane within seg internal steps (x moves at most |x'| t)?"""
         if self._status != "pending" or self._away:
             return False
-        p, v = self._obj(self._q, self._v)
-        return abs(self.config.target_x_m - p[0]) <= abs(v[0]) * (seg + 1) * self._hi
+        i = self._ip
+        return (abs(self.config.target_x_m - float(self._q[i]))
+                <= abs(float(self._v[i])) * (seg + 1) * self._hi)
 
     def _check_flight(self, q_old, v_old, dt) -> None:
         c = self.config
+        i = self._ip
+        x0, x1, y1 = float(q_old[i]), float(self._q[i]), float(self._q[i + 1])
+        if ((self._away or (x0 - c.target_x_m) * (x1 - c.target_x_m) > 0.0 or x1 == x0)
+                and y1 >= c.floor_y_m):
+            # flight_event finds nothing in this segment (no plane crossed, not below the floor)
+            if self.t - self._release_time > c.flight_time_max_s:
+                self._flight_timeout(self._obj(self._q, self._v)[0])
+            return
         p0, v0 = self._obj(q_old, v_old)
         p1, v1 = self._obj(self._q, self._v)
         t0 = self.t - dt
@@ -696,12 +745,15 @@ class ArmPlant:
             self._stop_object()
             return
         if self.t - self._release_time > c.flight_time_max_s:
-            self._status = "away" if self._away else "timeout"
-            self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
-                                        end_t=self.t, release_time=self._release_time,
-                                        release_state=self._release_state,
-                                        release_command_time=self._release_cmd_t)
-            self._stop_object()
+            self._flight_timeout(p1)
+
+    def _flight_timeout(self, p1) -> None:
+        self._status = "away" if self._away else "timeout"
+        self._result = FlightResult(self._status, end_x=float(p1[0]), end_y=float(p1[1]),
+                                    end_t=self.t, release_time=self._release_time,
+                                    release_state=self._release_state,
+                                    release_command_time=self._release_cmd_t)
+        self._stop_object()
 
     def _finish_hit(self, p0, v0, p1, v1, t0, dt) -> None:
         c = self.config
@@ -725,10 +777,20 @@ class ArmPlant:
         self._v = v
 
     # ------------------------------------------------------------------------------- outputs
+    def _normal(self) -> float:
+        """The encoder noise generator's next standard normal draw (drawn NOISE_BLOCK at a time:
+        the same sequence as one draw per call, at a tenth of the cost)."""
+        i = self._noise_i
+        if i == len(self._noise):
+            self._noise = self._rng.standard_normal(NOISE_BLOCK).tolist()
+            i = 0
+        self._noise_i = i + 1
+        return self._noise[i]
+
     def _measure(self, angle: float) -> float:
         c = self.config
         if c.encoder_noise_rad > 0.0:
-            angle = angle + c.encoder_noise_rad * self._rng.standard_normal()
+            angle = angle + c.encoder_noise_rad * self._normal()
         if self._enc_quantum:
             angle = math.floor(angle / self._enc_quantum) * self._enc_quantum
         return angle
@@ -803,4 +865,139 @@ class ArmPlant:
     def flight_result(self) -> FlightResult:
         """The throw's outcome so far (see FlightResult); call finish_flight() to fly it out."""
         return self._result
+
+
+
+
+def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
+    """ArmPlant.run_samples: the chunks of step() and their segments as ArmPlant._run chooses
+    them (up to the release's grid point, one step more for a release between grid points,
+    single steps near the plane, the flight checked after each segment), decided at the
+    segments' ends by a post-step function while one SolveSteps call integrates every step.
+    Each segment gets the solver's time settings that _advance gives its SolveSteps, so the
+    steps, the checks and the states are those of the chunked loop, bit for bit
+    (tests/plant/test_plant_run_samples.py)."""
+    if p._hi != p._h_nominal:
+        p._take_step(p._h_nominal)
+    it, sd, mbs, tree = p._solver.it, p._sd, p._mbs, p._tree
+    get_q, get_v, set_parameter = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, mbs.SetObjectParameter
+    hi, t_origin, iq = p._hi, p._t0, p._iq
+    ideal, rate_max = p._ideal_encoders, p._max_arm_rate
+    h_chunk = m * p._h_nominal
+    isfinite = math.isfinite
+    k = chunk_end = seg = left = 0
+    t12 = (0.0, 0.0)
+    detach_a = error = None
+
+    def start_chunk() -> bool:
+        """on_sample(k) and the start of step(): the checks, the release command, the torque.
+        False: no chunk k (on_sample said stop, or the last one is done)."""
+        nonlocal chunk_end, t12
+        if k >= n_samples:
+            return False
+        u = on_sample(k)
+        if u is None:
+            return False
+        t1, t2, release, delay = u
+        if not (type(t1) is float and type(t2) is float and isfinite(t1 + t2)):
+            t1, t2 = p._torques((t1, t2))
+        if not (type(delay) is float and 0.0 <= delay < h_chunk):
+            delay = p._release_delay(delay, h_chunk)
+        t12 = (t1, t2)
+        if release and p._release_cmd_t is None:
+            p._command_release(delay)
+        if t1 != p._tau[0] or t2 != p._tau[1]:
+            set_parameter(tree, "jointForceVector", [t1 + t2, 0.0, t2])
+            p._tau = (t1, t2)
+        chunk_end = p._n + m
+        return True
+
+    def plan() -> None:
+        """The next segment, as ArmPlant._run's loop chooses it; at a chunk's end the end of
+        _run (the state check, the sensors) and the next chunk's start, or the run's end."""
+        nonlocal k, seg, left, detach_a
+        while True:
+            n = p._n
+            if n == chunk_end:
+                ql, vl = p._q.tolist(), p._v.tolist()
+                if not _state_within_bounds(ql, vl, iq, rate_max):
+                    p._check_state(*t12)            # raises, naming the state
+                if ideal:
+                    p._sensors = (ql[iq], ql[iq] + ql[iq + 2], vl[iq], vl[iq] + vl[iq + 2])
+                else:
+                    p._update_sensors()
+                k += 1
+                if not start_chunk():
+                    it.endTime = it.currentTime     # the solver's loop ends after this step
+                    return
+            s = chunk_end - n
+            if p._release_grid is not None and p._status == "held":
+                if n == p._release_grid:
+                    if p._release_frac == 0.0:
+                        p._detach_at(*p._hand(p._q, p._v), None)
+                        continue
+                    detach_a = p._hand(p._q, p._v)
+                    s = 1
+                else:
+                    s = min(s, p._release_grid - n)
+            elif p._status == "pending" and p._near_plane(s):
+                s = 1
+            # the time settings of _advance(s) and of SolveSteps' start (the time, the step), so
+            # that the solver's steps are those of a SolveSteps call of s steps: with
+            # adaptiveStep (Exudyn's default) the last one ends exactly at endTime, which may
+            # differ from the step in the last digit; the solver's loop goes on, since its end
+            # check comes after this function (startTime and numberOfSteps do not enter).
+            t0 = t_origin + n * hi
+            if it.currentTime != t0:
+                it.currentTime = t0
+            it.endTime = t_origin + (n + s) * hi
+            if it.currentStepSize != hi:
+                it.currentStepSize = hi
+            seg = left = s
+            return
+
+    def post_step(mbs_, t) -> bool:
+        nonlocal left, detach_a, error
+        left -= 1
+        if left:
+            return True
+        try:
+            # the segment is done: what _advance and _detach do after their SolveSteps
+            q_old, v_old = p._q, p._v
+            p._n += seg
+            p._q, p._v = get_q(), get_v()
+            if detach_a is not None:
+                p_a, v_a = detach_a
+                detach_a = None
+                p._detach_at(p_a, v_a, p._hand(p._q, p._v))
+            elif p._status == "pending":
+                p._check_flight(q_old, v_old, seg * hi)
+            plan()
+        except BaseException as exc:  # noqa: BLE001 - raised below, once the solver is out
+            error = exc
+            it.endTime = it.currentTime
+        return True                 # (False would stop every later SolveSteps of this solver)
+
+    if not start_chunk():
+        return 0
+    plan()
+    left += 1                       # the solver calls the function once before the first step
+    mbs.SetPostStepUserFunction(post_step)
+    try:
+        p._solver.SolveSteps(mbs, p._ss)
+    finally:
+        mbs.SetPostStepUserFunction(0)
+    if error is not None:
+        raise error
+    return k
+
+
+def _state_within_bounds(ql: list, vl: list, i: int, rate_max: float) -> bool:
+    """Every |coordinate| <= MAX_COORDINATE, every |rate| <= MAX_RATE, the arm's three rates
+    <= rate_max, nothing NaN or inf (whose sum would not be finite); plain floats (a numpy
+    reduction per check cost a sixth of the whole throw)."""
+    va = vl[i:i + 3]
+    return (math.isfinite(sum(vl) + sum(ql)) and max(va) <= rate_max and min(va) >= -rate_max
+            and max(vl) <= MAX_RATE and min(vl) >= -MAX_RATE
+            and max(ql) <= MAX_COORDINATE and min(ql) >= -MAX_COORDINATE)
 
