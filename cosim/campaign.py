@@ -11,7 +11,7 @@ from pathlib import Path
 
 from cosim.campaign_file import CampaignSpec, campaign_series, campaign_toml, point_tables
 from cosim.executor import run_to_folder
-from cosim.figures import campaign_maps
+from cosim.figures import campaign_maps, preload
 from cosim.files import write_text
 from cosim.report import campaign_report
 from cosim.scenario import load_scenario
@@ -87,5 +87,5 @@ def run(spec: CampaignSpec, base, per_point: list, fmu_path: Path, out: Path, *,
         folder, campaign_toml(spec, base), series, lambda point: per_point[point], fmu_path,
         report=lambda rows: write_reports(out, rows, spec, point_scenario), what="campaign", workers=workers,
         scheduler=scheduler, t_max=base.experiment.t_max, on_result=keep_trace if spec.traces else None,
-        progress=progress, on_error="record")
+        progress=progress, on_error="record", prepare=preload)
     return CampaignResult(out, spec, rows, summ, True, figs)

@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 from cosim.tasks import (FmuRef, Series, TaskError, TaskResult, ThrowTask, _worker_cleanup, carried_estimates, refused_row,
-                         run_task_safe, worker_init)
+                         run_task_safe, warm_worker, worker_init)
 
 
 class ThrowFailed(RuntimeError):
@@ -114,6 +114,83 @@ class _Pool:
             p.join(timeout=5)
 
 
+class _Handle:
+    """A throw given to _WarmingPool: run here (result) or sent on to the pool (future)."""
+    __slots__ = ("fn", "task", "future", "done", "result")
+
+    def __init__(self, fn, task):
+        self.fn, self.task, self.future, self.done, self.result = fn, task, None, False, None
+
+
+class _WarmingPool:
+    """workers > 1: the process pool (_Pool), started in a thread while this process runs the
+    throws itself, so that its start (the forkserver's imports, the workers' forks, each worker's
+    FMU and plant: warm_worker) overlaps with throws instead of delaying them. Until every worker
+    has done its warm-up, wait() runs the first queued throw here; then the queued throws go to
+    the pool and this process only collects. `on_ready()` (e.g. the report's imports) then runs
+    in a thread: this process is idle while the workers throw."""
+
+    def __init__(self, workers: int, tmp_root: Path, warm_args: tuple, on_ready=None):
+        import threading
+        os.environ["THROWING_ROBOT_TMP"] = str(tmp_root)   # (also for this process's throws)
+        self.pool = None
+        self.error = None
+        self.on_ready = on_ready
+        self.switched = False
+        self.ready = threading.Event()
+        self.starter = threading.Thread(target=self._start, args=(workers, tmp_root, warm_args),
+                                        name="pool-start", daemon=True)
+        self.starter.start()
+
+    def _start(self, workers, tmp_root, warm_args):
+        try:
+            self.pool = _Pool(workers, tmp_root)
+            warm = [self.pool.submit(warm_worker, warm_args) for _ in range(workers)]
+            for f in warm:
+                f.result()
+        except BaseException as exc:  # noqa: BLE001 - raised by wait() in the main thread
+            self.error = exc
+        finally:
+            self.ready.set()
+
+    def submit(self, fn, task):
+        h = _Handle(fn, task)
+        if self.switched:
+            h.future = self.pool.submit(fn, task)
+        return h
+
+    def _switch(self, pending):
+        if self.error is not None:
+            raise RuntimeError(f"the worker processes did not start: {self.error}") from self.error
+        for h in pending:
+            if h.future is None and not h.done:
+                h.future = self.pool.submit(h.fn, h.task)
+        self.switched = True
+        if self.on_ready is not None:
+            import threading
+            threading.Thread(target=self.on_ready, name="prepare", daemon=True).start()
+
+    def wait(self, pending):
+        if not self.switched and self.ready.is_set():
+            self._switch(pending)
+        if not self.switched:
+            h = pending[0]
+            h.result, h.done = h.fn(h.task), True
+            return [h], list(pending[1:])
+        from concurrent.futures import FIRST_COMPLETED, wait
+        by_future = {h.future: h for h in pending}
+        done, _ = wait(list(by_future), timeout=0.2, return_when=FIRST_COMPLETED)
+        return [by_future[f] for f in done], [h for f, h in by_future.items() if f not in done]
+
+    def result(self, handle):
+        return handle.result if handle.future is None else handle.future.result()
+
+    def shutdown(self):
+        self.starter.join()       # the pool exists (or failed) once its start is over
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
 class _Dask:
     def __init__(self, address: str):
         from distributed import Client
@@ -152,12 +229,15 @@ def next_tasks(series_list, rows: dict, settings_of, fmu: FmuRef, t_max: float) 
 
 
 def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 1, scheduler: str | None = None,
-            t_max: float = 2.0, on_result=None, progress: bool = True, on_error: str = "stop") -> int:
+            t_max: float = 2.0, on_result=None, progress: bool = True, on_error: str = "stop",
+            prepare=None) -> int:
     """Run every unfinished throw of `series_list`, writing each row (and `on_result(result)`, e.g.
     its trace) into the RunFolder `folder` as it finishes. Returns the number of throws run.
     A throw the controller refuses to start is written as a "refused" row and its series goes on;
     a throw that fails otherwise raises ThrowFailed (on_error = "stop") or is recorded the same way
-    ("record"). Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM."""
+    ("record"). Raises RunInterrupted (rows so far kept) on SIGINT/SIGTERM. With local workers,
+    this process throws until they have started (_WarmingPool) and `prepare()` (e.g. importing
+    what the report needs) runs in a thread once they throw."""
     if on_error not in ("stop", "record"):
         raise ValueError(f"on_error = {on_error!r}; allowed: stop, record")
     from tqdm import tqdm
@@ -172,9 +252,15 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
     by_key = {}
     try:
         with _Signals() as signals:
-            engine = _Dask(scheduler) if scheduler else (_Pool(workers, tmp_root) if workers > 1 else _Inline())
+            first = next_tasks(series_list, rows, settings_of, ref, t_max)
+            if scheduler:
+                engine = _Dask(scheduler)
+            elif workers > 1 and first:
+                engine = _WarmingPool(workers, tmp_root, (ref, first[0].settings), on_ready=prepare)
+            else:
+                engine = _Inline()
             pending = []
-            for task in next_tasks(series_list, rows, settings_of, ref, t_max):
+            for task in first:
                 by_key[task.series.key(task.throw)] = task
                 pending.append(engine.submit(run_task_safe, task))
             while pending:
@@ -202,8 +288,8 @@ def execute(series_list, settings_of, fmu_path: Path, folder, *, workers: int = 
         bar.close()
         if engine is not None:
             engine.shutdown()
-        if isinstance(engine, _Inline) or engine is None:
-            _worker_cleanup()
+        if isinstance(engine, (_Inline, _WarmingPool)) or engine is None:
+            _worker_cleanup()      # this process's FMU instances and plants (it threw too)
         shutil.rmtree(tmp_root, ignore_errors=True)
     return ran
 

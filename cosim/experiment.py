@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cosim.executor import run_to_folder
-from cosim.figures import fig9
+from cosim.figures import fig9, preload
 from cosim.files import write_text
 from cosim.presets import PRESETS
 from cosim.report import experiment_report
@@ -126,5 +126,5 @@ def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = Fal
     rows, summ = run_to_folder(folder, scenario.to_toml(), series, lambda point: tables, fmu_path,
                                       report=lambda rows: write_reports(out, rows, scenario, names), what="experiment",
                                       workers=workers, scheduler=scheduler, t_max=scenario.experiment.t_max,
-                                      on_result=keep_trace, progress=progress)
+                                      on_result=keep_trace, progress=progress, prepare=preload)
     return ExperimentResult(out, sorted_rows(rows), True, summ)

@@ -29,6 +29,14 @@ def _pyplot():
     return plt
 
 
+def preload() -> None:
+    """Import what drawing and writing the reports need (matplotlib with Agg, pyarrow), e.g. in
+    a thread while worker processes throw (cosim.executor.execute's `prepare`), so the reports
+    after the last throw do not wait for the imports."""
+    _pyplot()
+    import pyarrow.parquet  # noqa: F401 - cosim.store.write_parquet's
+
+
 def _savefig(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))

@@ -34,6 +34,9 @@ def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: floa
     plant offers it (`run_samples`, the Exudyn plant ArmPlant: run_throw_in_solver, the same
     result bit for bit), False steps the plant sample by sample (any plant, plant/README.md)."""
     if in_solver or (in_solver is None and hasattr(plant, "run_samples")):
+        if not hasattr(plant, "run_samples"):
+            raise TypeError(f"run_throw: in_solver=True needs a plant with run_samples (ArmPlant); "
+                            f"{type(plant).__name__} has none (in_solver=None or False steps it per sample)")
         return run_throw_in_solver(controller, plant, parameters, t_max=t_max, record=record)
     q0 = (float(parameters.get("theta1_0", 0.0)), float(parameters.get("theta2_0", 0.0)))
     plant.reset(q0=q0)

@@ -151,11 +151,15 @@ def make_plant(scenario, seed: int | None, throw: int | None):
 
 
 def _plant(config):
-    """This worker thread's plant, reconfigured for the throw (built once, then reused)."""
+    """This worker thread's plant for the throw's kind of Exudyn system (ArmPlant.system_key:
+    the internal step, the friction elements, the drag), reconfigured for the throw: built once
+    per kind, then reused (a campaign over belts alternates between internal steps)."""
     from plant import ArmPlant
-    key = threading.get_ident()
+    key = (threading.get_ident(), ArmPlant.system_key(config.validate()))
     p = _WORKER["plants"].get(key)
     if p is None:
+        if len(_WORKER["plants"]) >= 64:
+            _WORKER["plants"].clear()
         p = _WORKER["plants"][key] = ArmPlant(config)
     else:
         p.configure(config)
@@ -230,3 +234,14 @@ def run_task(task: ThrowTask) -> TaskResult:
     row = throw_row(task.series, task.throw, result)
     trace = (result.columns, result.units, result.data) if task.series.record else None
     return TaskResult(task.series.key(task.throw), row, trace)
+
+
+def warm_worker(args) -> None:
+    """A worker's start: its FMU instance, the scenario and a plant of the first task's settings
+    (args = (FmuRef, settings)) built before the first throw arrives (cosim.executor._WarmingPool)."""
+    ref, settings = args
+    try:
+        _controller(ref)
+        _plant(_scenario(settings).plant)
+    except Exception:  # noqa: BLE001 - only a head start: the throws report what fails
+        pass

@@ -203,14 +203,20 @@ class ArmPlant:
         reusing the Exudyn system when only parameter values change (same internal step, same
         friction elements, same drag setting); otherwise it is rebuilt. Either way the next
         throw is bit-identical to one of ArmPlant(config) (tests/plant/test_plant_interface.py)."""
-        old = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
+        old = self.system_key(self.config)
         self._apply(config)
-        new = (self.numerics.internal_step_s, self._friction_shape(self.config), self.config.air_drag)
-        if old != new:
+        if old != self.system_key(self.config):
             self._mbs = None
         elif self._mbs is not None:
             self._set_parameters()
         self.reset()
+
+    @classmethod
+    def system_key(cls, config: PlantConfig) -> tuple:
+        """What configure() rebuilds the Exudyn system for when it changes (the internal step,
+        which friction elements exist, the drag); configurations with the same key only change
+        values in it. (config valid: PlantConfig.validate.)"""
+        return (choose_numerics(config).internal_step_s, cls._friction_shape(config), config.air_drag)
 
     @staticmethod
     def _friction_shape(c: PlantConfig) -> tuple:
@@ -811,8 +817,18 @@ class ArmPlant:
             hw = 0.5 * w * w
             p1 = th1 - v[i] * w + a[i] * hw
             p2 = phi - (v[i] + v[i + 2]) * w + (a[i] + a[i + 2]) * hw
-        m1, m2 = self._measure(th1), self._measure(phi)
-        p1, p2 = self._measure(p1), self._measure(p2)
+        sd, quantum = self.config.encoder_noise_rad, self._enc_quantum
+        if sd > 0.0 and quantum and self._noise_i + 4 <= len(self._noise):
+            # _measure of the four readings, in its order, inline (the sensors' hot path)
+            j, noise, floor = self._noise_i, self._noise, math.floor
+            self._noise_i = j + 4
+            m1 = floor((th1 + sd * noise[j]) / quantum) * quantum
+            m2 = floor((phi + sd * noise[j + 1]) / quantum) * quantum
+            p1 = floor((p1 + sd * noise[j + 2]) / quantum) * quantum
+            p2 = floor((p2 + sd * noise[j + 3]) / quantum) * quantum
+        else:
+            m1, m2 = self._measure(th1), self._measure(phi)
+            p1, p2 = self._measure(p1), self._measure(p2)
         self._sensors = (m1, m2, (m1 - p1) / w, (m2 - p2) / w)
 
     def sensors(self) -> tuple:

@@ -17,7 +17,9 @@ from pathlib import Path
 
 from .checks import ConfigError, Range, check_fields, split_known
 from .numerics import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
-                       NumericsError, belt_mode_hz, choose_numerics, flexible_mass_matrix)
+                       NumericsError, belt_mode_hz, choose_numerics, field_values, flexible_mass_matrix)
+
+_VALID: dict = {}   # (field types, field values) of the PlantConfigs found valid
 
 
 @dataclass
@@ -163,10 +165,24 @@ class PlantConfig:
         return errors
 
     def validate(self) -> "PlantConfig":
-        """Raise ConfigError (a ValueError) listing every problem; return self if there is none."""
+        """Raise ConfigError (a ValueError) listing every problem; return self if there is none.
+        Field values (with their types) once found valid are remembered, since a configuration
+        is validated several times on its way to the plant (the disturbance's apply, then the
+        plant) and a campaign builds one per throw."""
+        values = field_values(self)
+        try:
+            key = (tuple(map(type, values)), values)
+            if key in _VALID:
+                return self
+        except TypeError:       # an unhashable value: not a valid one either
+            key = None
         errors = self.problems()
         if errors:
             raise ConfigError(errors)
+        if key is not None:
+            if len(_VALID) >= 4096:
+                _VALID.clear()
+            _VALID[key] = True
         return self
 
     # --- files ---------------------------------------------------------------------------------

@@ -220,7 +220,7 @@ def choose_numerics(config) -> Numerics:
     demands more than MAX_STEPS_PER_SAMPLE steps per sample, or an explicit value that fails.
     Remembered per configuration (its field values), since a config is often validated several
     times before it is built (the disturbance's apply, then the plant)."""
-    key = dataclasses.astuple(config)
+    key = field_values(config)
     found = _CHOSEN.get(key)
     if found is None:
         if len(_CHOSEN) >= 512:
@@ -230,6 +230,18 @@ def choose_numerics(config) -> Numerics:
 
 
 _CHOSEN: dict = {}   # field values of a PlantConfig -> its Numerics
+
+
+def field_values(config) -> tuple:
+    """The values of a dataclass's fields, in order (dataclasses.astuple without its deep copy:
+    the fields of a PlantConfig are numbers and booleans)."""
+    names = _FIELD_NAMES.get(type(config))
+    if names is None:
+        names = _FIELD_NAMES[type(config)] = tuple(f.name for f in dataclasses.fields(config))
+    return tuple([getattr(config, n) for n in names])
+
+
+_FIELD_NAMES: dict = {}
 
 
 def _choose(config) -> Numerics:

@@ -108,7 +108,9 @@ def _rows(out: Path) -> int:
 @pytest.mark.parametrize("how", ["sigterm", "dead worker"])
 def test_an_interrupted_campaign_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path, fmu_file, how):
     path = tmp_path / "c.toml"
-    path.write_text(GRID.replace("throws_per_point = 2", "throws_per_point = 6"))
+    # 12 a series (96 throws): enough left for the workers after the first ones the client
+    # throws while they start
+    path.write_text(GRID.replace("throws_per_point = 2", "throws_per_point = 12"))
     whole = api.run_campaign(path, out=tmp_path / "whole", workers=1, progress=False, fmu=fmu_file)
     tmp = tmp_path / "tmp"
     tmp.mkdir()
@@ -121,16 +123,26 @@ def test_an_interrupted_campaign_resumes_to_the_rows_of_an_uninterrupted_one(tmp
         proc.send_signal(signal.SIGTERM)
     else:   # a worker process dies (SIGKILL): the client notices, keeps the rows, exits with an error
         import psutil
-        children = psutil.Process(proc.pid).children(recursive=True)
-        # the workers are the leaf processes (a forkserver or spawn parent, and the resource
-        # tracker, are not workers)
-        workers = [c for c in children if not c.children() and "resource_tracker" not in " ".join(c.cmdline())]
-        assert len(workers) == 2, [c.cmdline() for c in children]
+
+        def leaf_workers():
+            # the workers are the leaf processes (a forkserver or spawn parent, and the resource
+            # tracker, are not workers); the first throws may run in the client while they start
+            found = []
+            for c in psutil.Process(proc.pid).children(recursive=True):
+                try:
+                    if not c.children() and "resource_tracker" not in " ".join(c.cmdline()):
+                        found.append(c)
+                except psutil.NoSuchProcess:
+                    pass
+            return found
+        while len(workers := leaf_workers()) < 2 and time.monotonic() - t0 < 120 and proc.poll() is None:
+            time.sleep(0.02)
+        assert len(workers) == 2, [c.cmdline() for c in workers]
         workers[-1].kill()
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == (143 if how == "sigterm" else 2), err
     done = _rows(out)
-    assert 6 <= done < 48, done
+    assert 6 <= done < 96, done
     assert json.loads((out / "run.json").read_text())["status"] in ("interrupted", "failed")
     assert "--resume" in err and "Traceback" not in err
     proc = _cli(["campaign", "--config", str(path), "--out", str(out), "--workers", "2", "--no-progress", "--resume"], tmp)
