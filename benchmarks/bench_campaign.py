@@ -1,16 +1,23 @@
-"""Benchmark (run on purpose, not collected by pytest): campaign throughput on 1 and 2 local
-workers (ratio taken in the same run) and the wall time of a 1,000-throw campaign without traces.
+"""Benchmark (run on purpose, not collected by pytest): campaign wall time on 1 and 2 local
+workers, the speed-up taken in the same run, for a campaign of --throws throws without traces.
 
-    python benchmarks/bench_campaign.py [--throws 1000] [--runs 3]
+    python benchmarks/bench_campaign.py [--throws 1000] [--runs 3] [--fresh]
 
 The campaign: the paper scenario with its disturbance, a 1-key grid over the belt stiffness
 (5 points), nominal and proposed controllers, throws_per_point chosen to give --throws throws.
+Runs are interleaved (1 worker, 2 workers, 1 worker, ...), medians printed. By default every
+campaign runs in this process after one untimed run of each (the imports, the pool's forkserver
+already there: a long-lived process such as a notebook); with --fresh each runs in a new Python
+process, timed there from the call of run_campaign (a command line's cold start: the forkserver's
+imports and the report's imports included, the interpreter's own start not).
 """
 from __future__ import annotations
 
 import argparse
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,9 +41,21 @@ seed = 1
     return path
 
 
-def one_run(path: Path, workers: int) -> tuple[float, int]:
+def one_run(path: Path, workers: int, fresh: bool = False) -> tuple[float, int]:
     out = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
     try:
+        if fresh:
+            code = ("import sys, time\nfrom pathlib import Path\nfrom cosim.api import run_campaign\n"
+                    "from cosim.fmus import controller_fmu\nif __name__ == '__main__':\n"
+                    "    fmu = controller_fmu()\n    t0 = time.perf_counter()\n"
+                    f"    res = run_campaign(Path({str(path)!r}), out=Path({str(out / 'run')!r}), workers={workers},"
+                    " progress=False, fmu=fmu)\n"
+                    "    print(time.perf_counter() - t0, len(res.rows))\n")
+            script = out / "run_one.py"
+            script.write_text(code)
+            res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
+            dt, n = res.stdout.split()[-2:]
+            return float(dt), int(n)
         t0 = time.perf_counter()
         res = run_campaign(path, out=out / "run", workers=workers, progress=False, fmu=controller_fmu())
         return time.perf_counter() - t0, len(res.rows)
@@ -48,22 +67,28 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--throws", type=int, default=1000)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--fresh", action="store_true", help="each campaign in a new Python process")
     a = ap.parse_args()
     folder = Path(tempfile.mkdtemp(prefix="bench-campaign-cfg-"))
     try:
         path = campaign_file(folder, a.throws)
+        if not a.fresh:
+            for w in (1, 2):
+                one_run(path, w)         # untimed: the imports, the forkserver
         times = {1: [], 2: []}
         n = 0
         for _ in range(a.runs):          # interleaved, so a slow spell hits both alike
             for w in (1, 2):
-                dt, n = one_run(path, w)
+                dt, n = one_run(path, w, a.fresh)
                 times[w].append(dt)
         med = {w: statistics.median(t) for w, t in times.items()}
-        print(f"campaign of {n} throws (5 belts x 2 controllers), no traces, median of {a.runs} runs")
+        how = "each in a new process" if a.fresh else "in this process after a warm-up run"
+        print(f"campaign of {n} throws (5 belts x 2 controllers), no traces, {how}, median of {a.runs} runs")
         for w in (1, 2):
-            print(f"  {w} worker{'s' if w > 1 else ' '}: {med[w]:7.2f} s wall   {n / med[w]:7.1f} throws/s")
-        print(f"  speed-up with 2 workers: {med[1] / med[2]:.2f}x (goal >= 1.8x); "
-              f"{n} throws on 2 workers in {med[2]:.1f} s (goal <= 10 s for 1,000)")
+            print(f"  {w} worker{'s' if w > 1 else ' '}: {med[w]:7.2f} s wall   {n / med[w]:7.1f} throws/s   "
+                  f"(runs: {', '.join(f'{t:.2f}' for t in times[w])})")
+        print(f"  speed-up with 2 workers: {med[1] / med[2]:.2f}x (goal for 1,000 throws >= 1.85x, for 100 "
+              f">= 1.5x); {n} throws on 2 workers in {med[2]:.1f} s (goal <= 6 s for 1,000)")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

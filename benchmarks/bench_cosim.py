@@ -26,13 +26,19 @@ from cosim.scenario import load_scenario
 from cosim.tasks import make_plant
 
 
-def mujoco_arm(plant, step_s: float):
+MJ = "MuJoCo arm, same step, PD in Python per 6 ms"
+MJ_VISCOUS = "the same without Coulomb friction (frictionloss)"
+
+
+def mujoco_arm(plant, step_s: float, coulomb: bool = True):
     """The paper robot's arm in MuJoCo (MJCF written here from the plant's PlantConfig): link 1 on the
     shoulder hinge, link 2 (bar + hand + the held object) on the elbow hinge, rotor 2 on its own
     hinge on the shoulder axis behind the belt, a fixed tendon (rotor - elbow) with the belt's
     stiffness and damping; the bearings' viscous friction as joint damping and their Coulomb
-    friction as frictionloss; the same coordinates as the Exudyn tree (link 1 absolute, link 2 and
-    the rotor relative to link 1), gravity along -y, RK4 at step_s. Returns (model, data)."""
+    friction as frictionloss (if coulomb; MuJoCo's constraint solver then runs at every step);
+    the coordinates of the Exudyn tree (link 1 absolute, link 2 and the rotor relative to
+    link 1), gravity along -y, RK4 at step_s. The held object is part of link 2 (no free body).
+    Returns (model, data, numpy)."""
     import mujoco
     import numpy as np
     c = plant.config
@@ -46,11 +52,11 @@ def mujoco_arm(plant, step_s: float):
   <worldbody>
     <body name="link1">
       <joint name="shoulder" type="hinge" axis="0 0 1" damping="{c.shoulder_viscous_Nms_per_rad!r}"
-             frictionloss="{c.shoulder_coulomb_Nm!r}"/>
+             frictionloss="{c.shoulder_coulomb_Nm if coulomb else 0.0!r}"/>
       <inertial pos="{c.link1_com_m!r} 0 0" mass="{c.link1_mass_kg!r}" diaginertia="{J1!r} {J1!r} {J1!r}"/>
       <body name="link2" pos="{c.link1_length_m!r} 0 0">
         <joint name="elbow" type="hinge" axis="0 0 1" damping="{c.elbow_viscous_Nms_per_rad!r}"
-               frictionloss="{c.elbow_coulomb_Nm!r}"/>
+               frictionloss="{c.elbow_coulomb_Nm if coulomb else 0.0!r}"/>
         <inertial pos="{com2!r} 0 0" mass="{m2!r}" diaginertia="{J2!r} {J2!r} {J2!r}"/>
       </body>
       <body name="rotor2">
@@ -133,18 +139,32 @@ def main():
                 if plant.flight_result().status not in ("held", "pending"):
                     break
 
+        def plant_alone_in_solver():
+            plant.reset(q0=q0)
+            u = [(float(a), float(b), r, d) for (a, b), r, d in zip(tau, rel, delay)]
+            status = plant.flight_result
+
+            def on_sample(k):
+                if k and status().status not in ("held", "pending"):
+                    return None
+                plant.sensors()
+                return u[k]
+            plant.run_samples(len(u), on_sample, Ts)
+
         def cosim(record, in_solver=None):
             return lambda: master.run_throw(controller, plant, params, record=record, in_solver=in_solver)
 
         cases = {"Exudyn integration alone (1 SolveSteps)": integration_alone,
                  "plant alone (replayed torques, per sample)": plant_alone,
+                 "plant alone (replayed torques, one solver call)": plant_alone_in_solver,
                  "co-simulated throw, no trace": cosim(False),
                  "co-simulated throw, no trace, per-sample master": cosim(False, False),
                  "co-simulated throw, full trace": cosim(True)}
         if have_mujoco:
             mj = mujoco_arm(plant, h)
-            cases["MuJoCo arm, same step, PD in Python per 6 ms"] = (
-                lambda: mujoco_throw(*mj, len(tau), m, Ts, q0, plant.config))
+            mj_viscous = mujoco_arm(plant, h, coulomb=False)
+            cases[MJ] = lambda: mujoco_throw(*mj, len(tau), m, Ts, q0, plant.config)
+            cases[MJ_VISCOUS] = lambda: mujoco_throw(*mj_viscous, len(tau), m, Ts, q0, plant.config)
         cpu = {name: [] for name in cases}
         wall = {name: [] for name in cases}
         for fn in cases.values():
@@ -167,10 +187,10 @@ def main():
               f"ratio to integration alone {med_c[name] / med_c[base]:5.2f} ({med_w[name] / med_w[base]:4.2f})")
     cs = "co-simulated throw, no trace"
     print(f"co-simulated throw / Exudyn's integration alone: {med_c[cs] / med_c[base]:.2f} (goal <= 1.25)")
-    mj_name = "MuJoCo arm, same step, PD in Python per 6 ms"
     if have_mujoco:
-        print(f"co-simulated throw / the MuJoCo arm: {med_c[cs] / med_c[mj_name]:.2f} (goal <= 1.0); "
-              f"Exudyn's integration alone / MuJoCo: {med_c[base] / med_c[mj_name]:.2f}")
+        print(f"co-simulated throw / the MuJoCo arm: {med_c[cs] / med_c[MJ]:.2f} with its Coulomb friction, "
+              f"{med_c[cs] / med_c[MJ_VISCOUS]:.2f} without (goal <= 1.0); Exudyn's integration alone / "
+              f"MuJoCo: {med_c[base] / med_c[MJ]:.2f}, {med_c[base] / med_c[MJ_VISCOUS]:.2f}")
     else:
         print("MuJoCo comparison skipped: mujoco is not installed (pip install mujoco)")
 

@@ -13,6 +13,10 @@ An FMU with the input ``theta2_l`` (a link-side encoder on link 2) gets the plan
 angle there (an ideal encoder); one without ``release_delay`` releases at the sample.
 
 So the torque over [t_k, t_k+1) comes from the measurements at t_k (Gauss-Seidel, no extra delay).
+
+For a plant with ``run_samples`` (ArmPlant) the same calls are made from inside its solver
+(run_throw_in_solver: one SolveSteps call for the throw, 1-4 in its post-step function at t_k, 5
+the solver's own steps), bit for bit the same throw; any other plant is stepped sample by sample.
 """
 from __future__ import annotations
 
