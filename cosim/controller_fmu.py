@@ -308,6 +308,8 @@ class ControllerFMU:
                            get_real(c, vr_tau, n_tau, tau), get_bool(c, vr_rel, one, rel))
 
         def sample(t, inputs, link_angle=0.0):
+            if self.slave is None:
+                raise ControllerError("controller FMU: sampled after close()")
             u[0], u[1], u[2], u[3] = inputs
             if link:
                 u[4] = link_angle

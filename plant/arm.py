@@ -195,6 +195,7 @@ class ArmPlant:
 
     def __init__(self, config: Optional[PlantConfig] = None):
         self._mbs = None  # built by the first reset, restarted by the later ones
+        self._in_run = False  # inside run_samples: the solver is running
         self._apply(config if config is not None else PlantConfig())
         self.reset()
 
@@ -203,6 +204,7 @@ class ArmPlant:
         reusing the Exudyn system when only parameter values change (same internal step, same
         friction elements, same drag setting); otherwise it is rebuilt. Either way the next
         throw is bit-identical to one of ArmPlant(config) (tests/plant/test_plant_interface.py)."""
+        self._not_in_run("configure")
         old = self.system_key(self.config)
         self._apply(config)
         if old != self.system_key(self.config):
@@ -394,6 +396,7 @@ class ArmPlant:
         (twist = Mg2 cos(theta2) / k, as when a servo holds the arm at rest), so a torque
         tau = (Mg1 cos th1, Mg2 cos th2) keeps it at rest; False starts with zero twist.
         """
+        self._not_in_run("reset")
         from .rigid import rigid_parameters
         c = self.config
         th1, th2 = float(q0[0]), float(q0[1])
@@ -489,6 +492,7 @@ class ArmPlant:
 
     def _run(self, n: int, t1: float, t2: float, release: bool, delay: float) -> None:
         """n internal steps of the current step with the torques held (step, advance)."""
+        self._not_in_run("step")
         if release and self._release_cmd_t is None:
             self._command_release(delay)
         if (t1, t2) != self._tau:
@@ -556,6 +560,11 @@ class ArmPlant:
                              f" s, the time after the current one at which the hand opens")
         return float(d)
 
+    def _not_in_run(self, what: str) -> None:
+        if self._in_run:
+            raise RuntimeError(f"ArmPlant.{what} is not allowed inside run_samples' on_sample (the "
+                               f"solver is running); on_sample returns the chunk's inputs instead")
+
     def run_samples(self, n_samples: int, on_sample, h: Optional[float] = None) -> int:
         """Up to n_samples chunks of h (default sample_period_s), each with the inputs that
         `on_sample(k)` returns for chunk k: (tau1, tau2, release, release_delay), or None to stop
@@ -580,9 +589,14 @@ class ArmPlant:
                              f"{MAX_STEPS_PER_RUN} internal steps of {hn:.6g} s)")
         if self._failed is not None:
             raise PlantError(f"ArmPlant: {self._failed}; call reset() to start afresh")
+        self._not_in_run("run_samples")
         if n_samples == 0:
             return 0
-        return _run_in_solver(self, int(n_samples), m, on_sample)
+        self._in_run = True
+        try:
+            return _run_in_solver(self, int(n_samples), m, on_sample)
+        finally:
+            self._in_run = False
 
     def finish_flight(self, chunk: Optional[float] = None) -> FlightResult:
         """Step on with zero torque until the flight has an outcome (hit/landed/away/timeout);
@@ -862,6 +876,7 @@ class ArmPlant:
         """Diagnostic: Exudyn's accelerations (theta1'', theta2'', phi_m2'') in rad/s^2 at the
         given absolute angles (theta1, theta2, phi_m2), rates and torques (tau1, tau2), object
         held or not as now. It overwrites the current state: call reset() afterwards."""
+        self._not_in_run("accelerations_at")
         th1, th2, ph = (float(a) for a in angles)
         w1, w2, wp = (float(a) for a in rates)
         q, v, i = self._q.copy(), self._v.copy(), self._iq

@@ -157,3 +157,13 @@ def test_the_paper_experiment_gives_the_same_table_and_rows_in_the_solver_and_pe
     assert all(p.read_bytes() == q.read_bytes() for p, q in zip(rows_a, rows_b))
     traces = sorted((a / "traces").glob("*.csv"))
     assert traces and all(t.read_bytes() == (b / "traces" / t.name).read_bytes() for t in traces)
+
+
+def test_a_sampler_used_after_close_is_an_error_not_a_crash(fmu_file, scenario):
+    c = ControllerFMU(fmu_file)
+    c.start_throw(scenario.controller_parameters(PRESETS["proposed"]), (0.0, 0.0, 0.0, 0.0))
+    fn = c.sampler()
+    assert len(fn(0.0, (0.0, 0.0, 0.0, 0.0))) == 4
+    c.close()
+    with pytest.raises(ControllerError, match="sampled after close"):
+        fn(0.006, (0.0, 0.0, 0.0, 0.0))

@@ -246,3 +246,23 @@ def test_the_noise_drawn_in_blocks_is_the_sequence_of_single_draws(counts):
         m1, m2 = read(th1), read(phi)
         n1, n2 = read(p1), read(p2)
         assert noisy.sensors() == (m1, m2, (m1 - n1) / w, (m2 - n2) / w)
+
+
+@pytest.mark.parametrize("call", ["step", "advance", "reset", "configure", "finish_flight", "run_samples"])
+def test_stepping_the_plant_from_inside_on_sample_is_refused_and_ends_the_run(call):
+    plant = ArmPlant(PlantConfig())
+    calls = {"step": lambda: plant.step((0.0, 0.0)), "advance": lambda: plant.advance((0.0, 0.0), 0.001),
+             "reset": plant.reset, "configure": lambda: plant.configure(PlantConfig()),
+             "finish_flight": plant.finish_flight,
+             "run_samples": lambda: plant.run_samples(1, lambda k: (0.0, 0.0, False, 0.0))}
+
+    def on_sample(k):
+        if k == 3:
+            calls[call]()
+        return (4.5, 1.7, False, 0.0)
+    with pytest.raises(RuntimeError, match=f"ArmPlant.{'step' if call in ('advance', 'finish_flight') else call} "
+                                           "is not allowed inside run_samples' on_sample"):
+        plant.run_samples(10, on_sample)
+    assert plant.t == pytest.approx(3 * 0.006, abs=1e-15)
+    plant.step((4.5, 1.7))                   # usable again after the run
+    assert plant.t == pytest.approx(4 * 0.006, abs=1e-15)
