@@ -168,7 +168,13 @@ class _WarmingPool:
         self.switched = True
         if self.on_ready is not None:
             import threading
-            threading.Thread(target=self.on_ready, name="prepare", daemon=True).start()
+            threading.Thread(target=self._prepare, name="prepare", daemon=True).start()
+
+    def _prepare(self):
+        try:
+            self.on_ready()
+        except Exception:  # noqa: BLE001 - only a head start: what fails, fails again where it is needed
+            pass
 
     def wait(self, pending):
         if not self.switched and self.ready.is_set():
@@ -186,9 +192,15 @@ class _WarmingPool:
         return handle.result if handle.future is None else handle.future.result()
 
     def shutdown(self):
-        self.starter.join()       # the pool exists (or failed) once its start is over
+        # the pool exists (or failed) once its start is over; a start that hangs is left to the
+        # process's exit (its thread is a daemon)
+        self.starter.join(timeout=START_TIMEOUT_S)
         if self.pool is not None:
             self.pool.shutdown()
+
+
+#: How long shutting down waits for a local pool that is still starting (s).
+START_TIMEOUT_S = 120.0
 
 
 class _Dask:
