@@ -41,6 +41,30 @@ seed = 1
     return path
 
 
+CPU: list = []          # (workers, this process's CPU time, the workers' CPU time) per in-process run
+WORKER_CPU: list = []
+
+
+def _count_worker_cpu():
+    """Record the pool workers' CPU time (psutil, a test dependency) before the pool stops them."""
+    try:
+        import psutil
+    except ImportError:
+        return
+    from cosim import executor
+    shutdown = executor._Pool.shutdown
+
+    def counting(self):
+        for p in list(getattr(self.pool, "_processes", {}).values()):
+            try:
+                t = psutil.Process(p.pid).cpu_times()
+                WORKER_CPU.append(t.user + t.system)
+            except psutil.Error:
+                pass
+        shutdown(self)
+    executor._Pool.shutdown = counting
+
+
 def one_run(path: Path, workers: int, fresh: bool = False) -> tuple[float, int]:
     out = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
     try:
@@ -56,9 +80,13 @@ def one_run(path: Path, workers: int, fresh: bool = False) -> tuple[float, int]:
             res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
             dt, n = res.stdout.split()[-2:]
             return float(dt), int(n)
+        c0 = time.process_time()
+        WORKER_CPU.clear()
         t0 = time.perf_counter()
         res = run_campaign(path, out=out / "run", workers=workers, progress=False, fmu=controller_fmu())
-        return time.perf_counter() - t0, len(res.rows)
+        dt = time.perf_counter() - t0
+        CPU.append((workers, time.process_time() - c0, sum(WORKER_CPU)))
+        return dt, len(res.rows)
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -73,6 +101,7 @@ def main():
     try:
         path = campaign_file(folder, a.throws)
         if not a.fresh:
+            _count_worker_cpu()
             for w in (1, 2):
                 one_run(path, w)         # untimed: the imports, the forkserver
         times = {1: [], 2: []}
@@ -87,6 +116,12 @@ def main():
         for w in (1, 2):
             print(f"  {w} worker{'s' if w > 1 else ' '}: {med[w]:7.2f} s wall   {n / med[w]:7.1f} throws/s   "
                   f"(runs: {', '.join(f'{t:.2f}' for t in times[w])})")
+        if CPU[2:]:
+            cpu = {w: [(m, k) for ww, m, k in CPU[2:] if ww == w] for w in (1, 2)}
+            m1 = statistics.median(m for m, _ in cpu[1])
+            m2, k2 = (statistics.median(x) for x in zip(*cpu[2]))
+            print(f"  CPU time (medians): 1 worker {m1:.2f} s; 2 workers: this process {m2:.2f} s, the workers "
+                  f"{k2:.2f} s together (on two free cores about max({m2:.2f}, {k2 / 2:.2f}) s of throwing)")
         print(f"  speed-up with 2 workers: {med[1] / med[2]:.2f}x (goal for 1,000 throws >= 1.85x, for 100 "
               f">= 1.5x); {n} throws on 2 workers in {med[2]:.1f} s (goal <= 6 s for 1,000)")
     finally:
