@@ -336,6 +336,9 @@ class ArmPlant:
         ti = ss.timeIntegration
         ti.solverType = exu.DynamicSolverType.RK44
         ti.automaticStepSize = False
+        # (never lengthen a step after 10 good ones: the chunks' steps are all h but the last
+        # of a call, which is never followed by another in the same call; run_samples relies on it)
+        ti.adaptiveStepRecoverySteps = 2**31 - 1
         ti.reuseConstantMassMatrix = False  # the tree's mass matrix depends on the elbow angle
         ti.startTime = 0.0
         ti.endTime = self._hi
@@ -918,7 +921,7 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
     isfinite = math.isfinite
     k = chunk_end = seg = left = 0
     t12 = (0.0, 0.0)
-    detach_a = error = None
+    detach_a = error = last_step = None
 
     def start_chunk() -> bool:
         """on_sample(k) and the start of step(): the checks, the release command, the torque.
@@ -946,7 +949,7 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
     def plan() -> None:
         """The next segment, as ArmPlant._run's loop chooses it; at a chunk's end the end of
         _run (the state check, the sensors) and the next chunk's start, or the run's end."""
-        nonlocal k, seg, left, detach_a
+        nonlocal k, seg, left, detach_a, last_step
         while True:
             n = p._n
             if n == chunk_end:
@@ -973,26 +976,36 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
                     s = min(s, p._release_grid - n)
             elif p._status == "pending" and p._near_plane(s):
                 s = 1
-            # the time settings of _advance(s) and of SolveSteps' start (the time, the step), so
-            # that the solver's steps are those of a SolveSteps call of s steps: with
-            # adaptiveStep (Exudyn's default) the last one ends exactly at endTime, which may
-            # differ from the step in the last digit; the solver's loop goes on, since its end
-            # check comes after this function (startTime and numberOfSteps do not enter).
+            # The steps of a SolveSteps call of s steps (_advance(s)): with adaptiveStep
+            # (Exudyn's default) its last step ends exactly at its end time, t0 + h + ... + h
+            # (the solver's sum) may pass it, and then that step is the rest, which differs from
+            # h in the last digit. The same sum here says which; that step alone gets its size
+            # (set just before it, back to h after it); the others are the solver's own h.
             t0 = t_origin + n * hi
-            if it.currentTime != t0:
-                it.currentTime = t0
-            it.endTime = t_origin + (n + s) * hi
-            if it.currentStepSize != hi:
-                it.currentStepSize = hi
+            end = t_origin + (n + s) * hi
+            for _ in range(s - 1):
+                t0 += hi
+            last = end - t0 if t0 + hi > end else hi
             seg = left = s
+            if last != hi:
+                last_step = last
+                if s == 1:
+                    it.currentStepSize = last
+            else:
+                last_step = None
             return
 
     def post_step(mbs_, t) -> bool:
-        nonlocal left, detach_a, error
+        nonlocal left, detach_a, error, last_step
         left -= 1
         if left:
+            if left == 1 and last_step is not None:
+                it.currentStepSize = last_step      # the segment's last step, the rest
             return True
         try:
+            if last_step is not None:
+                it.currentStepSize = hi
+                last_step = None
             # the segment is done: what _advance and _detach do after their SolveSteps
             q_old, v_old = p._q, p._v
             p._n += seg
@@ -1012,6 +1025,12 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
     if not start_chunk():
         return 0
     plan()
+    # one solver call to the run's end and a step beyond (the run ends by moving its end time
+    # to the current time); no step reaches the end time, so none is cut short but the ones
+    # given their size above (and adaptiveStepRecoverySteps, set huge in _build, never makes
+    # the solver lengthen one)
+    it.startTime = it.currentTime = p.t
+    it.endTime = t_origin + (p._n + n_samples * m + 1) * hi
     left += 1                       # the solver calls the function once before the first step
     mbs.SetPostStepUserFunction(post_step)
     try:
