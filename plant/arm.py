@@ -908,7 +908,8 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
     them (up to the release's grid point, one step more for a release between grid points,
     single steps near the plane, the flight checked after each segment), decided at the
     segments' ends by a post-step function while one SolveSteps call integrates every step.
-    Each segment gets the solver's time settings that _advance gives its SolveSteps, so the
+    Each segment's steps are those of the SolveSteps call _advance would make for it (all h,
+    and its last one cut short where that call's sum of steps passes its end time), so the
     steps, the checks and the states are those of the chunked loop, bit for bit
     (tests/plant/test_plant_run_samples.py)."""
     if p._hi != p._h_nominal:
