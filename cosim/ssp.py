@@ -6,7 +6,7 @@
 The archive holds `SystemStructure.ssd` (the two components, their connectors and connections,
 a default experiment with OSP's fixed-step annotation), the FMUs in `resources/` and one
 parameter-value file per component in `resources/` (`controller.ssv`, `plant.ssv`), bound to its
-component, both parameter sets named `paper`: the paper scenario as cosim.scenario states it
+component, both parameter sets named `paper_scenario`: the paper scenario as cosim.scenario states it
 (the project's controller with its defaults, preset "proposed": the paper's facts, design and
 the nominal model's initial estimates; every plant parameter) and `output_delay = 1`, since every master that reads an SSP
 steps the FMUs in parallel (the controller's outputs take effect one sample later).
@@ -31,11 +31,12 @@ from cosim.fmus import fmu_dir
 
 SSP_NAME = "ThrowingRobot"
 CONTROLLER, PLANT = "controller", "plant"
-PARAMETER_SET = "paper"
+PARAMETER_SET = "paper_scenario"
 PRESET = "proposed"                     # the controller of the set (cosim.presets): the
-                                        # project's defaults; the paper's own law and predictor
-                                        # ("paper") saturate in 3 of the 10 disturbed throws
-                                        # with output_delay = 1 (tests/system/test_two_fmus_closed_loop.py)
+                                        # project's defaults; the paper's own law and forward
+                                        # search ("paper") with output_delay = 1 land 7 of the 10
+                                        # disturbed throws > 5 cm from the Gauss-Seidel ones
+                                        # (tests/system/test_two_fmus_closed_loop.py)
 PARALLEL_OUTPUT_DELAY = 1               # a Jacobi master applies an output one sample late
 STOP_TIME_S = 1.2                       # the default experiment: a throw and its flight (t_t = 0.8 s)
 FMU_MIME = "application/x-fmu-sharedlibrary"
@@ -108,7 +109,7 @@ def _variables(fmu: Path) -> dict:
     return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
 
 
-def paper_parameters(scenario=None, controller: str = PRESET) -> tuple[dict, dict]:
+def scenario_parameters(scenario=None, controller: str = PRESET) -> tuple[dict, dict]:
     """(controller parameters, plant parameters) of the paper scenario: the controller's as a
     master sets them for a throw of that preset (cosim.scenario.Scenario.controller_parameters:
     facts, initial estimates of the nominal model, design, t_c on the sample grid), the plant's
@@ -195,9 +196,9 @@ def system_structure_xml(components: list[Component], connections, step_size_s: 
                       generationTool="cosim.ssp")
     system = ET.SubElement(root, f"{ssd}System", name=SSP_NAME, description=(
         "Throwing robot: the controller FMU and the arm FMU, connected name to name; both "
-        "parameter sets 'paper' are the paper scenario, with the controller's output_delay = 1 "
-        "for a master that steps the FMUs in parallel. The arm FMU needs a host process that "
-        "runs Python with numpy and exudyn installed."))
+        "parameter sets 'paper_scenario' are the paper scenario, with the controller's "
+        "output_delay = 1 for a master that steps the FMUs in parallel. The arm FMU runs its "
+        "Python code in the host's interpreter or in one it starts (numpy and exudyn installed)."))
     elements = ET.SubElement(system, f"{ssd}Elements")
     units: set[str] = set()
     for comp in components:
@@ -257,7 +258,7 @@ def build_ssp(out: Path | None = None, *, controller_fmu: Path | None = None,
     for what, p in (("controller_fmu", ctl_fmu), ("plant_fmu", arm_fmu)):
         if not p.is_file():
             raise FileNotFoundError(f"build_ssp: {what} {p} does not exist (run `cosim build`)")
-    ctl_params, plant_params = paper_parameters(scenario, controller)
+    ctl_params, plant_params = scenario_parameters(scenario, controller)
     ctl_params["output_delay"] = output_delay
     ctl_params.update(controller_overrides or {})
     components = [Component(CONTROLLER, ctl_fmu, ctl_params), Component(PLANT, arm_fmu, plant_params)]

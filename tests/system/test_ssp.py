@@ -11,7 +11,7 @@ import pytest
 from fmpy.ssp.ssd import find_components, read_ssd
 
 from cosim.ssp import (CONTROLLER, PARAMETER_SET, PLANT, build_plant, build_ssp,
-                       fmpy_parameter_set, paper_parameters)
+                       fmpy_parameter_set, scenario_parameters)
 from two_fmus import run_loop
 
 STEPS = 200          # the SSP's default experiment: 1.2 s at 6 ms
@@ -42,7 +42,7 @@ def ssp_uncompensated(fmu_file, tmp_path_factory):
 @pytest.fixture(scope="module")
 def gauss_seidel(fmu_file):
     """The throw of the SSP's parameters in our (Gauss-Seidel) master, output_delay = 0."""
-    ctl, arm = paper_parameters()
+    ctl, arm = scenario_parameters()
     return run_loop(fmu_file, build_plant(), ctl, arm, "gauss-seidel")
 
 
@@ -64,10 +64,10 @@ def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
 
 
 def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
-    """Each component's bound set is named 'paper' and holds, value for value (17 digits: the
-    same doubles), what cosim.ssp.paper_parameters gives: the controller's parameters of the
-    paper's controller (preset "paper") with output_delay = 1, and every plant parameter."""
-    ctl, arm = paper_parameters()
+    """Each component's bound set is named 'paper_scenario' and holds, value for value (17 digits:
+    the same doubles), what cosim.ssp.scenario_parameters gives: the controller's parameters of
+    the SSP's preset with output_delay = 1, and every plant parameter."""
+    ctl, arm = scenario_parameters()
     got = {}
     for comp in find_components(read_ssd(str(ssp), validate=True).system):
         (binding,) = comp.parameterBindings
@@ -155,7 +155,7 @@ def _ecos():
 def test_ecos_runs_the_ssp_with_the_named_parameter_set(ssp, ssp_uncompensated, fmu_file,
                                                         gauss_seidel, compensated):
     """Ecos (ecospy 0.7.2) loads the SSP; the set is applied only when named at init
-    (`init(parameter_set="paper")`; without it output_delay keeps the FMU's 0). Measured as in
+    (`init(parameter_set="paper_scenario")`; without it output_delay keeps the FMU's 0). Measured as in
     libcosim: with the set, no saturation and e = -0.0252 m; with output_delay = 0, 109 of 200
     saturated and the object 0.85 m above the mark."""
     ecospy = _ecos()
@@ -204,7 +204,7 @@ def test_fmpy_ssp_import_runs_with_the_explicit_parameter_set_and_starts_from_ze
     assert len(r) == STEPS
     n_sat = int(np.sum(r[f"{CONTROLLER}.saturated"]))
     assert n_sat == r[f"{CONTROLLER}.sat_count"][-1]
-    ctl, arm = paper_parameters()
+    ctl, arm = scenario_parameters()
     emulated = run_loop(fmu_file, build_plant(), {**ctl, "output_delay": 1}, arm, "jacobi",
                         zero_start=True, stop_at_outcome=False, t_max=1.2)
     assert n_sat == emulated.saturated_samples

@@ -10,7 +10,7 @@ import pytest
 
 import cosim
 from cosim.controller_fmu import INPUTS
-from cosim.ssp import PRESET, build_plant, paper_parameters
+from cosim.ssp import PRESET, build_plant, scenario_parameters
 from two_fmus import run_loop
 
 
@@ -21,7 +21,7 @@ def fmus(fmu_file):
 
 @pytest.fixture(scope="module")
 def params():
-    return paper_parameters()
+    return scenario_parameters()
 
 
 def test_gauss_seidel_loop_of_both_fmus_equals_cosim_throw_in_every_sample(fmus, params):
@@ -119,7 +119,7 @@ def test_the_papers_own_controller_with_output_delay_1_is_fragile_on_the_disturb
     loop. Measured on the ten throws: neither loop saturates and all hit, but the forward search
     picks other samples in the Jacobi loop: 7 of the 10 land more than 5 cm from the Gauss-Seidel
     throw (up to 0.23 m). Bounds: no saturation, all hit, at least 3 more than 5 cm apart."""
-    ctl, _ = paper_parameters(controller="paper")
+    ctl, _ = scenario_parameters(controller="paper")
     runs = list(_ten_disturbed(fmus, ctl))
     assert all(gs.hit and jac.hit and gs.saturated_samples == jac.saturated_samples == 0 for gs, jac in runs)
     assert sum(abs(jac.target_error - gs.target_error) > 0.05 for gs, jac in runs) >= 3
