@@ -86,7 +86,7 @@ def one_run(path: Path, workers: int, fresh: bool = False) -> tuple[float, int]:
         res = run_campaign(path, out=out / "run", workers=workers, progress=False, fmu=controller_fmu())
         dt = time.perf_counter() - t0
         CPU.append((workers, time.process_time() - c0, sum(WORKER_CPU)))
-        return dt, len(res.rows)
+        return dt, res.n_rows
     finally:
         shutil.rmtree(out, ignore_errors=True)
 

@@ -28,6 +28,7 @@ from cosim.figures import plot_result
 from cosim.fmus import FMI_VERSIONS, build_fmu, controller_fmu
 from cosim.maps import plan
 from cosim.presets import PRESETS
+from cosim.scenario import _short, check_controller_table, check_number, raise_if
 from cosim.tasks import make_plant
 from cosim.trace import ThrowResult
 
@@ -43,17 +44,46 @@ def simulate_throw(config=None, controller: str = "proposed", *, throw_index: in
     controller: a preset name (nominal, adaptive, paper, proposed); parameters: FMU parameters on
     top of it; throw_index: the disturbance realisation of that throw of the experiment (its seed
     from [experiment] seed; None: undisturbed)."""
-    if controller not in PRESETS:
-        raise ValueError(f"controller = {controller!r}; allowed: {', '.join(PRESETS)}")
+    if not isinstance(controller, str) or controller not in PRESETS:
+        raise ValueError(f"controller = {_short(controller)}; allowed: {', '.join(PRESETS)}")
     if throw_index is not None and (isinstance(throw_index, bool) or not isinstance(throw_index, int)
                                     or not 0 <= throw_index <= 10**6):
-        raise ValueError(f"throw_index = {throw_index!r} must be an integer in [0, 1000000] or None")
+        raise ValueError(f"throw_index = {_short(throw_index)} must be an integer in [0, 1000000] or None")
+    if parameters is not None and not isinstance(parameters, dict):
+        raise ValueError(f"parameters = {_short(parameters)} must be a dict of controller FMU parameters "
+                         f"(name -> value) or None, not {type(parameters).__name__}")
+    if t_max is not None:
+        raise_if([e for e in [check_number("t_max [s]", t_max, *master.T_MAX_RANGE)] if e], "simulate_throw")
+    if not isinstance(record, bool):
+        raise ValueError(f"record = {_short(record)} must be True or False")
     path = controller_fmu(fmi_version, fmu)
+    _check_config(config)
     scenario = checked_scenario(config, path, check=False)
+    if parameters:
+        from fmpy import read_model_description
+        raise_if(check_controller_table(parameters, read_model_description(str(path)), where="parameters"),
+                 "simulate_throw")
     params = scenario.controller_parameters({**PRESETS[controller], **(parameters or {})})
     plant = make_plant(scenario, scenario.experiment.seed, throw_index)
     with ControllerFMU(path) as ctl:
-        return master.run_throw(ctl, plant, params, t_max=t_max or scenario.experiment.t_max, record=record)
+        return master.run_throw(ctl, plant, params, t_max=scenario.experiment.t_max if t_max is None else t_max,
+                                record=record)
+
+
+def _check_config(config, what: str = "config") -> None:
+    """config is None, a path (str or Path) to a settings file, a dict of tables or a Scenario."""
+    from cosim.scenario import Scenario
+    if config is None or isinstance(config, (str, Path, Scenario)):
+        return
+    if isinstance(config, dict):
+        bad = [k for k, v in config.items() if not isinstance(k, str) or not isinstance(v, dict)]
+        if bad:
+            k = bad[0]
+            raise ValueError(f"{what}: a dict of settings maps table names to tables (dicts), e.g. "
+                             f"{{'plant': {{'object_mass_kg': 0.02}}}}; {_short(k)} -> {_short(config[k])} is not")
+        return
+    raise ValueError(f"{what} = {_short(config)} must be None (the paper scenario), a path to a settings TOML file, "
+                     f"a dict of tables or a cosim.scenario.Scenario, not {type(config).__name__}")
 
 
 MAX_SERIES = 1000
@@ -105,6 +135,7 @@ def run_experiment(config=None, *, out: str | Path | None = None, seed: int | No
     `resume`, completes an interrupted run in `out` (its settings are read from there when `config`
     is None); `force` starts over in a non-empty folder."""
     path = controller_fmu(fmi_version, fmu)
+    _check_config(config)
     if resume and config is None and out is not None and (Path(out) / "settings.toml").is_file():
         config = Path(out) / "settings.toml"
     scenario = checked_scenario(config, path, seed=seed, seeds=seeds, throws=throws, out=out)
@@ -123,6 +154,11 @@ def run_campaign(config: str | Path, *, out: str | Path, workers: int | None = N
     path = controller_fmu(fmi_version, fmu)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024):
         raise ValueError(f"workers = {workers!r} must be an integer in [1, 1024]")
+    if not isinstance(config, (str, Path)):
+        raise ValueError(f"config = {_short(config)} must be the path of a campaign file (str or Path), "
+                         f"not {type(config).__name__}")
+    if not isinstance(out, (str, Path)):
+        raise ValueError(f"out = {_short(out)} must be a folder path (str or Path), not {type(out).__name__}")
     spec, base, per_point = load_campaign(config, path)
     return _run_campaign(spec, base, per_point, path, Path(out), workers=workers, scheduler=scheduler,
                          resume=resume, force=force, progress=progress)

@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim.presets import PRESETS
-from cosim.scenario import check_bool, check_number, load_scenario, read_toml, SettingsError, TABLES
+from cosim.scenario import (_short, check_bool, check_number, load_scenario, read_toml, settings_file, SettingsError,
+                            TABLES, unknown_keys)
 from cosim.tasks import Series
 
 CAMPAIGN_KEYS = ("controllers", "throws_per_point", "seed", "traces", "grid", "sample")
@@ -70,12 +71,12 @@ def point_seed(seed: int, point: int) -> int:
 
 def _check_key(key, errors) -> bool:
     if not isinstance(key, str) or key.count(".") != 1:
-        errors.append(f"campaign key {key!r} must be a dotted scenario key 'table.key' (e.g. "
+        errors.append(f"campaign key {_short(key)} must be a dotted scenario key 'table.key' (e.g. "
                       "\"plant.belt_stiffness_Nm_per_rad\")")
         return False
     table = key.split(".")[0]
     if table not in TABLES or table == "experiment":
-        errors.append(f"campaign key {key!r}: unknown table [{table}]; allowed: "
+        errors.append(f"campaign key {_short(key)}: unknown table [{_short(table, 60)[1:-1]}]; allowed: "
                       f"{', '.join(t for t in TABLES if t != 'experiment')}")
         return False
     return True
@@ -90,7 +91,7 @@ def _grid(grid, errors) -> tuple[list, list]:
         if not _check_key(key, errors):
             continue
         if not isinstance(values, list) or not values:
-            errors.append(f"[campaign.grid] {key!r} = {values!r} must be a non-empty list of values")
+            errors.append(f"[campaign.grid] {_short(key)} = {_short(values)} must be a non-empty list of values")
             continue
         keys.append(key)
         lists.append(values)
@@ -103,25 +104,25 @@ def _grid(grid, errors) -> tuple[list, list]:
 
 def _draw(key, spec, n, rng, errors):
     if not isinstance(spec, dict) or "dist" not in spec:
-        errors.append(f"[campaign.sample] {key!r} = {spec!r} must be a table {{dist = \"...\", ...}}; "
+        errors.append(f"[campaign.sample] {_short(key)} = {_short(spec)} must be a table {{dist = \"...\", ...}}; "
                       f"distributions: {', '.join(DISTRIBUTIONS)}")
         return None
     dist = spec["dist"]
     if dist not in DISTRIBUTIONS:
-        errors.append(f"[campaign.sample] {key!r}: unknown distribution {dist!r}; allowed: {', '.join(DISTRIBUTIONS)}")
+        errors.append(f"[campaign.sample] {_short(key)}: unknown distribution {_short(dist)}; allowed: {', '.join(DISTRIBUTIONS)}")
         return None
     need = DISTRIBUTIONS[dist]
     extra = set(spec) - set(need) - {"dist"}
     missing = [p for p in need if p not in spec]
     if extra or missing:
-        errors.append(f"[campaign.sample] {key!r}: {dist} takes exactly {', '.join(need)}"
+        errors.append(f"[campaign.sample] {_short(key)}: {dist} takes exactly {', '.join(need)}"
                       + (f"; missing {', '.join(missing)}" if missing else "")
                       + (f"; unknown {', '.join(sorted(extra))}" if extra else ""))
         return None
     if dist == "choice":
         vals = spec["values"]
         if not isinstance(vals, list) or not vals:
-            errors.append(f"[campaign.sample] {key!r}: choice values must be a non-empty list")
+            errors.append(f"[campaign.sample] {_short(key)}: choice values must be a non-empty list")
             return None
         return [vals[i] for i in rng.integers(0, len(vals), size=n)]
     a, b = spec[need[0]], spec[need[1]]
@@ -130,11 +131,11 @@ def _draw(key, spec, n, rng, errors):
                        check_number(f"[campaign.sample] {key}.{need[1]}", b, -1e12, 1e12,
                                     integer=dist == "integers")) if e]
     if not bad and dist in ("uniform", "loguniform", "integers") and not a < b + (dist == "integers"):
-        bad.append(f"[campaign.sample] {key!r}: {dist} needs low < high, got {a}, {b}")
+        bad.append(f"[campaign.sample] {_short(key)}: {dist} needs low < high, got {a}, {b}")
     if not bad and dist == "loguniform" and not a > 0:
-        bad.append(f"[campaign.sample] {key!r}: loguniform needs low > 0, got {a}")
+        bad.append(f"[campaign.sample] {_short(key)}: loguniform needs low > 0, got {a}")
     if not bad and dist == "normal" and not b >= 0:
-        bad.append(f"[campaign.sample] {key!r}: normal needs sd >= 0, got {b}")
+        bad.append(f"[campaign.sample] {_short(key)}: normal needs sd >= 0, got {b}")
     if bad:
         errors.extend(bad)
         return None
@@ -175,20 +176,18 @@ def parse_campaign(table, errors) -> CampaignSpec | None:
     if not isinstance(table, dict):
         errors.append("[campaign] must be a table")
         return None
-    for key in table:
-        if key not in CAMPAIGN_KEYS:
-            errors.append(f"unknown key '{key}' in [campaign]; allowed: {', '.join(CAMPAIGN_KEYS)}")
+    errors.extend(unknown_keys([k for k in table if k not in CAMPAIGN_KEYS], "[campaign]", CAMPAIGN_KEYS))
     controllers = table.get("controllers", ["nominal", "proposed"])
     if not isinstance(controllers, list) or not controllers:
-        errors.append(f"[campaign] controllers = {controllers!r} must be a non-empty list; "
+        errors.append(f"[campaign] controllers = {_short(controllers)} must be a non-empty list; "
                       f"allowed names: {', '.join(PRESETS)}")
         controllers = []
     else:
         for c in controllers:
             if c not in PRESETS:
-                errors.append(f"[campaign] controllers: unknown controller {c!r}; allowed: {', '.join(PRESETS)}")
+                errors.append(f"[campaign] controllers: unknown controller {_short(c)}; allowed: {', '.join(PRESETS)}")
         if len(set(controllers)) != len(controllers):
-            errors.append(f"[campaign] controllers = {controllers!r} lists a controller twice")
+            errors.append(f"[campaign] controllers = {_short(controllers)} lists a controller twice")
     tpp = table.get("throws_per_point", 10)
     seed = table.get("seed", 1)
     traces = table.get("traces", False)
@@ -221,9 +220,7 @@ def point_tables(base: dict, values: dict) -> dict:
 def load_campaign(path, fmu_path: Path):
     """The campaign file as (spec, base scenario, per-point tables), every point checked."""
     from fmpy import read_model_description
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"campaign file not found: {path}")
+    path = settings_file(path, "campaign file")
     data = read_toml(path)
     errors: list[str] = []
     spec = parse_campaign(data.pop("campaign", None), errors) if "campaign" in data else None
@@ -255,13 +252,16 @@ def load_campaign(path, fmu_path: Path):
 
 
 def _describe(values: dict) -> str:
-    return ", ".join(f"{k} = {v!r}" for k, v in values.items())
+    return ", ".join(f"{k} = {_short(v)}" for k, v in values.items())
 
 
 def campaign_toml(spec: CampaignSpec, base) -> str:
+    """The complete settings of a campaign, so that it can be run again from this text alone: every
+    scenario table, [experiment] with what a campaign takes from it (t_max; n_throws, seed, seeds
+    and out are the experiment's own) and the [campaign] table."""
     import tomli_w
     tables = base.tables()
-    tables.pop("experiment", None)
+    tables["experiment"] = {"t_max": base.experiment.t_max}
     tables["campaign"] = spec.table
     return f"# the complete settings of this campaign (from {base.source})\n\n" + tomli_w.dumps(tables)
 

@@ -146,9 +146,12 @@ def cmd_throw(args) -> int:
               "8 landing bias not converged, 16 last landing contradicted its prediction, 32 observer fallback, "
               "64 no prediction")
     f = result.flight
-    print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, "
-          f"actual {result.release_time:.4f} s")
-    if f["status"] == "hit":
+    actual = "not released" if f["status"] == "not released" else f"actual {result.release_time:.4f} s"
+    print(f"controller {args.controller}: planned release {result.planned_release_time:.3f} s, {actual}")
+    if f["status"] == "not released":
+        print(f"the controller did not release the object within t_max = {scenario.experiment.t_max:g} s "
+              "([experiment] t_max)")
+    elif f["status"] == "hit":
         print(f"target error e = y_e - y_hit: measured {result.target_error:+.4f} m, "
               f"predicted {result.predicted_error:+.4f} m")
     else:
@@ -254,7 +257,7 @@ def cmd_campaign(args) -> int:
     res = api.run_campaign(args.config, out=args.out, workers=args.workers, scheduler=args.scheduler,
                            resume=args.resume, force=args.force, progress=not args.no_progress, fmi_version=args.fmi)
     dt = time.perf_counter() - t0
-    print(f"{len(res.rows)} throws ({len(res.spec.points)} points x {len(res.spec.controllers)} controllers x "
+    print(f"{res.n_rows} throws ({len(res.spec.points)} points x {len(res.spec.controllers)} controllers x "
           f"{res.spec.throws_per_point}) in {dt:.1f} s; report.html, results.parquet, summary.csv"
           f"{', figures' if res.figures else ''} in {res.folder}/")
     return 0
@@ -308,7 +311,7 @@ def _check_plan_args(args) -> None:
         errors.append(f"--fig7-t-t has {len(args.fig7_t_t)} values; at most 6 panels")
     errors = [e for e in errors if e]
     if errors:
-        raise SettingsError("cosim plan", errors)
+        raise SettingsError("the options", errors)
     if args.write_toml:
         _writable_file(Path(args.write_toml), "--write-toml")
     if not args.no_figures:
@@ -423,8 +426,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except RunInterrupted as exc:
         where = getattr(args, "out", None) or "the output folder"
-        print(f"cosim {args.command}: {exc}; every finished throw is kept in {where}; "
-              f"complete the run with --resume", file=sys.stderr)
+        if exc.complete:
+            print(f"cosim {args.command}: {exc} after the last throw; the reports are written and the run in "
+                  f"{where} is complete", file=sys.stderr)
+        else:
+            print(f"cosim {args.command}: {exc}; every finished throw is kept in {where}; "
+                  f"complete the run with --resume", file=sys.stderr)
         return EXIT_SIGTERM if exc.signum == 15 else EXIT_SIGINT
     except KeyboardInterrupt:
         print(f"cosim {args.command}: interrupted", file=sys.stderr)

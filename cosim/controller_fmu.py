@@ -18,7 +18,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi3 import FMU3Slave
 
 from cosim.presets import PRESETS, SERIES
-from cosim.scenario import check_controller_table, load_scenario, parse_seeds, raise_if, Scenario
+from cosim.scenario import check_controller_table, load_scenario, parse_seeds, raise_if, Scenario, SettingsError
 
 INPUTS = ("theta1_m", "theta2_m", "omega1_m", "omega2_m")
 LINK_INPUT = "theta2_l"          # optional input: link-side encoder angle of link 2
@@ -57,6 +57,29 @@ def _checked(method):
         except FMICallException:
             return 3
     return call
+
+
+def value_type_error(name: str, value, variable) -> str | None:
+    """None if `value` fits the model-description type of `variable`, else the message."""
+    import numbers
+    kind = variable.type
+    is_bool = isinstance(value, (bool, np.bool_))
+    if kind in REAL_TYPES:
+        ok, want = isinstance(value, numbers.Real) and not is_bool, "a number (Real)"
+    elif kind in INT_TYPES:
+        ok, want = isinstance(value, numbers.Integral) and not is_bool, "an integer (Integer)"
+    elif kind in BOOL_TYPES:
+        ok, want = is_bool, "true or false (Boolean)"
+    else:
+        return None
+    if ok:
+        return None
+    return f"controller parameter {name} = {_short_repr(value)} must be {want}, not {type(value).__name__}"
+
+
+def _short_repr(value, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 12] + f"... ({len(text)} characters)"
 
 
 class ControllerError(RuntimeError):
@@ -170,22 +193,38 @@ class ControllerFMU:
         return [v.name for v in self.model_description.modelVariables if v.causality == "parameter"]
 
     def set_values(self, values: dict):
-        """Set parameters or inputs by name. Each type's values go in one call (the FMU sets them
-        one by one, in this order); if anything is wrong, name by name, so the error names the
-        first bad one as it would alone."""
+        """Set parameters (and inputs) by name. Each value must be of the variable's type in the
+        model description: a Real a number (not a bool), an Integer an int (not a float, a bool
+        or a text), a Boolean a bool; anything else is a ValueError naming the variable, its
+        value and its type (never converted: 1.5 is not mode 1). Each type's values go in one
+        call (the FMU sets them one by one, in this order); if the FMU refuses one, they go name
+        by name, so the error names the first bad one as it would alone."""
+        if not isinstance(values, dict):
+            raise ValueError(f"controller parameters must be a dict name -> value, not {type(values).__name__}")
+        for name, value in values.items():
+            self._checked(name, value)
         n0 = len(self.messages)
         if self._set_batched(values):
             return
         del self.messages[n0:]
         self._set_one_by_one(values)
 
+    def _checked(self, name, value):
+        """The model variable of a parameter or input `name` for `value`, else a ValueError."""
+        v = self.variables.get(name) if isinstance(name, str) else None
+        if v is None or v.causality not in ("parameter", "input"):
+            raise ValueError(f"unknown controller parameter {_short_repr(name)}; "
+                             f"allowed: {', '.join(self.parameter_names())}")
+        problem = value_type_error(name, value, v)
+        if problem:
+            raise ValueError(problem)
+        return v
+
     def _set_batched(self, values: dict) -> bool:
         groups = {"r": ([], []), "i": ([], []), "b": ([], [])}
         try:
             for name, value in values.items():
                 v = self.variables[name]
-                if v.causality not in ("parameter", "input"):
-                    return False
                 kind = "r" if v.type in REAL_TYPES else "i" if v.type in INT_TYPES else "b" if v.type in BOOL_TYPES else None
                 if kind is None:
                     return False
@@ -207,9 +246,7 @@ class ControllerFMU:
 
     def _set_one_by_one(self, values: dict):
         for name, value in values.items():
-            v = self.variables.get(name)
-            if v is None or v.causality not in ("parameter", "input"):
-                raise ValueError(f"unknown controller parameter '{name}'; allowed: {', '.join(self.parameter_names())}")
+            v = self._checked(name, value)
             vr = [v.valueReference]
             s = self.slave
             if v.type in REAL_TYPES:
@@ -234,7 +271,10 @@ class ControllerFMU:
             by_type.setdefault(v.type, []).append((i, v.valueReference))
         out = [None] * len(names)
         for vtype, items in by_type.items():
-            for (i, _), value in zip(items, getters[vtype]([vr for _, vr in items])):
+            values = getters[vtype]([vr for _, vr in items])
+            if vtype in BOOL_TYPES:
+                values = [bool(v) for v in values]     # fmpy's FMI 2 gives the fmi2Boolean's int
+            for (i, _), value in zip(items, values):
                 out[i] = value
         return out
 
@@ -385,6 +425,8 @@ def check_settings(scenario: Scenario, fmu_path, presets=None) -> None:
     from fmpy import read_model_description
     raise_if(check_controller_table(scenario.controller, read_model_description(str(fmu_path))), scenario.source)
     presets = presets or {"nominal": {"mode": 0}, "proposed": {"mode": 2}}
+    t_max = scenario.experiment.t_max
+    latest = (0.0, "", 0)
     with ControllerFMU(fmu_path, instance_name="settings-check") as c:
         for name, preset in presets.items():
             params = scenario.controller_parameters(preset)
@@ -392,6 +434,15 @@ def check_settings(scenario: Scenario, fmu_path, presets=None) -> None:
                 c.start_throw(params, (*scenario.start_pose, 0.0, 0.0))
             except (ControllerError, ValueError) as exc:
                 raise ValueError(f"{scenario.source}: the controller refuses these settings ({name}): {exc}") from None
+            # the last sample the controller may release at: the planned one, or the end of the
+            # release-time modification window (mode 2)
+            k_r, n_after, mode = c.get(["k_r_plan", "n_mod_after", "mode"])
+            latest = max(latest, ((int(k_r) + (int(n_after) if int(mode) == 2 else 0) + 1) * c.Ts, name, int(k_r)))
+    if t_max < latest[0] - 1e-9:
+        end, name, k_r = latest
+        raise SettingsError(scenario.source, [
+            f"experiment.t_max = {t_max!r} s ends a throw before the controller's release ({name}: planned at "
+            f"sample {k_r}, at the latest by {end:.4g} s); allowed: [{end:.4g}, 60] s"])
 
 
 def checked_scenario(config, fmu_path: Path, *, seed: int | None = None, throws: int | None = None,
@@ -412,7 +463,10 @@ def checked_scenario(config, fmu_path: Path, *, seed: int | None = None, throws:
         scenario = load_scenario(overrides=_merge_tables(config.tables(), overrides), model_description=md)
         scenario.source = config.source
     elif isinstance(config, dict):
-        scenario = load_scenario(overrides=_merge_tables(config, overrides), model_description=md)
+        try:
+            scenario = load_scenario(overrides=_merge_tables(config, overrides), model_description=md)
+        except SettingsError as exc:
+            raise SettingsError("the settings given as a dict", exc.errors) from None
         scenario.source = "settings given as a dict"
     else:
         scenario = load_scenario(config, model_description=md, overrides=overrides)
@@ -422,6 +476,10 @@ def checked_scenario(config, fmu_path: Path, *, seed: int | None = None, throws:
 
 
 def _merge_tables(base: dict, extra: dict | None) -> dict:
+    bad = [k for k, v in base.items() if not isinstance(v, dict)]
+    if bad:
+        raise SettingsError("the settings given as a dict", [f"'{bad[0]}' must be a table (a dict), not "
+                                                             f"{type(base[bad[0]]).__name__}"])
     out = {k: dict(v) for k, v in base.items()}
     for table, values in (extra or {}).items():
         out.setdefault(table, {}).update(values)

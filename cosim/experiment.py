@@ -122,9 +122,13 @@ def run(scenario, fmu_path: Path, *, out: Path | None = None, resume: bool = Fal
         path.parent.mkdir(parents=True, exist_ok=True)
         ThrowResult(columns, units, data, math.nan, math.nan, math.nan).write_csv(path)
 
+    def report(f):
+        rows = f.rows(rank=names)
+        return rows, write_reports(out, rows, scenario, names)
+
     folder = RunFolder(out, resume=resume, force=force, outputs=OUTPUTS)
-    rows, summ = run_to_folder(folder, scenario.to_toml(), series, lambda point: tables, fmu_path,
-                                      report=lambda rows: write_reports(out, rows, scenario, names), what="experiment",
-                                      workers=workers, scheduler=scheduler, t_max=scenario.experiment.t_max,
-                                      on_result=keep_trace, progress=progress, prepare=preload)
+    _, (rows, summ) = run_to_folder(folder, scenario.to_toml(), series, lambda point: tables, fmu_path,
+                                    report=report, what="experiment", workers=workers, scheduler=scheduler,
+                                    t_max=scenario.experiment.t_max, on_result=keep_trace, progress=progress,
+                                    prepare=preload)
     return ExperimentResult(out, sorted_rows(rows), True, summ)

@@ -84,7 +84,7 @@ def fig9(trace, row: dict, params: dict | None, path: str | Path):
     c.set(xlim=(lo, planned + 0.06), xlabel="time (s)", ylabel="$t_R$ (s)",
           title="(c) modified release time")
     c.legend(fontsize=8, loc="best")
-    fig.savefig(path, dpi=120)
+    atomic_write(Path(path), lambda f: fig.savefig(f, format="png", dpi=120))
     plt.close(fig)
 
 
@@ -307,8 +307,11 @@ def _clip_to_measured(ax, rows) -> None:
     ax.set_ylim(lo, hi)
 
 
-def campaign_errors_figure(rows, spec, path: Path) -> Path:
-    """Each throw's target error over the point number, one colour per controller."""
+def campaign_errors_figure(rows, spec, path: Path, total: int | None = None) -> Path:
+    """Each throw's target error over the point number, one colour per controller: the first
+    MAX_PLOTTED_THROWS of `rows` (dicts with point, controller, target_error_m) of the campaign's
+    `total` (default: len(rows))."""
+    total = len(rows) if total is None else total
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
     shown = rows[:MAX_PLOTTED_THROWS]
@@ -323,7 +326,7 @@ def campaign_errors_figure(rows, spec, path: Path) -> Path:
             ax.plot(px[~ok], np.zeros((~ok).sum()), "v", color=COLOURS.get(c, f"C{j + 4}"), ms=7, mec="k",
                     label=f"{c}: refused or no hit (plotted at 0)")
     ax.axhline(0, color="k", lw=0.8)
-    note = f" (the first {MAX_PLOTTED_THROWS} of {len(rows)} throws)" if len(rows) > MAX_PLOTTED_THROWS else ""
+    note = f" (the first {min(len(shown), MAX_PLOTTED_THROWS)} of {total} throws)" if total > len(shown) else ""
     ax.set(xlabel="point number", ylabel="target error e = y_e - y_hit (m)",
            title=f"target error of every throw, by point{note}")
     ax.grid(alpha=0.3)
@@ -345,14 +348,17 @@ def campaign_maps(summary: list[dict], spec: CampaignSpec, folder: Path) -> list
         xs = list(dict.fromkeys(p[key] for p in spec.points))
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
         for ax, (q, label) in zip(axes, quantities):
+            by = {}
+            for s in summary:
+                by.setdefault((s["controller"], s[key]), s[q])      # the first point with that value
             for c in spec.controllers:
-                ys = [next(s[q] for s in summary if s["controller"] == c and s[key] == x) for x in xs]
-                ax.plot(_numeric(xs), ys, "o-", label=c)
+                ys = [by[(c, x)] for x in xs]
+                ax.plot(_numeric(xs), ys, "o-" if len(xs) <= MAX_MARKED else "-", label=c)
             ax.set(xlabel=key, ylabel=label)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
         path = folder / "campaign.png"
-        fig.savefig(path, dpi=120)
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=120))
         plt.close(fig)
         return [path]
     kx, ky = spec.keys
@@ -362,11 +368,12 @@ def campaign_maps(summary: list[dict], spec: CampaignSpec, folder: Path) -> list
         fig, axes = plt.subplots(1, len(spec.controllers), figsize=(4.8 * len(spec.controllers), 4),
                                  constrained_layout=True, squeeze=False)
         grids = {}
+        ix_of, iy_of = {x: i for i, x in reversed(list(enumerate(xs)))}, {y: i for i, y in reversed(list(enumerate(ys)))}
         for c in spec.controllers:
-            grid = grids[c] = np.full((len(ys), len(xs)), np.nan)
-            for s in summary:
-                if s["controller"] == c:
-                    grid[ys.index(s[ky]), xs.index(s[kx])] = s[q]
+            grids[c] = np.full((len(ys), len(xs)), np.nan)
+        for s in summary:
+            if s["controller"] in grids:
+                grids[s["controller"]][iy_of[s[ky]], ix_of[s[kx]]] = s[q]
         finite = [g[np.isfinite(g)] for g in grids.values()]
         vals = np.concatenate(finite) if finite else np.array([])
         vmin, vmax = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 1.0)
@@ -374,19 +381,30 @@ def campaign_maps(summary: list[dict], spec: CampaignSpec, folder: Path) -> list
             grid = grids[c]
             im = ax.imshow(grid, origin="lower", aspect="auto", vmin=vmin, vmax=vmax,
                            cmap="viridis_r" if q == "mean_abs_m" else "viridis")
-            for (iy, ix), v in np.ndenumerate(grid):
-                ax.text(ix, iy, "n/a" if not np.isfinite(v) else (f"{v:.3f}" if q == "mean_abs_m" else f"{v:.0%}"),
-                        ha="center", va="center", fontsize=7, color="k",
-                        bbox=dict(boxstyle="round,pad=0.15", fc="w", ec="none", alpha=0.7))
-            ax.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, (int, float)) else str(x) for x in xs])
-            ax.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, (int, float)) else str(y) for y in ys])
+            if grid.size <= MAX_ANNOTATED:      # the value in each cell, while they can be read
+                for (iy, ix), v in np.ndenumerate(grid):
+                    ax.text(ix, iy, "n/a" if not np.isfinite(v) else (f"{v:.3f}" if q == "mean_abs_m" else f"{v:.0%}"),
+                            ha="center", va="center", fontsize=7, color="k",
+                            bbox=dict(boxstyle="round,pad=0.15", fc="w", ec="none", alpha=0.7))
+            tx, ty = range(0, len(xs), -(-len(xs) // MAX_TICKS)), range(0, len(ys), -(-len(ys) // MAX_TICKS))
+            ax.set_xticks(list(tx), [_tick(xs[i]) for i in tx])
+            ax.set_yticks(list(ty), [_tick(ys[i]) for i in ty])
             ax.set(xlabel=kx, ylabel=ky, title=f"{c}: {label}")
             fig.colorbar(im, ax=ax, shrink=0.8)
         path = folder / f"{q}.png"
-        fig.savefig(path, dpi=120)
+        atomic_write(path, lambda f, fig=fig: fig.savefig(f, format="png", dpi=120))
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+MAX_MARKED = 200          # points of a 1-key grid drawn with a marker each
+MAX_ANNOTATED = 400      # cells of a 2-key map with their value written in
+MAX_TICKS = 30           # tick labels per axis of a 2-key map
+
+
+def _tick(v) -> str:
+    return f"{v:g}" if isinstance(v, (int, float)) else str(v)
 
 
 def _numeric(xs):

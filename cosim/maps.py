@@ -186,7 +186,7 @@ def _check_config(cfg: DesignConfig):
     errors += [check_number(f"tau_max[{j}] [N m]", t, 0.0, math.inf, lo_open=True) for j, t in enumerate(cfg.tau_max)]
     errors = [e for e in errors if e]
     if errors:
-        raise SettingsError("cosim plan", errors)
+        raise SettingsError("the plan's settings", errors)
     reach = cfg.l1 + cfg.l2
     if abs(cfg.x_e) <= reach:
         raise ValueError(f"mark x_e = {cfg.x_e} m lies within the arm's reach |x| <= {reach:.3f} m: "
@@ -328,7 +328,7 @@ def plan(config: DesignConfig | None = None, *, weight: float = 0.5, snap: float
     errors = [check_number("weight", weight, 0.0, 1.0), None if snap is None else check_number("snap [s]", snap, 1e-4, 1.0)]
     errors = [e for e in errors if e]
     if errors:
-        raise SettingsError("cosim plan", errors)
+        raise SettingsError("the plan's settings", errors)
     maps = compute_maps(cfg)
     x_r, y_r, J = maps.choose(weight)
     kw = dict(x_e=cfg.x_e, y_e=cfg.y_e, t_t=cfg.t_t, theta0=cfg.theta0, T_dec=cfg.T_dec, l1=cfg.l1, l2=cfg.l2,

@@ -37,18 +37,29 @@ import math
 import numpy as np
 
 from cosim.controller_fmu import ESTIMATES, INPUTS, LANDING_CARRIED, ControllerError, ControllerFMU, ThrowRefused
+from cosim.scenario import check_number
 from cosim.trace import PLANT_COLUMNS, ThrowResult, _plant_row
+
+
+T_MAX_RANGE = (0.1, 60.0)     # s, as [experiment] t_max: the samples (and a trace's rows) are bounded
 
 
 def run_throw(controller: ControllerFMU, plant, parameters: dict, *, t_max: float = 2.0,
               record: bool = True, in_solver: bool | None = None) -> ThrowResult:
     """Co-simulate one throw from rest until the object's flight has an outcome (it crosses the
     mark plane, lands or flies away) or t_max; then the object is flown out with the arm unpowered
-    if it is still in the air, and an FMU with landing feedback is told where it landed.
-    `parameters` are the controller FMU's (by name).
+    if it is still in the air, and an FMU with landing feedback is told where it landed. A throw
+    the controller has not released by t_max ends with the flight status "not released" (no
+    flight is made up for it). `parameters` are the controller FMU's (by name); t_max is in
+    T_MAX_RANGE (a ValueError names it otherwise).
     in_solver: None (default) samples the controller from inside the plant's solver when the
     plant offers it (`run_samples`, the Exudyn plant ArmPlant: the same result bit for bit),
     False steps the plant sample by sample (any plant, plant/README.md)."""
+    problem = check_number("t_max [s]", t_max, *T_MAX_RANGE)
+    if problem:
+        raise ValueError(problem)
+    if not isinstance(parameters, dict):
+        raise ValueError(f"parameters must be a dict name -> value, not {type(parameters).__name__}")
     if in_solver and not hasattr(plant, "run_samples"):
         raise TypeError(f"run_throw: in_solver=True needs a plant with run_samples (ArmPlant); "
                         f"{type(plant).__name__} has none (in_solver=None or False steps it per sample)")
@@ -134,7 +145,10 @@ class _Throw:
         """The flight flown out, the outcome read, then steps 6-8 (the landing)."""
         controller, plant = self.controller, self.plant
         flight = plant.flight_result()
-        if flight.status in ("held", "pending"):
+        if flight.status == "held" and flight.release_command_time is None:
+            # t_max came before the controller's release: the object is still in the hand
+            flight = dataclasses.replace(flight, status="not released")
+        elif flight.status in ("held", "pending"):
             flight = plant.finish_flight()
         est = dict(zip(ESTIMATES, controller.get(ESTIMATES)))
         e_pred, t_plan, n_sat = controller.get(["e_y_pred", "t_r_plan", "sat_count"])

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from cosim.figures import campaign_errors_figure, experiment_errors_figure, flights_figure, MAX_FLIGHTS
 from cosim.files import write_text
-from cosim.store import campaign_trace_path, trace_path
+from cosim.store import trace_path
 from cosim.tables import LABELS, SERIES, series_stats
 from cosim.trace import units_path
 from cosim.trace_flight import CAMPAIGN_TRACE, Geometry, flight_of, load_trace
@@ -168,13 +168,15 @@ def settings_section(path: Path) -> str:
     return "".join(parts)
 
 
-def links(folder: Path, paths: list[Path], limit: int = MAX_TRACE_LINKS) -> str:
-    """A list of links to files of the run folder, relative to it (only files that exist)."""
+def links(folder: Path, paths: list[Path], limit: int = MAX_TRACE_LINKS, total: int | None = None) -> str:
+    """A list of links to files of the run folder, relative to it (only files that exist); `total`:
+    how many such files there are when `paths` lists only the first of them."""
     folder = Path(folder)
     existing = [p for p in paths if p.is_file()]
+    total = len(existing) if total is None else max(total, len(existing))
     items = [f'<li><a href="{esc(p.relative_to(folder).as_posix())}">{esc(p.relative_to(folder).as_posix())}</a></li>'
              for p in existing[:limit]]
-    more = f"<p>and {len(existing) - limit} more in the folder.</p>" if len(existing) > limit else ""
+    more = f"<p>and {total - limit} more in the folder.</p>" if total > limit else ""
     return f'<ul class="links">{"".join(items)}</ul>{more}' if items else "<p>(none)</p>"
 
 
@@ -209,16 +211,17 @@ def _num(v, digits=4, sign=True) -> str:
     return f"{v:+.{digits}f}" if sign else f"{v:.{digits}f}"
 
 
-def trust_section(rows: list, names, per_throw: str | None = None) -> str:
+def trust_section(rows: list, names, per_throw: str | None = None, stats: dict | None = None) -> str:
     """How far the predictions were to be trusted: per controller the mean predicted sd
     (e_y_pred_sd), the share of hits that landed within 2 sd of their prediction, the landings that
-    contradicted their prediction and the landing bias the last throw left; with per_throw the
-    throws of that controller one by one (predicted ± sd, measured, residual, bias, flags)."""
+    contradicted their prediction and the landing bias the last throw left (series_stats of
+    `rows`, or `stats`: controller -> those figures); with per_throw the throws of that controller
+    one by one (predicted ± sd, measured, residual, bias, flags)."""
     head = ["controller", "hits", "mean predicted sd (m)", "landed within 2 sd", "contradicted",
             "mean |pred - meas| (m)", "landing bias at the end (m)"]
     body = []
     for c in names:
-        st = series_stats([r for r in rows if r["controller"] == c])
+        st = stats[c] if stats is not None else series_stats([r for r in rows if r["controller"] == c])
         body.append([LABELS.get(c, c), str(st["hits"]), _num(st["predicted_sd_mean_m"], sign=False),
                      _num(st["within_2sd"], 2, sign=False), str(st["contradicted"]),
                      _num(st["mean_abs_gap_m"], sign=False), _num(st["landing_bias_last_m"])])
@@ -352,29 +355,29 @@ def _seed_list(seeds: list[int]) -> str:
     return ", ".join(runs)
 
 
-def _traces_body(folder: Path, traces) -> str:
+def _traces_body(folder: Path, traces, total: int | None = None) -> str:
     if not traces:
         return "<p>No traces in this run.</p>"
     paths = [p for _, _, p in traces]
     return ("<p>One CSV per throw (fmpy's convention, a <code>time</code> column first; the units beside it in "
             "<code>.units.json</code>). Animate one with <code>cosim animate traces/NAME.csv</code>.</p>"
-            + links(folder, paths) + "<details><summary>the units files</summary>"
-            + links(folder, [units_path(p) for p in paths]) + "</details>")
+            + links(folder, paths, total=total) + "<details><summary>the units files</summary>"
+            + links(folder, [units_path(p) for p in paths], total=total) + "</details>")
 
 
-def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenario) -> Path:
+def campaign_report(folder: Path, digest, spec, figures: list, point_scenario) -> Path:
     """figures/errors.png (and figures/flights.png with traces) and report.html of a campaign's
-    run folder. point_scenario(i): the scenario of point i (for the flight geometry)."""
+    run folder, from the digest of its rows (cosim.tables.CampaignDigest: the count, the first
+    rows' errors, the first traces). point_scenario(i): the scenario of point i (for the flight
+    geometry)."""
     folder = Path(folder)
     fig_dir = folder / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    errors_png = campaign_errors_figure(rows, spec, fig_dir / "errors.png")
-    traces = []
-    if spec.traces and (folder / "traces").is_dir():
-        for r in rows:
-            p = campaign_trace_path(folder, r["point"], r["controller"], r["throw"])
-            if p.is_file():
-                traces.append((p.stem, r["controller"], p))
+    errors_png = campaign_errors_figure(digest.shown, spec, fig_dir / "errors.png", total=digest.count)
+    traces = list(digest.traces) if spec.traces and (folder / "traces").is_dir() else []
+    n_traces = None
+    if len(traces) >= MAX_TRACE_LINKS:     # only the first are listed: count them all in the folder
+        n_traces = sum(1 for p in (folder / "traces").iterdir() if p.suffix == ".csv" and CAMPAIGN_TRACE.match(p.name))
     flights_png = None
     if traces:
         def scenario_of(path):
@@ -384,7 +387,7 @@ def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenari
         if flights:
             note = f" (the first {MAX_FLIGHTS})" if len(traces) > MAX_FLIGHTS else ""
             flights_png = flights_figure(flights, geoms, fig_dir / "flights.png", note=note)
-    done, total = len(rows), spec.n_throws
+    done, total = digest.count, spec.n_throws
     keys = ", ".join(spec.keys)
     overview = (f"<p>{_status(done, total, 'campaign')}: {len(spec.points)} points ({spec.kind} over {esc(keys)}) × "
                 f"{len(spec.controllers)} controllers ({esc(', '.join(spec.controllers))}) × {spec.throws_per_point} "
@@ -405,7 +408,7 @@ def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenari
                          "predicted sd, the share of hits within 2 sd of their prediction and the landing bias the "
                          "point's last throw left.</p>"
                          + csv_table(folder / "summary.csv", id="summary-csv")))
-    sections.append(("trust", "Trust and landing feedback", trust_section(rows, spec.controllers)))
+    sections.append(("trust", "Trust and landing feedback", trust_section([], spec.controllers, stats=digest.trust())))
     sections.append(("errors", "Target error per throw",
                      figure(errors_png, "The target error of every throw over its point number")))
     if flights_png is not None:
@@ -413,7 +416,7 @@ def campaign_report(folder: Path, rows: list, spec, figures: list, point_scenari
                                                                         "the plane x = x_e, the mark, the hit points")))
     sections.append(("settings", "Settings", settings_section(folder / "campaign.toml")))
     if spec.traces:
-        sections.append(("traces", "Traces", _traces_body(folder, traces)))
+        sections.append(("traces", "Traces", _traces_body(folder, traces, n_traces)))
     html_text = page("Throwing robot: a campaign", esc(f"run folder {folder.name}; settings from campaign.toml"),
                      sections)
     write_text(folder / REPORT, html_text)

@@ -38,15 +38,40 @@ ESTIMATE_OF = {"phi1_M12_0": "M12", "phi1_M11_0": "M11", "phi1_Mg1_0": "Mg1", "p
                "phi2_D2_0": "D2", "phi2_F2_0": "F2"}
 
 
+MAX_ERRORS_SHOWN = 30        # problems a SettingsError's message lists (the count says how many more)
+MAX_ERROR_CHARS = 2000       # characters of one problem in the message
+
+
 class SettingsError(ValueError):
     """Settings that cannot be used; `errors` lists every problem found (each names the key, the
-    value and what is allowed)."""
+    value and what is allowed). The message lists at most MAX_ERRORS_SHOWN of them, each cut to
+    MAX_ERROR_CHARS, so a file with a million bad keys gives a message of a few kilobytes."""
 
     def __init__(self, where: str, errors: list[str]):
-        self.where, self.errors = where, list(errors)
+        self.where, self.errors = _short_text(str(where), 300), list(errors)
         n = len(self.errors)
-        super().__init__(f"{where}: {n} error{'s' if n != 1 else ''} in the settings:\n  - "
-                         + "\n  - ".join(self.errors))
+        shown = [_short_text(e, MAX_ERROR_CHARS) for e in self.errors[:MAX_ERRORS_SHOWN]]
+        more = f"\n  ... and {n - len(shown)} more (fix these first)" if n > len(shown) else ""
+        super().__init__(f"{self.where}: {n} error{'s' if n != 1 else ''} in the settings:\n  - "
+                         + "\n  - ".join(shown) + more)
+
+
+def _short_text(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit - 30] + f" ... ({len(text)} characters)"
+
+
+MAX_UNKNOWN_SHOWN = 10       # unknown keys named in one message (the count says how many)
+
+
+def unknown_keys(keys, section: str, allowed) -> list[str]:
+    """One message for all the unknown keys of a table: the first MAX_UNKNOWN_SHOWN of them (each
+    cut short), how many there are, and the allowed names once."""
+    keys = list(keys)
+    if not keys:
+        return []
+    shown = ", ".join(_short(k, 60) for k in keys[:MAX_UNKNOWN_SHOWN])
+    more = f" and {len(keys) - MAX_UNKNOWN_SHOWN} more" if len(keys) > MAX_UNKNOWN_SHOWN else ""
+    return [f"unknown key{'s' if len(keys) > 1 else ''} {shown}{more} in {section}; allowed: {', '.join(allowed)}"]
 
 
 # --- value checks ---------------------------------------------------------------------------------
@@ -58,11 +83,11 @@ def check_number(name: str, value, lo=-math.inf, hi=math.inf, *, integer=False, 
     rng = f"{lo_s}{_bound(lo)}, {_bound(hi)}{hi_s}"
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        return f"{name} = {value!r} must be {kind} in {rng} (got {type(value).__name__})"
+        return f"{name} = {_short(value)} must be {kind} in {rng} (got {type(value).__name__})"
     if not math.isfinite(value):
         return f"{name} = {value!r} must be finite, in {rng}"
     if value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi):
-        return f"{name} = {value!r} is out of range {rng}"
+        return f"{name} = {_short(value)} is out of range {rng}"
     return None
 
 
@@ -72,13 +97,13 @@ def _bound(x) -> str:
 
 def check_bool(name: str, value) -> str | None:
     if not isinstance(value, bool):
-        return f"{name} = {value!r} must be true or false (a TOML boolean, not {type(value).__name__})"
+        return f"{name} = {_short(value)} must be true or false (a TOML boolean, not {type(value).__name__})"
     return None
 
 
 def check_string(name: str, value, max_len: int = 4096) -> str | None:
     if not isinstance(value, str) or not value or len(value) > max_len or "\0" in value:
-        return f"{name} = {value!r} must be a non-empty string of at most {max_len} characters"
+        return f"{name} = {_short(value)} must be a non-empty string of at most {max_len} characters"
     return None
 
 
@@ -170,10 +195,10 @@ class NominalModel:
 
     def errors(self) -> list[str]:
         found = [check_number("nominal_model.scale", self.scale, 0.1, 10.0)]
+        found += unknown_keys([k for k in self.factors if k not in RIGID_NAMES], "[nominal_model]",
+                              ("scale", *RIGID_NAMES))
         for name, value in self.factors.items():
-            if name not in RIGID_NAMES:
-                found.append(f"unknown key '{name}' in [nominal_model]; allowed: scale, {', '.join(RIGID_NAMES)}")
-            else:
+            if name in RIGID_NAMES:
                 found.append(check_number(f"nominal_model.{name}", value, 0.0, 10.0))
         return [e for e in found if e]
 
@@ -239,49 +264,102 @@ class Scenario:
         return f"# settings of this run (from {self.source})\n\n" + tomli_w.dumps(self.tables())
 
 
-def check_controller_table(table: dict, model_description) -> list[str]:
-    """Unknown names, wrong types and values outside the FMU's declared min/max."""
+def check_controller_table(table: dict, model_description, where: str = "controller") -> list[str]:
+    """Unknown names, wrong types (a Real takes a number, an Integer an int, never a float, a bool
+    or a text, a Boolean a bool) and values outside the FMU's declared min/max. `where` names the
+    table in the messages ([controller] of a file, or the `parameters` of a call)."""
     params = {v.name: v for v in model_description.modelVariables if v.causality == "parameter"}
-    found = []
+    section = f"[{where}]" if where == "controller" else where
+    found = unknown_keys([k for k in table if k not in params], section, params)
     for name, value in table.items():
         v = params.get(name)
         if v is None:
-            found.append(f"unknown key '{name}' in [controller]; allowed: {', '.join(params)}")
+            continue
         elif v.type in ("Real", "Float64"):
             lo = float(v.min) if v.min is not None else -math.inf
             hi = float(v.max) if v.max is not None else math.inf
-            found.append(check_number(f"controller.{name} [{v.unit or '-'}]", value, lo, hi))
+            found.append(check_number(f"{where}.{name} [{v.unit or '-'}]", value, lo, hi))
         elif v.type in ("Integer", "Int32"):
             lo = int(v.min) if v.min is not None else -2**31
             hi = int(v.max) if v.max is not None else 2**31 - 1
-            found.append(check_number(f"controller.{name}", value, lo, hi, integer=True))
+            found.append(check_number(f"{where}.{name}", value, lo, hi, integer=True))
         elif v.type == "Boolean":
-            found.append(check_bool(f"controller.{name}", value))
+            found.append(check_bool(f"{where}.{name}", value))
     return [e for e in found if e]
 
 
 # --- loading --------------------------------------------------------------------------------------
+MAX_SETTINGS_BYTES = 16 * 2**20     # a settings or campaign file is at most 16 MiB
+
+
+def settings_file(path, what: str = "settings file") -> Path:
+    """`path` as a regular file to read settings from; FileNotFoundError / ValueError saying what
+    it is instead (missing, a folder, a device such as /dev/null, too large)."""
+    import stat
+    path = Path(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} not found: {path}") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot be read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"{what} {path} is a folder; give a TOML file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{what} {path} is not a regular file (a device, a pipe or a socket); give a TOML file")
+    if st.st_size > MAX_SETTINGS_BYTES:
+        raise ValueError(f"{what} {path} has {st.st_size} bytes; a settings file is at most {MAX_SETTINGS_BYTES} "
+                         "bytes")
+    return path
+
+
 def read_toml(path: Path) -> dict:
-    """The tables of a TOML file; SettingsError naming the file when it is not valid TOML or
-    cannot be read."""
+    """The tables of a TOML file; SettingsError naming the file when it is not valid TOML (or not
+    UTF-8 text) or cannot be read."""
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise SettingsError(str(path), [f"not valid TOML: {exc}"]) from None
+            data = f.read(MAX_SETTINGS_BYTES + 1)
     except OSError as exc:
         raise SettingsError(str(path), [f"cannot read the file: {exc.strerror or exc}"]) from None
+    if len(data) > MAX_SETTINGS_BYTES:
+        raise SettingsError(str(path), [f"the file has more than {MAX_SETTINGS_BYTES} bytes; a settings file is "
+                                        f"at most that"])
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SettingsError(str(path), [f"not valid TOML: the file is not UTF-8 text (byte 0x{data[exc.start]:02x} "
+                                        f"at offset {exc.start}); TOML files are UTF-8"]) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(str(path), [f"not valid TOML: {exc}"]) from None
 
 
 def _merge(base: dict, user: dict, errors: list[str]) -> dict:
     out = {k: dict(v) for k, v in base.items()}
+    if not isinstance(user, dict):
+        errors.append(f"the settings must be tables ({', '.join(out)}), not {type(user).__name__}")
+        return out
+    tables, keys = [], []
     for table, values in user.items():
-        if table not in out:
-            errors.append(f"unknown table [{table}]; allowed: {', '.join(out)}")
-        elif not isinstance(values, dict):
-            errors.append(f"'{table}' must be a table [{table}], not {type(values).__name__}")
-        else:
+        if table in out and isinstance(values, dict):
             out[table].update(values)
+        elif table in out:
+            errors.append(f"'{table}' must be a table [{table}], not {type(values).__name__} ({table} = "
+                          f"{_short(values)})")
+        elif isinstance(values, dict):
+            tables.append(table)
+        else:
+            keys.append(table)
+    if tables:
+        shown = ", ".join(f"[{_short_text(str(t), 60)}]" for t in tables[:MAX_UNKNOWN_SHOWN])
+        more = f" and {len(tables) - MAX_UNKNOWN_SHOWN} more" if len(tables) > MAX_UNKNOWN_SHOWN else ""
+        errors.append(f"unknown table{'s' if len(tables) > 1 else ''} {shown}{more}; allowed: {', '.join(out)}")
+    if keys:
+        shown = ", ".join(f"{_short_text(str(k), 60)} = {_short(user[k], 40)}" for k in keys[:MAX_UNKNOWN_SHOWN])
+        more = f" and {len(keys) - MAX_UNKNOWN_SHOWN} more" if len(keys) > MAX_UNKNOWN_SHOWN else ""
+        errors.append(f"key{'s' if len(keys) > 1 else ''} outside any table: {shown}{more}; every setting belongs "
+                      f"in one of the tables {', '.join(f'[{t}]' for t in out)}")
     return out
 
 
@@ -289,9 +367,7 @@ def _apply_facts(data: dict, errors: list[str]) -> tuple[dict, dict]:
     """Hand each [scenario] fact to the controller table and the plant table; a copy given there
     with another value is refused, naming both. Returns (facts, plant table)."""
     facts = data["scenario"]
-    for key in facts:
-        if key not in FACTS:
-            errors.append(f"unknown key '{key}' in [scenario]; allowed: {', '.join(FACTS)}")
+    errors.extend(unknown_keys([k for k in facts if k not in FACTS], "[scenario]", FACTS))
     plant_table = dict(data["plant"])
     for key, (ctl_name, plant_name, lo, hi) in FACTS.items():
         value = facts.get(key)
@@ -303,7 +379,7 @@ def _apply_facts(data: dict, errors: list[str]) -> tuple[dict, dict]:
             if name is None:
                 continue
             if name in target and target[name] != value:
-                errors.append(f"[{table}] {name} = {target[name]!r} contradicts [scenario] {key} = {value!r}; "
+                errors.append(f"[{table}] {name} = {_short(target[name])} contradicts [scenario] {key} = {value!r}; "
                               f"the scenario's physical facts are written once: set [scenario] {key}")
             target.pop(name, None)
             if table == "plant":
@@ -316,9 +392,7 @@ def _apply_facts(data: dict, errors: list[str]) -> tuple[dict, dict]:
 def _component(cls, table: dict, section: str, errors: list[str]):
     """Build a plant-side dataclass from its table, collecting its errors."""
     names = [f.name for f in dataclasses.fields(cls)]
-    unknown = [k for k in table if k not in names]
-    for key in unknown:
-        errors.append(f"unknown key '{key}' in [{section}]; allowed: {', '.join(names)}")
+    errors.extend(unknown_keys([k for k in table if k not in names], f"[{section}]", names))
     known = {k: v for k, v in table.items() if k in names}
     try:
         if hasattr(cls, "from_dict"):
@@ -347,9 +421,7 @@ def load_scenario(path: str | Path | None = None, model_description=None, *, ove
     source = "paper defaults"
     errors: list[str] = []
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"scenario file not found: {path}")
+        path = settings_file(path, "scenario file")
         data = _merge(data, read_toml(path), errors)
         source = str(path)
     if overrides:
@@ -361,7 +433,7 @@ def load_scenario(path: str | Path | None = None, model_description=None, *, ove
     errors.extend(nominal.errors())
     exp = dict(data["experiment"])
     fields_exp = [f.name for f in dataclasses.fields(ExperimentSettings)]
-    errors.extend(f"unknown key '{k}' in [experiment]; allowed: {', '.join(fields_exp)}" for k in exp if k not in fields_exp)
+    errors.extend(unknown_keys([k for k in exp if k not in fields_exp], "[experiment]", fields_exp))
     experiment = ExperimentSettings.__new__(ExperimentSettings)
     for f in dataclasses.fields(ExperimentSettings):
         default = f.default_factory() if f.default is dataclasses.MISSING else f.default

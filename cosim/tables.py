@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -257,31 +258,192 @@ SUMMARY_FIELDS = ("point", "controller", "throws", "hits", "refused", "mean_m", 
                   "share_within_5cm", "predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")
 
 
+def _point_stats(e: np.ndarray, refused: int, sd=None, predicted=None, bias=None, done=None) -> dict:
+    """The summary figures of one point and controller from its errors in throw order: the mean,
+    the sample std (ddof = 1) and mean |e| of the finite ones, the share of all within 5 cm.
+    Computed with numpy's own reductions in the order ndarray.mean and ndarray.std take (a sum,
+    a division; the deviations squared, their sum, a division, a square root), so the figures are
+    those of ok.mean(), ok.std(ddof=1), np.abs(ok).mean() bit for bit, at a fraction of their
+    cost for the many small arrays of a large campaign (tests/cosim/test_store_layout.py).
+    The trust (series_stats' definitions): over the hits with a positive predicted sd `sd`, its
+    mean and the share whose |e - predicted| is within 2 sd; the landing bias `bias` of the last
+    throw that ran (`done`: not refused). Without these arrays the three are NaN."""
+    n = len(e)
+    ok = e[np.isfinite(e)]
+    k = len(ok)
+    if k:
+        a = np.abs(ok)
+        mean = np.add.reduce(ok) / k
+        d = ok - mean
+        std = float(np.sqrt(np.add.reduce(d * d) / (k - 1))) if k > 1 else 0.0
+        mean_abs = float(np.add.reduce(a) / k)
+        within = int(np.count_nonzero(a <= WITHIN_M))
+        mean = float(mean)
+    else:
+        mean = std = mean_abs = math.nan
+        within = 0
+    sd_mean = within_2sd = bias_last = math.nan
+    if sd is not None and predicted is not None:
+        use = np.isfinite(e) & np.isfinite(sd) & (sd > 0)
+        if use.any():
+            sd_mean = float(np.mean(sd[use]))
+            within_2sd = float(np.mean(np.abs(e[use] - predicted[use]) <= 2.0 * sd[use]))
+    if bias is not None and done is not None and done.any():
+        bias_last = float(bias[done][-1])
+    return {"throws": n, "hits": k, "refused": refused, "mean_m": mean, "std_m": std, "mean_abs_m": mean_abs,
+            "share_within_5cm": within / n if n else math.nan, "predicted_sd_mean_m": sd_mean,
+            "within_2sd": within_2sd, "landing_bias_last_m": bias_last}
+
+
+POINT_STATS = ("throws", "hits", "refused", "mean_m", "std_m", "mean_abs_m", "share_within_5cm",
+               "predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")
+
+
+def _column(rows, key: str) -> np.ndarray:
+    return np.array([r.get(key, math.nan) for r in rows], dtype=float)
+
+
+def _summary_list(stats: dict, spec: CampaignSpec) -> list[dict]:
+    """stats: (point, controller) -> _point_stats as a dict or as a tuple in POINT_STATS order."""
+    empty = _point_stats(np.zeros(0), 0)
+    out = []
+    for i, values in enumerate(spec.points):
+        for c in spec.controllers:
+            st = stats.get((i, c), empty)
+            out.append({"point": i, "controller": c, **values,
+                        **(st if isinstance(st, dict) else dict(zip(POINT_STATS, st)))})
+    return out
+
+
 def summarise(rows, spec: CampaignSpec) -> list[dict]:
     """Per point and controller: mean and sample std of the signed error, mean |e|, the share of
     throws within 5 cm (a throw that misses the plane or is refused counts as outside), and the
     trust: the mean e_y_pred_sd, the share of hits within 2 of it of their prediction and the
-    landing bias learnt by the last throw (series_stats)."""
+    landing bias learnt by the last throw. `rows`: a list of rows (in throw order within a point);
+    CampaignDigest gives the same from the streamed tables of a run folder."""
     by = {}
     for r in rows:
         by.setdefault((r["point"], r["controller"]), []).append(r)
-    out = []
-    for i, values in enumerate(spec.points):
-        for c in spec.controllers:
-            rs = by.get((i, c), [])
-            e = np.array([r["target_error_m"] for r in rs], dtype=float)
-            ok = e[np.isfinite(e)]
-            st = series_stats(rs)
-            out.append({"point": i, "controller": c, **values, "throws": len(rs),
-                        "hits": int(np.isfinite(e).sum()),
-                        "refused": sum(1 for r in rs if r["flight_status"] == "refused"),
-                        "mean_m": float(ok.mean()) if len(ok) else math.nan,
-                        "std_m": float(ok.std(ddof=1)) if len(ok) > 1 else (0.0 if len(ok) else math.nan),
-                        "mean_abs_m": float(np.abs(ok).mean()) if len(ok) else math.nan,
-                        "share_within_5cm": float(np.mean(np.abs(np.nan_to_num(e, nan=np.inf)) <= WITHIN_M))
-                        if len(rs) else math.nan,
-                        **{k: st[k] for k in ("predicted_sd_mean_m", "within_2sd", "landing_bias_last_m")}})
-    return out
+    stats = {}
+    for k, rs in by.items():
+        done = np.array([r["flight_status"] != "refused" for r in rs], dtype=bool)
+        stats[k] = _point_stats(_column(rs, "target_error_m"), int((~done).sum()), _column(rs, "predicted_sd_m"),
+                                _column(rs, "predicted_error_m"), _column(rs, "landing_bias_m"), done)
+    return _summary_list(stats, spec)
+
+
+class SummaryView(Sequence):
+    """summarise's list for a campaign digest, made one dict at a time as it is read (the figures
+    are kept as numbers: a campaign of 10^5 points does not hold 10^5 dicts)."""
+
+    def __init__(self, stats: np.ndarray, have: np.ndarray, spec: CampaignSpec):
+        self._stats, self._have, self._spec = stats, have, spec
+        self._empty = _point_stats(np.zeros(0), 0)
+
+    def __len__(self) -> int:
+        return len(self._spec.points) * len(self._spec.controllers)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        i, j = divmod(k, len(self._spec.controllers))
+        if self._have[i, j]:
+            v = self._stats[i, j]
+            st = dict(zip(POINT_STATS, (int(v[0]), int(v[1]), int(v[2]), *(float(x) for x in v[3:]))))
+        else:
+            st = self._empty
+        return {"point": i, "controller": self._spec.controllers[j], **self._spec.points[i], **st}
+
+
+class CampaignDigest:
+    """What a campaign's reports take from its rows, gathered from the sorted tables of whole
+    points a run folder streams (RunFolder.tables), one at a time, so no report needs all the rows
+    in memory: the number of rows, the summary per point and controller (summarise's figures,
+    bit for bit, kept as numbers), the first `keep` rows' point, controller and error (the errors
+    figure) and, with traces, the first `keep_traces` throws whose trace exists (the report's
+    links)."""
+
+    def __init__(self, spec: CampaignSpec, keep: int = 50_000, trace_of=None, keep_traces: int = 1000):
+        self.spec, self.keep, self.trace_of, self.keep_traces = spec, keep, trace_of, keep_traces
+        self.count = 0
+        self.shown: list[dict] = []
+        self.traces: list = []        # (stem, controller, path) of the first keep_traces traces
+        shape = (len(spec.points), len(spec.controllers))
+        self._stats = np.zeros(shape + (len(POINT_STATS),))
+        self._have = np.zeros(shape, dtype=bool)
+        self._column = {c: j for j, c in enumerate(spec.controllers)}
+        # per controller: hits, with a positive sd, sum of sd, within 2 sd, contradicted, sum |gap|
+        self._trust = np.zeros((len(spec.controllers), 6))
+
+    def add(self, table) -> None:
+        n = table.num_rows
+        if not n:
+            return
+        points = np.asarray(table.column("point").to_numpy(zero_copy_only=False), dtype=np.int64)
+        ctl = table.column("controller").to_pylist()
+        e = self._floats(table, "target_error_m")
+        sd, predicted, bias = (self._floats(table, k) for k in ("predicted_sd_m", "predicted_error_m", "landing_bias_m"))
+        refused = np.array([s == "refused" for s in table.column("flight_status").to_pylist()], dtype=bool)
+        names: dict = {}
+        codes = np.array([names.setdefault(c, len(names)) for c in ctl], dtype=np.int64)
+        starts = np.flatnonzero(np.concatenate([[True], (np.diff(points) != 0) | (np.diff(codes) != 0)]))
+        for a, b in zip(starts.tolist(), np.append(starts[1:], n).tolist()):
+            i, j = int(points[a]), self._column.get(ctl[a])
+            if j is None or not 0 <= i < len(self.spec.points):
+                continue                  # a row of no point or controller of this campaign
+            self._stats[i, j] = tuple(_point_stats(e[a:b], int(refused[a:b].sum()), sd[a:b], predicted[a:b],
+                                                   bias[a:b], ~refused[a:b]).values())
+            self._have[i, j] = True
+        contradicted = self._floats(table, "landing_contradicted")
+        hit = np.isfinite(e)
+        use = hit & np.isfinite(sd) & (sd > 0)
+        for c, j in self._column.items():
+            mine = codes == names[c] if c in names else None
+            if mine is None:
+                continue
+            h, u = mine & hit, mine & use
+            self._trust[j] += (np.count_nonzero(h), np.count_nonzero(u), sd[u].sum(),
+                               np.count_nonzero(np.abs(e[u] - predicted[u]) <= 2.0 * sd[u]),
+                               np.count_nonzero(np.nan_to_num(contradicted[h]) > 0), np.abs(predicted[h] - e[h]).sum())
+        room = self.keep - len(self.shown)
+        if room > 0:
+            self.shown += [{"point": int(p), "controller": c, "target_error_m": float(x)}
+                           for p, c, x in zip(points[:room], ctl[:room], e[:room])]
+        if self.trace_of is not None and len(self.traces) < self.keep_traces:
+            throws = table.column("throw").to_pylist()
+            for p, c, t in zip(points.tolist(), ctl, throws):
+                path = self.trace_of(p, c, t)
+                if path.is_file():
+                    self.traces.append((path.stem, c, path))
+                    if len(self.traces) >= self.keep_traces:
+                        break
+        self.count += n
+
+    def trust(self) -> dict:
+        """Per controller, over all the campaign's hits, series_stats' trust figures: hits, the
+        mean predicted sd, the share within 2 sd of the prediction, the contradicted landings and
+        mean |predicted - measured| (the landing bias at the end is per point: summary.csv)."""
+        out = {}
+        for c, j in self._column.items():
+            hits, n_sd, sum_sd, within, contra, gap = self._trust[j]
+            out[c] = {"hits": int(hits), "predicted_sd_mean_m": sum_sd / n_sd if n_sd else math.nan,
+                      "within_2sd": within / n_sd if n_sd else math.nan, "contradicted": int(contra),
+                      "mean_abs_gap_m": gap / hits if hits else math.nan, "landing_bias_last_m": math.nan}
+        return out
+
+    @staticmethod
+    def _floats(table, key: str) -> np.ndarray:
+        """A table's column as floats (NaN where the rows have none)."""
+        if key not in table.column_names:
+            return np.full(table.num_rows, math.nan)
+        return np.asarray(table.column(key).to_numpy(zero_copy_only=False), dtype=float)
+
+    def summary(self) -> SummaryView:
+        return SummaryView(self._stats, self._have, self.spec)
 
 
 def summary_csv(summary: list[dict], spec: CampaignSpec) -> str:

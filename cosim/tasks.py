@@ -265,14 +265,3 @@ def run_task(task: ThrowTask) -> TaskResult:
     row = throw_row(task.series, task.throw, result)
     trace = (result.columns, result.units, result.data) if task.series.record else None
     return TaskResult(task.series.key(task.throw), row, trace)
-
-
-def warm_worker(args) -> None:
-    """A worker's start: its FMU instance, the scenario and a plant of the first task's settings
-    (args = (FmuRef, settings)) built before the first throw arrives (cosim.executor._WarmingPool)."""
-    ref, settings = args
-    try:
-        _controller(ref)
-        _plant(_scenario(settings).plant)
-    except Exception:  # noqa: BLE001 - only a head start: the throws report what fails
-        pass

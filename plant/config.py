@@ -16,8 +16,8 @@ from pathlib import Path
 
 
 from .checks import ConfigError, Range, check_fields, split_known
-from .numerics import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, Numerics,  # noqa: F401
-                       NumericsError, belt_mode_hz, choose_numerics, field_values, flexible_mass_matrix)
+from .numerics import (MAX_DAMPER_RATE_TIMES_STEP, MAX_MODE_FREQ_TIMES_STEP, MIN_BELT_STIFFNESS,  # noqa: F401
+                       Numerics, NumericsError, belt_mode_hz, choose_numerics, field_values, flexible_mass_matrix)
 
 _VALID: dict = {}   # (field types, field values) of the PlantConfigs found valid
 
@@ -243,7 +243,10 @@ def _r(lo, hi, unit="", lo_open=False):
 
 #: Allowed values of every PlantConfig field. The upper bounds are far beyond any table-top arm,
 #: chosen so that memory and time stay finite: the numerics refuse what would need more than 1000
-#: internal steps per sample, flights end after at most 60 s.
+#: internal steps per sample (and a given internal_step_s below sample_period_s / 1000), flights
+#: end after at most 60 s. The belt is at least 1 N m/rad: a softer one cannot hold link 2 of the
+#: paper's arm against gravity within a radian of twist (Mg2 / k ~ 1.7 rad at 1 N m/rad), and
+#: below ~0.5 N m/rad motor 2 spins up unopposed until the state runs away in the first samples.
 PLANT_RANGES = {
     "link1_length_m": _r(0, 10, "m", True), "link2_length_m": _r(0, 10, "m", True),
     "link1_mass_kg": _r(0, 1000, "kg", True), "link1_com_m": _r(0, 10, "m"),
@@ -252,7 +255,7 @@ PLANT_RANGES = {
     "link2_inertia_com_kgm2": _r(0, 1000, "kg m^2"), "hand_mass_kg": _r(0, 1000, "kg"),
     "rotor1_inertia_kgm2": _r(0, 100, "kg m^2", True),
     "rotor2_inertia_kgm2": _r(0, 100, "kg m^2", True),
-    "belt_stiffness_Nm_per_rad": _r(0, 1e9, "N m/rad", True),
+    "belt_stiffness_Nm_per_rad": _r(MIN_BELT_STIFFNESS, 1e9, "N m/rad"),
     "belt_damping_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
     "shoulder_viscous_Nms_per_rad": _r(0, 1e4, "N m s/rad"),
     "shoulder_coulomb_Nm": _r(0, 1e4, "N m"),

@@ -12,7 +12,8 @@ PlantConfig) the plant chooses them from the physics:
 
 An explicit value of either is honoured and checked against the same criteria. What can be
 simulated with no more than MAX_STEPS_PER_SAMPLE internal steps per sample is accepted; the rest is
-refused naming the parameter that demands the step.
+refused naming the parameter that demands the step. A given internal step is at least
+sample_period_s / MAX_STEPS_PER_SAMPLE for the same reason (the time of a throw stays bounded).
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ V_REG_CAP = 0.1
 
 #: More internal steps per sample than this are refused (the time of one throw stays bounded).
 MAX_STEPS_PER_SAMPLE = 1000
+
+#: The softest belt accepted (N m/rad): a softer one cannot hold link 2 against gravity within a
+#: radian of twist, and motor 2 spins up unopposed (plant/config.py PLANT_RANGES).
+MIN_BELT_STIFFNESS = 1.0
 
 _TWIST = np.array([0.0, -1.0, 1.0])  # belt twist phi_m2 - theta2 in the tree's coordinates
 
@@ -181,7 +186,7 @@ def _allowed(ph: _Physics, c, name: str, h: float) -> str:
     """The range of parameter `name` that the criteria accept at step h."""
     if name == "belt_stiffness_Nm_per_rad":
         kmax = c.belt_stiffness_Nm_per_rad * (MAX_MODE_FREQ_TIMES_STEP / (h * ph.f_belt)) ** 2
-        return f"(0, {kmax:.4g}] N m/rad with these inertias"
+        return f"[{MIN_BELT_STIFFNESS:g}, {kmax:.4g}] N m/rad with these inertias"
     if name == "belt_damping_Nms_per_rad":
         return f"[0, {MAX_DAMPER_RATE_TIMES_STEP / (h * ph.minv[2]):.4g}] N m s/rad"
     for nf, F, nd, D, minv in ph.friction:
@@ -253,7 +258,14 @@ def _choose(config) -> Numerics:
     # the belt mode alone needs n >= f_belt Ts / MAX_MODE_FREQ_TIMES_STEP: start there
     n_min = max(1, math.ceil(ph.f_belt * Ts / MAX_MODE_FREQ_TIMES_STEP - 1e-9))
     if step_given:
-        candidates = [round(Ts / c.internal_step_s)]
+        n_given = round(Ts / c.internal_step_s)
+        if n_given > MAX_STEPS_PER_SAMPLE:
+            raise NumericsError(f"PlantConfig.internal_step_s = {c.internal_step_s!r} is out of range: it "
+                                f"gives {n_given} internal steps per sample of {Ts:g} s (a throw's time "
+                                f"grows with them); allowed: 0 (automatic) or a divisor of sample_period_s "
+                                f"in [{Ts / MAX_STEPS_PER_SAMPLE:.6g}, {Ts:g}] s (at most "
+                                f"{MAX_STEPS_PER_SAMPLE} steps per sample)")
+        candidates = [n_given]
     else:
         candidates = range(n_min, MAX_STEPS_PER_SAMPLE + 1)
     h = c.internal_step_s if step_given else Ts / MAX_STEPS_PER_SAMPLE

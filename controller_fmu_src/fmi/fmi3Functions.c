@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "finite.h"
 #include "fmi3Functions.h"
 #include "instance.h"
 #include "model.h"
@@ -186,12 +187,19 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     CHECK(fmi3EnterInitializationMode, Instantiated);
-    if (!isfinite(startTime)) {
+    /* |startTime| <= 1e9 s: the sample grid startTime + k Ts keeps its precision */
+    if (!num_is_finite(startTime) || fabs(startTime) > 1e9) {
         instance_log(M, StatusError, LOG_ERROR,
-                     "fmi3EnterInitializationMode: startTime must be finite");
+                     "fmi3EnterInitializationMode: startTime = %.17g s is invalid; "
+                     "allowed: a finite time in [-1e9, 1e9] s", startTime);
+        return fmi3Error;
+    }
+    if (stopTimeDefined && (!num_is_finite(stopTime) || stopTime < startTime)) {
+        instance_log(M, StatusError, LOG_ERROR,
+                     "fmi3EnterInitializationMode: stopTime = %.17g s is invalid; allowed: "
+                     "a finite time >= startTime = %.17g s (or stopTimeDefined = false)",
+                     stopTime, startTime);
         return fmi3Error;
     }
     M->d.startTime = startTime;

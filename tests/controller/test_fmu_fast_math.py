@@ -106,19 +106,25 @@ def test_non_finite_step_arguments_are_refused(fast_fmu):
         assert ctl.get(["qd1"])[0] == ctl.get(["qd1"])[0]
 
 
-def test_fmi2_setup_experiment_refuses_non_finite_and_reversed_times(fast_fmu):
+def test_setting_up_the_experiment_refuses_non_finite_and_reversed_times(fast_fmu):
+    """fmi2SetupExperiment, or fmi3EnterInitializationMode, of a fast-math build."""
     with ControllerFMU(fast_fmu) as ctl:
-        if ctl.fmi_version == 3:
-            pytest.skip("fmi3EnterInitializationMode's checks of startTime and stopTime are another change's")
         s = ctl.slave
         for start, stop in ((math.nan, None), (math.inf, None), (0.0, math.nan), (0.0, math.inf), (1.0, 0.5)):
             n0 = len(ctl.messages)
             with pytest.raises(FMICallException):
-                s.setupExperiment(startTime=start, stopTime=stop)
+                if ctl.fmi_version == 3:
+                    s.enterInitializationMode(startTime=start, stopTime=stop)
+                else:
+                    s.setupExperiment(startTime=start, stopTime=stop)
             log = " ".join(ctl.messages[n0:])
-            assert ("startTime" in log) and ("finite" in log or "stopTime" in log), (start, stop, log)
-        s.setupExperiment(startTime=0.0, stopTime=0.0)     # a stop at the start is allowed
-        s.enterInitializationMode()
+            assert ("startTime" in log or "stopTime" in log) and ("finite" in log or "startTime" in log), \
+                (start, stop, log)
+        if ctl.fmi_version == 3:
+            s.enterInitializationMode(startTime=0.0, stopTime=0.0)   # a stop at the start is allowed
+        else:
+            s.setupExperiment(startTime=0.0, stopTime=0.0)
+            s.enterInitializationMode()
 
 
 def test_absurd_finite_inputs_never_give_non_finite_torques(fast_fmu):

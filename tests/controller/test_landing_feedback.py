@@ -94,7 +94,8 @@ def replay(fmu_path, preset: str, overrides: dict, landing_after_release=None) -
         else:
             s.setupExperiment(startTime=0.0)
             s.enterInitializationMode()
-        c.set_values({n: p["value"] if p["type"] != "Boolean" else bool(p["value"]) for n, p in rec["parameters"].items()})
+        as_type = {"Boolean": bool, "Integer": int, "Int32": int}     # the JSON keeps every value as a number
+        c.set_values({n: as_type.get(p["type"], float)(p["value"]) for n, p in rec["parameters"].items()})
         c.set_values(overrides)
         c.set_values(dict(zip(INPUTS, inputs[0])))
         s.exitInitializationMode()

@@ -15,7 +15,7 @@ import pytest
 
 import cosim.api as api
 from cosim import campaign
-from cosim.store import read_parquet
+from cosim.store import read_parquet, row_count
 from cosim.scenario import SettingsError
 from cosim.campaign_file import load_campaign, parse_campaign, point_seed
 
@@ -101,8 +101,7 @@ def _cli(args, tmp):
 
 
 def _rows(out: Path) -> int:
-    d = out / "rows"
-    return len(list(d.glob("*.json"))) if d.is_dir() else 0
+    return row_count(out)
 
 
 @pytest.mark.parametrize("how", ["sigterm", "dead worker"])

@@ -14,6 +14,8 @@ from cosim.controller_fmu import ControllerError, ControllerFMU, ESTIMATES, Thro
 from cosim.presets import PRESETS
 from cosim.tasks import make_plant
 from cosim.trace import read_trace, units_path
+from cosim.store import read_rows
+from rows_helpers import drop_last_rows
 
 
 @pytest.fixture(scope="module")
@@ -342,8 +344,7 @@ def test_a_throw_the_controller_refuses_is_recorded_and_the_experiment_goes_on(t
 
     monkeypatch.setattr(master, "run_throw", refusing)
     assert main(["experiment", "--throws", "2", "--no-progress", "--out", str(tmp_path)]) == 0
-    rows = {(r["controller"], r["throw"]): r for r in
-            (json.loads(p.read_text()) for p in (tmp_path / "rows").glob("*.json"))}
+    rows = {(r["controller"], r["throw"]): r for r in read_rows(tmp_path)}
     assert rows[("paper", 1)]["flight_status"] == "refused" and "injected" in rows[("paper", 1)]["error"]
     assert math.isnan(rows[("paper", 1)]["target_error_m"]) and len(rows) == 6
     assert "| refused | refused | refused |" in (tmp_path / "table1.md").read_text()
@@ -419,8 +420,7 @@ def test_an_experiment_over_seeds_resumes_to_the_same_bytes(tmp_path, fmu_file):
     whole = cosim.run_experiment(out=tmp_path / "a" / "run", seeds="1-2", throws=2, progress=False, fmu=fmu_file)
     cut = tmp_path / "b" / "run"          # the same folder name: the report names its folder
     shutil.copytree(whole.folder, cut)
-    for p in sorted((cut / "rows").glob("*.json"))[-5:]:
-        p.unlink()
+    drop_last_rows(cut, 5)
     (cut / "run.json").write_text(json.dumps({"status": "interrupted"}))
     cosim.run_experiment(out=cut, resume=True, progress=False, fmu=fmu_file)
     for name in ("summary.json", "over_seeds.csv", "seeds.csv", "over_seeds.md", "table1.csv", "seeds/2/table1.md",

@@ -153,8 +153,11 @@ def test_the_paper_experiment_gives_the_same_table_and_rows_in_the_solver_and_pe
     a, b = runs[None], runs[False]
     assert (a / "table1.csv").read_bytes() == (b / "table1.csv").read_bytes()
     rows_a, rows_b = sorted((a / "rows").iterdir()), sorted((b / "rows").iterdir())
-    assert [p.name for p in rows_a] == [p.name for p in rows_b] and len(rows_a) == 30
-    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(rows_a, rows_b))
+    assert [p.name for p in rows_a] == [p.name for p in rows_b] and rows_a
+    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(rows_a, rows_b))     # the row store's files
+    from cosim.store import read_parquet
+    got_a, got_b = read_parquet(a / "results.parquet"), read_parquet(b / "results.parquet")
+    assert len(got_a) == 30 and got_a == got_b
     traces = sorted((a / "traces").glob("*.csv"))
     assert traces and all(t.read_bytes() == (b / "traces" / t.name).read_bytes() for t in traces)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.store import LOCK_FILE, RunFolder, RunFolderError
+from cosim.store import LOCK_FILE, RunFolder, RunFolderError, row_count
 
 ROOT = Path(__file__).resolve().parents[2]
 THROWS = "12"   # per controller: 36 throws, about 2 s
@@ -27,8 +27,7 @@ def _cli(args, tmp, **kw):
 
 
 def _rows(out: Path) -> int:
-    d = out / "rows"
-    return len(list(d.glob("*.json"))) if d.is_dir() else 0
+    return row_count(out)
 
 
 @pytest.fixture(scope="module")

@@ -35,7 +35,7 @@ def test_a_given_step_that_cannot_resolve_the_belt_mode_is_refused():
     k = 4000 with 0.25 ms (0.031) or with the automatic step is accepted."""
     assert belt_mode_hz(PlantConfig()) == pytest.approx(39.26, abs=0.05)
     with pytest.raises(ValueError, match=r"belt_stiffness_Nm_per_rad = 4000.0.*124.2 Hz.*"
-                                         r"allowed: \(0, 2595\] N m/rad"):
+                                         r"allowed: \[1, 2595\] N m/rad"):
         PlantConfig(belt_stiffness_Nm_per_rad=4000.0, internal_step_s=0.0005).validate()
     PlantConfig(belt_stiffness_Nm_per_rad=4000.0, internal_step_s=0.00025).validate()
     assert ArmPlant(PlantConfig(belt_stiffness_Nm_per_rad=4000.0)).numerics.internal_step_s \
@@ -73,3 +73,31 @@ def test_unknown_key_in_file_is_refused(tmp_path):
     path.write_text("[plant]\nbelt_stifness = 3.0\n")
     with pytest.raises(ValueError, match="belt_stifness"):
         PlantConfig.load(path)
+
+
+@pytest.mark.parametrize("step, steps", [(1e-8, 600000), (1e-7, 60000), (3e-6, 2000)])
+def test_a_given_internal_step_below_a_thousandth_of_the_sample_is_refused(step, steps):
+    """A given internal step makes Ts / h RK4 steps per sample; more than 1000 (h < 6 us at 6 ms)
+    would make a throw take minutes (1e-7 s: about 70 s) or fail in it, so it is refused at
+    configuration naming the step, the steps it would take and the allowed range."""
+    with pytest.raises(ValueError) as e:
+        PlantConfig(internal_step_s=step).validate()
+    text = str(e.value)
+    assert f"PlantConfig.internal_step_s = {step!r} is out of range" in text
+    assert f"gives {steps} internal steps per sample" in text
+    assert "allowed: 0 (automatic) or a divisor of sample_period_s in [6e-06, 0.006] s" in text
+
+
+def test_the_smallest_given_internal_step_is_accepted():
+    n = ArmPlant(PlantConfig(internal_step_s=6e-6)).numerics
+    assert n.steps_per_sample == 1000 and not n.step_automatic
+
+
+@pytest.mark.parametrize("k", [1e-9, 1e-3, 0.5, 0.999])
+def test_a_belt_softer_than_1_N_m_per_rad_is_refused(k):
+    """Below 1 N m/rad the belt cannot hold link 2 against gravity and motor 2 spins up unopposed
+    until the state runs away in the first samples (1e-9: at 6 ms); refused at configuration."""
+    with pytest.raises(ValueError, match=rf"PlantConfig.belt_stiffness_Nm_per_rad = {k!r} is out of range; "
+                                         r"allowed: \[1, 1e\+09\] N m/rad"):
+        PlantConfig(belt_stiffness_Nm_per_rad=k).validate()
+    PlantConfig(belt_stiffness_Nm_per_rad=1.0).validate()

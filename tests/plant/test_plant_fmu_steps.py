@@ -189,7 +189,7 @@ def test_bad_parameters_are_fmi2error_naming_parameter_value_and_range(fmu, unzi
     assert e.value.status == 3                              # fmi2Error
     (status, category, text), = [x for x in arm.log if "ThrowingArm parameters" in x[2]]
     assert (status, category) == (3, "logStatusError")
-    assert "PlantConfig.belt_stiffness_Nm_per_rad = -5.0 is out of range; allowed: (0, 1e+09] " \
+    assert "PlantConfig.belt_stiffness_Nm_per_rad = -5.0 is out of range; allowed: [1, 1e+09] " \
            "N m/rad" in text and "PlantConfig.release_latency_s = 2.0" in text
     with pytest.raises(FMICallException) as e:
         arm.step(0.0, 0.006)

@@ -101,7 +101,7 @@ def test_a_belt_no_step_within_the_bound_can_resolve_is_refused_naming_the_stiff
     sample. The largest stiffness 1000 steps resolve: k (0.05 / (6 us * 19630 Hz))^2 = 1.8e7."""
     with pytest.raises(ValueError, match=r"PlantConfig.belt_stiffness_Nm_per_rad = 100000000.0 "
                                          r"demands more than 1000 internal steps per sample.*"
-                                         r"allowed: \(0, 1.802e\+07\] N m/rad") as e:
+                                         r"allowed: \[1, 1.802e\+07\] N m/rad") as e:
         ArmPlant(PlantConfig(belt_stiffness_Nm_per_rad=1e8))
     assert "19630" in str(e.value)
     assert ArmPlant(PlantConfig(belt_stiffness_Nm_per_rad=1.7e7)).numerics.steps_per_sample \
