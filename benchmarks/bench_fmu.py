@@ -37,6 +37,7 @@ DRIVER = r"""
 #include <string.h>
 #include <time.h>
 #include "instance.h"
+#include "libm.h"
 #include "model.h"
 
 #define MAX_SAMPLES 1000
@@ -70,6 +71,8 @@ int main(int argc, char **argv) {
         n_in++;
     if (argc != 7) { fprintf(stderr, "usage: reps t_c subsample latency source identify < inputs\n"); return 2; }
     const int reps = atoi(argv[1]);
+    const char *why = libm_load();     /* as the instantiate functions do (nothing when linked) */
+    if (why) { fprintf(stderr, "%s\n", why); return 1; }
     ModelInstance comp;
     memset(&comp, 0, sizeof comp);
     model_set_defaults(&comp.d);
@@ -136,7 +139,9 @@ def recorded_inputs(fmu: Path, t_c: float) -> str:
     return "\n".join(" ".join(repr(float(v)) for v in r) for r in rows) + "\n"
 
 
-def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000) -> tuple:
+def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000, libm_linked: bool = True) -> tuple:
+    """libm_linked False: compiled as a build from sources/ without libm is (fmpy's): no
+    -DTHROW_LIBM_LINKED, no -lm, the maths through the pointers maths/libm.h resolves."""
     from cosim.fmus import builder
     b = builder()
     with tempfile.TemporaryDirectory() as tmp:
@@ -148,8 +153,12 @@ def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000) -> tuple:
         model_sources = [str(p) for p in b.source_paths(2, gen) if p.name != "fmi2Functions.c"]
         incs = [a for d in b.include_dirs(gen) for a in ("-I", str(d))]
         cc = shlex.split(os.environ.get("CC", "cc"))
-        flags = [f for f in b.CFLAGS if f not in ("-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L")]
-        subprocess.run(cc + flags + incs + ["-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
+        dropped = {"-fvisibility=hidden", "-D_POSIX_C_SOURCE=200112L"}
+        if not libm_linked:
+            dropped.add("-DTHROW_LIBM_LINKED")
+        flags = [f for f in b.CFLAGS if f not in dropped]
+        libs = ["-lm"] if libm_linked else []
+        subprocess.run(cc + flags + incs + ["-o", str(exe), str(drv), *model_sources, *libs], check=True)
         args = [str(exe), str(reps), repr(t_c), *(repr(v) for v in config)]
         out = subprocess.run(args, input=inputs, capture_output=True, text=True, check=True).stdout.split()
     return float(out[0]), float(out[1]), int(out[2]), int(out[3]), float(out[4]), int(out[5])
@@ -230,6 +239,16 @@ def main() -> int:
         print(f"  {label:32s} ordinary {ordinary:7.1f} ns, release window ({runs[0][3]} samples) "
               f"{window:7.1f} ns, exitInitialization {init_us:7.1f} us{'' if runs[0][5] or not config[2] else ' (observer off!)'}")
     print(f"  goal < 2000 ns per sample (without belt_identify): {'met' if worst < 2000 else 'NOT met'}")
+    config = CONFIGS["all three (the FMU's defaults)"]
+    print("C, the FMU's defaults, libm linked (ours) vs resolved at instantiation (a build from sources/")
+    print("without libm, maths/libm.h), runs alternated, median of 5 runs x 3000 throws:")
+    runs = {True: [], False: []}
+    for _ in range(5):
+        for linked in (True, False):
+            runs[linked].append(bench_c(t_c, inputs, config, libm_linked=linked))
+    for linked, label in ((True, "linked (direct calls)"), (False, "resolved (function pointers)")):
+        print(f"  {label:32s} ordinary {statistics.median(r[0] for r in runs[linked]):7.1f} ns, "
+              f"release window {statistics.median(r[1] for r in runs[linked]):7.1f} ns")
     high, raw = bench_fmpy(fmu, t_c)
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")
     print(f"  FMU2Slave methods:        {high:8.2f} us")

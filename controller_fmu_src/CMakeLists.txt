@@ -50,10 +50,12 @@ foreach(fmi 2 3)
   if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
   endif()
-  # libm (sin, cos, exp, ...: buildDescription.xml declares it): NEEDED in the library, so a host
-  # that has not loaded it itself (a C host's dlopen with RTLD_NOW) resolves every symbol
+  # libm (sin, cos, ...: buildDescription.xml declares it): NEEDED in the library, so a host
+  # that has not loaded it itself (a C host's dlopen with RTLD_NOW) resolves every symbol;
+  # THROW_LIBM_LINKED says so to maths/libm.h (direct calls, no dlopen at instantiation)
   if(NOT MSVC)
     target_link_libraries(${target} PRIVATE m)
+    target_compile_definitions(${target} PRIVATE THROW_LIBM_LINKED)
   endif()
 endforeach()
 

@@ -4,7 +4,6 @@
 #include "model.h"
 
 #include <limits.h>
-#include <math.h>
 #include <string.h>
 
 #include "model_adapt.h"
@@ -14,6 +13,7 @@
 #include "plan_grid.h"
 #include "release.h"
 #include "variables.h"
+#include "libm.h"
 
 void model_set_defaults(ModelData *d) {
     memset(d, 0, sizeof *d);
@@ -98,7 +98,7 @@ static Status plan(ModelData *d, Logger *log) {
     if (pr != PLAN_OK)
         return param_fail(log, "t_t", d->t_t, msg);
     model_log(log, StatusOK, LOG_EVENTS, "%s", msg);
-    const double kr = floor(d->plan.t_r / d->Ts + 0.5);
+    const double kr = lm_floor(d->plan.t_r / d->Ts + 0.5);
     if (kr < 1.0 || kr > 1e9)
         return param_fail(log, "Ts", d->Ts,
                           "gives a planned release sample round(t_r / Ts) < 1 or absurdly large");
@@ -186,7 +186,7 @@ static void apply_release(ModelData *d, Logger *log, long long k, const ReleaseD
 }
 
 static int stage_at(const Plan *p, double t) {
-    if (t < fmin(p->t_start[0], p->t_start[1]))
+    if (t < lm_fmin(p->t_start[0], p->t_start[1]))
         return 0;
     if (t < p->t_S1)
         return 1;
@@ -266,7 +266,7 @@ ReleaseWindow model_release_window(const ModelData *d) {
     }
     if (!d->release_subsample)
         return w;
-    w.first = (long long)floor(d->plan.t_r / d->Ts + 1e-9);
+    w.first = (long long)lm_floor(d->plan.t_r / d->Ts + 1e-9);
     w.last = w.first;
     w.delay = d->plan.t_r - (double)w.first * d->Ts;
     if (!(w.delay > 1e-12) || !(w.delay < d->Ts))

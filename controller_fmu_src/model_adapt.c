@@ -3,12 +3,12 @@
    those fields in an FMU state; the law itself is control.c. */
 #include "model_adapt.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "finite.h"
 #include "model_check.h"
+#include "libm.h"
 
 #define ROTOR_MARGIN 1.05 /* the M22 estimate stays at least this factor above rotor2_inertia */
 
@@ -31,7 +31,7 @@ void adapt_setup_config(const ModelData *d, AdaptConfig *a) {
     adapt_default_bounds(a, (const double(*)[N_PHI])nom, d->adapt_bound_lo, d->adapt_bound_hi);
     /* M22 contains the inertia of rotor 2: an estimate below it is not physical (and leaves the
        belt observer without a link inertia) */
-    a->lo[1][1] = fmin(fmax(a->lo[1][1], ROTOR_MARGIN * d->rotor2_inertia), nom[1][1]);
+    a->lo[1][1] = lm_fmin(lm_fmax(a->lo[1][1], ROTOR_MARGIN * d->rotor2_inertia), nom[1][1]);
     memcpy(a->phi_nom, nom, sizeof nom);
     a->desired_regressor = d->adapt_regressor == 1;
     a->projection = d->adapt_projection != 0;

@@ -1,11 +1,11 @@
 /* Landing feedback and the trust in the prediction (docs/design.md section 10). */
 #include "model_landing.h"
 
-#include <math.h>
 #include <stdio.h>
 
 #include "finite.h"
 #include "landing.h"
+#include "libm.h"
 
 int landing_params_problem(const ModelData *d, char *msg, size_t len) {
     const LandingConfig *c = &d->landing;
@@ -81,7 +81,7 @@ static double settle_measure(const ModelData *d) {
             den += d->phi_start[j][i] * d->phi_start[j][i];
         }
         if (den > 0.0 && num_is_finite(num))
-            worst = fmax(worst, sqrt(num / den));
+            worst = lm_fmax(worst, lm_sqrt(num / den));
     }
     return worst;
 }
@@ -115,12 +115,12 @@ void landing_trust(ModelData *d) {
         flags |= TRUST_SATURATED;
         f *= 2.0;
     }
-    double sd = sqrt(prior.bias_sd * prior.bias_sd + R) * fmin(f, TRUST_SD_MAX);
+    double sd = lm_sqrt(prior.bias_sd * prior.bias_sd + R) * lm_fmin(f, TRUST_SD_MAX);
     if (d->released && !d->landing_pred_valid) {
         flags |= TRUST_NO_PREDICTION;
-        sd = fmax(2.0 * sd, c->bias_max);
+        sd = lm_fmax(2.0 * sd, c->bias_max);
     }
-    d->e_y_pred_sd = num_is_finite(sd) ? fmin(sd, TRUST_SD_MAX) : TRUST_SD_MAX;
+    d->e_y_pred_sd = num_is_finite(sd) ? lm_fmin(sd, TRUST_SD_MAX) : TRUST_SD_MAX;
     d->trust_flags = flags;
 }
 

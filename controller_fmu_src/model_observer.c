@@ -4,13 +4,13 @@
    propagation with the torque; with output_delay = 1 the gain of the lookahead's observer. */
 #include "model_observer.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "control.h"
 #include "finite.h"
 #include "model_check.h"
+#include "libm.h"
 
 void observer_nominal(const ModelData *d, double phi[2][N_PHI]) {
     adapt_resolve_nominal((const double(*)[N_PHI])d->phi_nom_param,
@@ -25,7 +25,7 @@ void observer_flex_model(const ModelData *d, const double phi[2][N_PHI], FlexMod
 }
 
 double observer_cos_elbow(const ModelData *d) {
-    return cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
+    return lm_cos(d->plan.theta_r[1] - d->plan.theta_r[0]);
 }
 
 int observer_n_meas(const ModelData *d) {
@@ -187,7 +187,7 @@ void observer_update(ModelData *d, Logger *log, long long k) {
         }
     }
     d->obs_nis += OBS_INNOVATION_ALPHA * (nis - d->obs_nis);
-    d->obs_innovation = sqrt(d->obs_nis);
+    d->obs_innovation = lm_sqrt(d->obs_nis);
 }
 
 /* The observer over this sample with the torque just computed: its dense output is the

@@ -3,7 +3,6 @@
    fields are model_adapt.c's. */
 #include "model_state.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -13,6 +12,7 @@
 #include "model_check.h"
 #include "model_landing.h"
 #include "model_observer.h"
+#include "libm.h"
 
 #define PROBLEM(...)                            \
     do {                                        \
@@ -134,7 +134,7 @@ static int grid_problem(const ModelData *d, char *msg, size_t len) {
     if (!var_in_range(var_lookup(vr_t_c), d->t_c_plan) || !(d->t_c_plan < d->t_t_plan))
         PROBLEM("field t_c_plan = %g is out of the range of t_c or not below t_t_plan",
                 d->t_c_plan);
-    if (d->k_r != (int)floor(d->plan.t_r / d->Ts + 0.5) || d->k_r < 1)
+    if (d->k_r != (int)lm_floor(d->plan.t_r / d->Ts + 0.5) || d->k_r < 1)
         PROBLEM("field k_r = %d is not round(t_r / Ts) of the plan", d->k_r);
     if (d->release_on_grid != 0 && !(fabs(d->plan.t_r - d->k_r * d->Ts) <= 1e-12))
         PROBLEM("field plan.t_r = %.17g is not on the sample grid (release_on_grid = %d)",
@@ -257,7 +257,7 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
-    if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) || d->obs_innovation != sqrt(d->obs_nis))
+    if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) || d->obs_innovation != lm_sqrt(d->obs_nis))
         PROBLEM("field obs_nis = %g is not a finite value >= 0 with obs_innovation its root",
                 d->obs_nis);
     if (d->link_state_source == 0 || !d->obs_on)

@@ -4,10 +4,10 @@
 #include "model_step.h"
 
 #include <limits.h>
-#include <math.h>
 
 #include "finite.h"
 #include "model.h"
+#include "libm.h"
 
 /* One doStep covers at most this many sample periods (those after the throw are fast-forwarded,
    the others are bounded by the plan's 1e7 samples); the FMU's time stays below MAX_SAMPLES. */
@@ -30,20 +30,20 @@ static int steady(const ModelData *d, long long k) {
    within the tolerance of an instant counts as reaching it (the time is then that instant). */
 static long long samples_before(const ModelData *d, double t_end, double *time) {
     const double m = (t_end - d->startTime) / d->Ts;
-    const double r = floor(m + 0.5);
+    const double r = lm_floor(m + 0.5);
     const double grid = d->startTime + r * d->Ts;
-    const double tol = fmin(1e-9 * fmax(1.0, fabs(t_end)), 1e-3 * d->Ts);
+    const double tol = lm_fmin(1e-9 * lm_fmax(1.0, fabs(t_end)), 1e-3 * d->Ts);
     if (fabs(t_end - grid) <= tol) {
         *time = grid;
         return (long long)r;
     }
     *time = t_end;
-    return (long long)ceil(m);
+    return (long long)lm_ceil(m);
 }
 
 static Status check_step(const ModelData *d, Logger *log, double t, double h, double *m) {
     const double now = d->time;
-    if (!num_is_finite(t) || !(fabs(t - now) <= 1e-9 * fmax(1.0, fabs(now)))) {
+    if (!num_is_finite(t) || !(fabs(t - now) <= 1e-9 * lm_fmax(1.0, fabs(now)))) {
         model_log(log, StatusError, LOG_ERROR,
                   "doStep: currentCommunicationPoint = %.17g s is not the FMU's current time "
                   "%.17g s", t, now);
@@ -82,7 +82,7 @@ Status model_do_step(ModelData *d, Logger *log, double currentCommunicationPoint
         if (d->n < n_end && steady(d, d->n - 1)) {
             const long long rest = n_end - d->n;
             if (d->saturated)
-                d->sat_count = (int)fmin((double)INT_MAX, (double)d->sat_count + (double)rest);
+                d->sat_count = (int)lm_fmin((double)INT_MAX, (double)d->sat_count + (double)rest);
             d->n = n_end;
         }
     }

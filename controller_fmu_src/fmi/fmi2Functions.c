@@ -1,12 +1,14 @@
 /* FMI 2.0 co-simulation shell (as fmi2Functions.c of the Reference FMUs) over the model (model.h,
    model_step.h, the generated accessors of variables.h) and instance.c: the FMI 2 spelling of
    every function, its call-sequence mask and the logger callback. */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "finite.h"
 #include "fmi2Functions.h"
 #include "instance.h"
+#include "libm.h"
 #include "model.h"
 #include "model_step.h"
 #include "variables.h"
@@ -87,6 +89,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0) {
         early_error(functions, instanceName,
                     "fmi2Instantiate: wrong GUID (modelDescription.xml and binary do not match)");
+        return NULL;
+    }
+    const char *why = libm_load();
+    if (why) {
+        char message[320];
+        snprintf(message, sizeof message, "fmi2Instantiate: %s", why);
+        early_error(functions, instanceName, message);
         return NULL;
     }
     ModelInstance *m;

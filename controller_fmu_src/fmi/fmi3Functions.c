@@ -2,11 +2,13 @@
    unprefixed fmi3* symbols. Step mode only (no event mode, no clocks, no Model Exchange or
    Scheduled Execution); every fmi3 function exists, the ones without meaning here refuse. */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
 #include "instance.h"
+#include "libm.h"
 #include "model.h"
 #include "model_step.h"
 #include "variables.h"
@@ -127,6 +129,12 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                               nRequiredIntermediateVariables);
     if (why) {
         early_error(logMessage, instanceEnvironment, why);
+        return NULL;
+    }
+    if ((why = libm_load()) != NULL) {
+        char message[320];
+        snprintf(message, sizeof message, "fmi3InstantiateCoSimulation: %s", why);
+        early_error(logMessage, instanceEnvironment, message);
         return NULL;
     }
     ModelInstance *m;

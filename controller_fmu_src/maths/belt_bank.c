@@ -1,9 +1,9 @@
 #include "belt_bank.h"
 
-#include <math.h>
 #include <string.h>
 
 #include "finite.h"
+#include "libm.h"
 
 static void with_belt(const FlexModel *base, double k, FlexModel *m) {
     *m = *base;
@@ -11,7 +11,7 @@ static void with_belt(const FlexModel *base, double k, FlexModel *m) {
 }
 
 double bank_candidate(double lo, double hi, int n, int i) {
-    return lo * pow(hi / lo, (double)i / (double)(n - 1));
+    return lo * lm_pow(hi / lo, (double)i / (double)(n - 1));
 }
 
 int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, int n_meas,
@@ -33,7 +33,7 @@ int bank_start(BeltBank *b, const FlexModel *base, double cos_elbow, double Ts, 
             continue;
         observer_start(&m, n_meas, y, rates, b->x[i]);
         valid++;
-        const double dist = fabs(log(b->k[i] / base->k_belt));
+        const double dist = fabs(lm_log(b->k[i] / base->k_belt));
         if (dist < best) {
             best = dist;
             b->active = i;

@@ -1,8 +1,8 @@
 #include "control.h"
 
-#include <math.h>
 
 #include "finite.h"
+#include "libm.h"
 
 double sgn(double x) {
     return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
@@ -10,17 +10,17 @@ double sgn(double x) {
 
 void regressors(const double q[2], const double q_dot[2], const double qr_ddot[2],
                 double zeta[2][N_PHI]) {
-    const double s = sin(q[1] - q[0]);
-    const double c = cos(q[1] - q[0]);
+    const double s = lm_sin(q[1] - q[0]);
+    const double c = lm_cos(q[1] - q[0]);
     const double rel = q_dot[1] - q_dot[0];
     zeta[0][0] = c * qr_ddot[1] - s * q_dot[1] * q_dot[1];
     zeta[0][1] = qr_ddot[0];
-    zeta[0][2] = cos(q[0]);
+    zeta[0][2] = lm_cos(q[0]);
     zeta[0][3] = q_dot[0];
     zeta[0][4] = sgn(q_dot[0]);
     zeta[1][0] = c * qr_ddot[0] + s * q_dot[0] * q_dot[0];
     zeta[1][1] = qr_ddot[1];
-    zeta[1][2] = cos(q[1]);
+    zeta[1][2] = lm_cos(q[1]);
     zeta[1][3] = rel;
     zeta[1][4] = sgn(rel);
 }
@@ -189,27 +189,27 @@ int adapt_check_nominal(const double nom[2][N_PHI]) {
 }
 
 double lowpass_coefficient(double time_constant, double Ts) {
-    return time_constant > 0.0 ? -expm1(-Ts / time_constant) : 1.0;
+    return time_constant > 0.0 ? -lm_expm1(-Ts / time_constant) : 1.0;
 }
 
 /* Largest |M12| that keeps the estimated inertia matrix positive definite with the margin. */
 static double m12_limit(const AdaptConfig *a, double m11, double m22) {
     const double det = m11 * m22;
-    return det > 0.0 ? sqrt((1.0 - a->m_margin) * det) : 0.0;
+    return det > 0.0 ? lm_sqrt((1.0 - a->m_margin) * det) : 0.0;
 }
 
 int adapt_project(const AdaptConfig *a, double phi[2][N_PHI]) {
     int moved = 0;
     for (int j = 0; j < 2; j++) {
         for (int i = 0; i < N_PHI; i++) {
-            const double v = fmin(fmax(phi[j][i], a->lo[j][i]), a->hi[j][i]);
+            const double v = lm_fmin(lm_fmax(phi[j][i], a->lo[j][i]), a->hi[j][i]);
             moved |= v != phi[j][i];
             phi[j][i] = v;
         }
     }
     const double lim = m12_limit(a, phi[0][I_MJJ], phi[1][I_MJJ]);
     for (int j = 0; j < 2; j++) {
-        const double v = fmin(fmax(phi[j][I_M12], -lim), lim);
+        const double v = lm_fmin(lm_fmax(phi[j][I_M12], -lim), lim);
         moved |= v != phi[j][I_M12];
         phi[j][I_M12] = v;
     }
@@ -261,7 +261,7 @@ static double update_signal(const ControlGains *g, const AdaptConfig *a, const A
         return out->tau_f[j];
     const double s = st->s_f[j];
     const double d = a->dead_zone;
-    return g->KD[j] * (s - fmin(fmax(s, -d), d));
+    return g->KD[j] * (s - lm_fmin(lm_fmax(s, -d), d));
 }
 
 /* The estimates of sample k from phi(k-1): Eq. 14 with dead zone, normalisation and leakage. */

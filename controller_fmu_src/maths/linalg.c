@@ -1,8 +1,8 @@
 #include "linalg.h"
 
-#include <math.h>
 
 #include "finite.h"
+#include "libm.h"
 
 void mat_mul(int n, const double *A, const double *B, double *C) {
     for (int i = 0; i < n; i++) {
@@ -88,7 +88,7 @@ int spd_inverse(int n, const double *A, double *Ai) {
         if (!(d > 0.0)) {
             return 0;
         }
-        L[j * 3 + j] = sqrt(d);
+        L[j * 3 + j] = lm_sqrt(d);
         for (int i = j + 1; i < n; i++) {
             double v = A[i * n + j];
             for (int k = 0; k < j; k++) {

@@ -1,11 +1,11 @@
 #include "observer.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "finite.h"
 #include "linalg.h"
+#include "libm.h"
 
 /* Noise model of the observer design (docs/design.md, "Belt-aware prediction"): white torque
    noise on link 1, link 2 and the rotor (N m sqrt(s)), a random walk of the two bias torques
@@ -30,8 +30,8 @@ static int link_mass(const FlexModel *m, double c, LinkMass *lm) {
 
 int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau[2],
                     double xdot[FLEX_NX]) {
-    const double s = sin(x[FX_TH2] - x[FX_TH1]);
-    const double c = cos(x[FX_TH2] - x[FX_TH1]);
+    const double s = lm_sin(x[FX_TH2] - x[FX_TH1]);
+    const double c = lm_cos(x[FX_TH2] - x[FX_TH1]);
     LinkMass lm;
     if (!link_mass(m, c, &lm)) {
         return 0;
@@ -44,8 +44,8 @@ int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau
     /* the elbow's friction; its reaction acts on link 1 */
     const double elbow = m->phi[1][3] * rel + m->phi[1][4] * sgn(rel);
     const double g1 = tau[0] + M12 * s * w2 * w2 - m->phi[0][3] * w1 - m->phi[0][4] * sgn(w1)
-                      - m->phi[0][2] * cos(x[FX_TH1]) + elbow + x[FX_F1];
-    const double g2 = belt - M12 * s * w1 * w1 - elbow - m->phi[1][2] * cos(x[FX_TH2]) + x[FX_F2];
+                      - m->phi[0][2] * lm_cos(x[FX_TH1]) + elbow + x[FX_F1];
+    const double g2 = belt - M12 * s * w1 * w1 - elbow - m->phi[1][2] * lm_cos(x[FX_TH2]) + x[FX_F2];
     xdot[FX_TH1] = w1;
     xdot[FX_TH2] = w2;
     xdot[FX_PHI] = x[FX_WPHI];
@@ -67,8 +67,8 @@ int flex_substeps(const FlexModel *m, double dt) {
     }
     /* the belt mode of the stiffest configuration (|cos| = 1): k (M^-1)_22 + k / J_rotor */
     const double chi = lm.M11 / lm.det + 1.0 / m->J_rotor;
-    const double rho = sqrt(m->k_belt * chi) + m->d_belt * chi;
-    const double n = ceil(rho * dt / FLEX_STEP_RHO);
+    const double rho = lm_sqrt(m->k_belt * chi) + m->d_belt * chi;
+    const double n = lm_ceil(rho * dt / FLEX_STEP_RHO);
     if (!(n <= FLEX_MAX_SUBSTEPS)) {
         return 0;
     }
@@ -142,7 +142,7 @@ void flex_trajectory_eval(const FlexTrajectory *traj, double u, double state[FLE
     if (r > traj->n) {
         r = traj->n;
     }
-    int i = (int)floor(r);
+    int i = (int)lm_floor(r);
     if (i >= traj->n) {
         i = traj->n > 0 ? traj->n - 1 : 0;
     }
@@ -252,7 +252,7 @@ static int riccati_step(int nm, const double Phi[OBS_NX * OBS_NX],
         return 0;
     }
     for (int a = 0; a < nm; a++) {
-        sd[a] = sqrt(S[a * nm + a]);
+        sd[a] = lm_sqrt(S[a * nm + a]);
     }
     for (int i = 0; i < N; i++) {
         for (int b = 0; b < nm; b++) {
@@ -347,7 +347,7 @@ void observer_start(const FlexModel *m, int n_meas, const double y[OBS_MAX_MEAS]
     double th2 = y[1];
     /* k (phi_m2 - theta2) = Mg2 cos(theta2) by fixed-point iteration (contraction Mg2 / k) */
     for (int i = 0; i < 4; i++) {
-        th2 = y[1] - m->phi[1][2] * cos(th2) / m->k_belt;
+        th2 = y[1] - m->phi[1][2] * lm_cos(th2) / m->k_belt;
     }
     x[FX_TH2] = (n_meas > 2) ? y[2] : th2;
     x[FX_W1] = rates[0];

@@ -1,13 +1,13 @@
 #include "plan_check.h"
+#include "libm.h"
 
-#include <math.h>
 
 #define PLAN_STAGE_NODES 17 /* torque check points per acceleration/deceleration stage */
 
 /* Time of check point i: the Ts/2 grid first, then the stage nodes. */
 static double check_time(const Plan *p, long i, long n_grid, double Ts) {
     if (i < n_grid)
-        return fmin(0.5 * Ts * (double)i, p->t_end);
+        return lm_fmin(0.5 * Ts * (double)i, p->t_end);
     const long m = i - n_grid;
     const long stage = m / PLAN_STAGE_NODES;
     const long j = stage % 2;
@@ -19,7 +19,7 @@ static double check_time(const Plan *p, long i, long n_grid, double Ts) {
 
 void plan_check_torque(const Plan *plan, const double phi[2][N_PHI], const double limit[2],
                        double Ts, PlanTorque *out) {
-    const long n_grid = (long)ceil(plan->t_end / (0.5 * Ts)) + 1;
+    const long n_grid = (long)lm_ceil(plan->t_end / (0.5 * Ts)) + 1;
     const long n_check = n_grid + 4L * PLAN_STAGE_NODES;
     out->tau_max[0] = 0.0;
     out->tau_max[1] = 0.0;

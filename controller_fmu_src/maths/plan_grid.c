@@ -1,10 +1,10 @@
 #include "plan_grid.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "finite.h"
+#include "libm.h"
 
 #define N_T_C 800          /* t_c scan: t_t i / N_T_C, i = 1 .. N_T_C - 1 */
 #define N_T_T 2400         /* t_t scan: 2 ms steps over [GRID_T_T_MIN, GRID_T_T_MAX] */
@@ -126,10 +126,10 @@ static void no_root(Scan *s, const long k[2], int nk, double Ts, char *msg, size
     for (int i = 0; i < s->n; i++) {
         if (num_is_nan(t_r_point(s, i)))
             continue;
-        r_lo = fmin(r_lo, s->t_r[i]);
-        r_hi = fmax(r_hi, s->t_r[i]);
-        x_lo = fmin(x_lo, s->x[i]);
-        x_hi = fmax(x_hi, s->x[i]);
+        r_lo = lm_fmin(r_lo, s->t_r[i]);
+        r_hi = lm_fmax(r_hi, s->t_r[i]);
+        x_lo = lm_fmin(x_lo, s->x[i]);
+        x_hi = lm_fmax(x_hi, s->x[i]);
     }
     if (nk > 1)
         snprintf(tried, sizeof tried, "sample %ld (t_r = %.6g s) or %ld (%.6g s)", k[0],
@@ -152,7 +152,7 @@ static int targets(const PlanInput *in, double Ts, double t_r_target, long k[2],
     Plan plan;
     char why[400];
     if (t_r_target > 0.0) {
-        k[0] = (long)floor(t_r_target / Ts + 0.5);
+        k[0] = (long)lm_floor(t_r_target / Ts + 0.5);
         return 1;
     }
     if (plan_compute(in, &plan, why, sizeof why) != PLAN_OK) {
@@ -161,7 +161,7 @@ static int targets(const PlanInput *in, double Ts, double t_r_target, long k[2],
         return 0;
     }
     const double r = plan.t_r / Ts;
-    k[0] = (long)floor(r + 0.5);
+    k[0] = (long)lm_floor(r + 0.5);
     k[1] = r > (double)k[0] ? k[0] + 1 : k[0] - 1;
     return 2;
 }

@@ -1,6 +1,6 @@
 #include "planner.h"
+#include "libm.h"
 
-#include <math.h>
 #include <stdio.h>
 
 #define TOL 1e-12
@@ -9,8 +9,8 @@ int ik_elbow(double l1, double l2, double x, double y, double theta[2]) {
     const double D = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
     if (!(D >= -1.0 && D <= 1.0))
         return 0;
-    const double rel = -acos(D);
-    theta[0] = atan2(y, x) - atan2(l2 * sin(rel), l1 + l2 * cos(rel));
+    const double rel = -lm_acos(D);
+    theta[0] = lm_atan2(y, x) - lm_atan2(l2 * lm_sin(rel), l1 + l2 * lm_cos(rel));
     theta[1] = theta[0] + rel;
     return 1;
 }
@@ -46,7 +46,7 @@ static int low_order_roots(double a2, double a1, double a0, double scale, double
     if (disc < 0.0)
         return 0;
     /* numerically stable pair */
-    const double q = -0.5 * (a1 + (a1 >= 0.0 ? 1.0 : -1.0) * sqrt(disc));
+    const double q = -0.5 * (a1 + (a1 >= 0.0 ? 1.0 : -1.0) * lm_sqrt(disc));
     if (q != 0.0) {
         r[n++] = q / a2;
         r[n++] = a0 / q;
@@ -64,27 +64,27 @@ static int cubic_closed_form(double a3, double a2, double a1, double a0, double 
     const double q = 2.0 * b * b * b / 27.0 - b * c / 3.0 + d;
     const double disc = q * q / 4.0 + p * p * p / 27.0;
     if (disc > 0.0) {
-        const double sq = sqrt(disc);
-        r[n++] = cbrt(-q / 2.0 + sq) + cbrt(-q / 2.0 - sq) - b / 3.0;
+        const double sq = lm_sqrt(disc);
+        r[n++] = lm_cbrt(-q / 2.0 + sq) + lm_cbrt(-q / 2.0 - sq) - b / 3.0;
     } else if (p == 0.0) {
         r[n++] = -b / 3.0;
     } else {
-        const double m = 2.0 * sqrt(-p / 3.0);
+        const double m = 2.0 * lm_sqrt(-p / 3.0);
         double arg = 3.0 * q / (p * m);
         if (arg > 1.0)
             arg = 1.0;
         if (arg < -1.0)
             arg = -1.0;
-        const double th = acos(arg) / 3.0;
+        const double th = lm_acos(arg) / 3.0;
         for (int k = 0; k < 3; k++)
-            r[n++] = m * cos(th - 2.0943951023931954923 * k) - b / 3.0;
+            r[n++] = m * lm_cos(th - 2.0943951023931954923 * k) - b / 3.0;
     }
     return n;
 }
 
 int cubic_real_roots(double a3, double a2, double a1, double a0, double roots[3]) {
     const double a[4] = { a0, a1, a2, a3 };
-    const double scale = fmax(fmax(fabs(a0), fabs(a1)), fmax(fabs(a2), fabs(a3)));
+    const double scale = lm_fmax(lm_fmax(fabs(a0), fabs(a1)), lm_fmax(fabs(a2), fabs(a3)));
     double r[3];
     int n;
     if (scale == 0.0)
@@ -126,7 +126,7 @@ typedef struct {
 static PlanResult eq18_setup(const PlanInput *in, Eq18 *e, char *msg, size_t msg_len) {
     char buf[400];
     const double l1 = in->l1, l2 = in->l2;
-    const double rho = hypot(in->x_r, in->y_r);
+    const double rho = lm_hypot(in->x_r, in->y_r);
     if (rho > l1 + l2 || rho < fabs(l1 - l2) || !ik_elbow(l1, l2, in->x_r, in->y_r, e->th_r)) {
         snprintf(buf, sizeof buf, "release point (x_r, y_r) = (%g, %g) m is out of reach: "
                  "|p_r| = %g m must lie in [|l1 - l2|, l1 + l2] = [%g, %g] m",
@@ -134,9 +134,9 @@ static PlanResult eq18_setup(const PlanInput *in, Eq18 *e, char *msg, size_t msg
         set_msg(msg, msg_len, buf);
         return PLAN_OUT_OF_REACH;
     }
-    const double s1 = sin(e->th_r[0]), c1 = cos(e->th_r[0]);
-    const double s2 = sin(e->th_r[1]), c2 = cos(e->th_r[1]);
-    const double det = l1 * l2 * sin(e->th_r[1] - e->th_r[0]); /* det J */
+    const double s1 = lm_sin(e->th_r[0]), c1 = lm_cos(e->th_r[0]);
+    const double s2 = lm_sin(e->th_r[1]), c2 = lm_cos(e->th_r[1]);
+    const double det = l1 * l2 * lm_sin(e->th_r[1] - e->th_r[0]); /* det J */
     if (fabs(det) < 1e-9 * l1 * l2) {
         snprintf(buf, sizeof buf, "release point (x_r, y_r) = (%g, %g) m is a kinematic "
                  "singularity (arm stretched or folded): the Jacobian is not invertible",
@@ -185,7 +185,7 @@ static int judge_root(const PlanInput *in, const Eq18 *e, int j, double tf, Root
         return 0;                                 /* moving towards the release angle */
     if (!(r[0] - in->t_c > TOL && r[1] - in->t_c > TOL))
         return 0;                                 /* Ta_j > 0 */
-    *speed = fmax(fabs(w[0]), fabs(w[1]));
+    *speed = lm_fmax(fabs(w[0]), fabs(w[1]));
     return 1;
 }
 
@@ -249,7 +249,7 @@ static void build_plan(const PlanInput *in, const Eq18 *e, double tf, Plan *plan
         plan->theta_r[k] = e->th_r[k];
         plan->theta0[k] = in->theta0[k];
     }
-    const double rmax = fmax(r[0], r[1]);
+    const double rmax = lm_fmax(r[0], r[1]);
     plan->t_f = tf;
     plan->t_S1 = 2.0 * (rmax - in->t_c);
     plan->t_r = plan->t_S1 + in->t_c;
@@ -261,7 +261,7 @@ static void build_plan(const PlanInput *in, const Eq18 *e, double tf, Plan *plan
         if (plan->t_start[k] < 0.0 && plan->t_start[k] > -1e-12)
             plan->t_start[k] = 0.0;
         plan->Td[k] = in->T_dec > 0.0 ? in->T_dec : plan->Ta[k];
-        plan->t_end = fmax(plan->t_end, plan->t_S2 + plan->Td[k]);
+        plan->t_end = lm_fmax(plan->t_end, plan->t_S2 + plan->Td[k]);
     }
 }
 

@@ -1,9 +1,9 @@
 #include "predictor.h"
 
-#include <math.h>
 #include <string.h>
 
 #include "finite.h"
+#include "libm.h"
 
 static void matmul4(const double A[16], const double B[16], double C[16]) {
     for (int i = 0; i < 4; i++) {
@@ -66,10 +66,10 @@ void expm4(const double A[16], double E[16]) {
 }
 
 int target_error(const PredictorInput *in, const double q[2], const double q_dot[2], double *e_y) {
-    const double c1 = cos(q[0]);
-    const double s1 = sin(q[0]);
-    const double c2 = cos(q[1]);
-    const double s2 = sin(q[1]);
+    const double c1 = lm_cos(q[0]);
+    const double s1 = lm_sin(q[0]);
+    const double c2 = lm_cos(q[1]);
+    const double s2 = lm_sin(q[1]);
     const double x = in->l1 * c1 + in->l2 * c2;
     const double y = in->l1 * s1 + in->l2 * s2;
     const double xd = -in->l1 * s1 * q_dot[0] - in->l2 * s2 * q_dot[1];
@@ -88,7 +88,7 @@ int target_error(const PredictorInput *in, const double q[2], const double q_dot
 
 int error_dynamics(const PredictorInput *in, const double phi[2][N_PHI], const double q[2],
                    double A[16]) {
-    const double m12 = 0.5 * (phi[0][0] + phi[1][0]) * cos(q[1] - q[0]);
+    const double m12 = 0.5 * (phi[0][0] + phi[1][0]) * lm_cos(q[1] - q[0]);
     const double m11 = phi[0][1];
     const double m22 = phi[1][1];
     const double det = m11 * m22 - m12 * m12;
@@ -190,7 +190,7 @@ static int taylor_terms(const double A[16], double Ts) {
         nB = rB > nB ? rB : nB;
         nC = rC > nC ? rC : nC;
     }
-    const double sigma = nB > 1.0 ? sqrt(nB) : 1.0;
+    const double sigma = nB > 1.0 ? lm_sqrt(nB) : 1.0;
     const double nb = sigma > nB / sigma + nC ? sigma : nB / sigma + nC;
     const double z = nb * Ts;
     if (!(z <= 2.0)) {
@@ -253,7 +253,7 @@ static int known(const Curve *c, long m) {
 }
 
 static TaylorBase *taylor_base(Curve *c, double o) {
-    long m = (long)floor((o - grid_offset(c, 0)) / c->in->Ts);
+    long m = (long)lm_floor((o - grid_offset(c, 0)) / c->in->Ts);
     if (m > 0 && !known(c, m) && (known(c, m - 1) || !(grid_offset(c, m - 1) > 0.0))) {
         m--; /* a scan computes candidate m from candidate m - 1 */
     }
@@ -403,8 +403,8 @@ static int parabola_target(const double x[3], const double f[3], double lo, doub
     if (a == 0.0) {
         s = (b != 0.0) ? -f[1] / b : NAN;
     } else if (disc >= 0.0) {
-        const double r1 = (-b + sqrt(disc)) / (2.0 * a);
-        const double r2 = (-b - sqrt(disc)) / (2.0 * a);
+        const double r1 = (-b + lm_sqrt(disc)) / (2.0 * a);
+        const double r2 = (-b - lm_sqrt(disc)) / (2.0 * a);
         s = fabs(r1 + x[1] - x_near) < fabs(r2 + x[1] - x_near) ? r1 : r2;
     } else {
         s = -b / (2.0 * a);
@@ -460,7 +460,7 @@ static double find_min(Curve *c, double x[3], double f[3], double lo, double hi,
 
 static void set_instant(const PredictorInput *in, long k, double tau, double e_y,
                         PredictorResult *res) {
-    long nb = (long)floor(tau / in->Ts);
+    long nb = (long)lm_floor(tau / in->Ts);
     double d = tau - (double)nb * in->Ts;
     if (d >= in->Ts) {
         nb++;

@@ -39,7 +39,7 @@ README = SRC_DIR / "README.md"
 # flat); tests/controller/test_c_include_graph.py checks that these are exactly the C files of the folders.
 MODULES = {"": ["model", "model_adapt", "model_check", "model_landing", "model_observer", "model_state",
                "model_step"],
-           "maths": ["belt_bank", "control", "landing", "linalg", "lookahead", "observer", "plan_check",
+           "maths": ["belt_bank", "control", "landing", "libm", "linalg", "lookahead", "observer", "plan_check",
                      "plan_grid", "planner", "predictor", "release"],
            "fmi": ["instance"]}
 HEADER_ONLY = {"": ["config", "logger", "status"], "maths": ["finite"]}
@@ -47,11 +47,16 @@ ROOMS = tuple(MODULES)
 SHELL = {2: "fmi/fmi2Functions.c", 3: "fmi/fmi3Functions.c"}
 GENERATED_SOURCES = ["variables.c"]
 # The libraries the binary links, declared in buildDescription.xml (name -> description): a host
-# needs nothing else but the C library.
-LIBRARIES = {"m": "the C maths library (libm, -lm)"}
+# needs nothing else but the C library. A build from sources/ that links none of them (fmpy's
+# CMake project links no declared library) loads libm itself at instantiation (maths/libm.h).
+LIBRARIES = {"m": "the C maths library (libm, -lm with -DTHROW_LIBM_LINKED; "
+                  "a build without them loads libm.so.6 at instantiation, see libm.h)"}
 GENERATED_HEADERS = ["variables.h"]
+# -DTHROW_LIBM_LINKED: this build links libm (LIBRARIES), so the maths calls of maths/libm.h are
+# the direct ones; a build from sources/ that does not define it (fmpy's, any tool's that follows
+# buildDescription.xml) resolves them at instantiation instead (maths/libm.h).
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
-          "-D_POSIX_C_SOURCE=200112L"]
+          "-D_POSIX_C_SOURCE=200112L", "-DTHROW_LIBM_LINKED"]
 
 
 def _sibling(name: str):
@@ -203,21 +208,6 @@ def build_description(fmi_version: int = 2) -> str:
 def library_names() -> list[str]:
     """The libraries the FMU's binary links (-l<name>), as buildDescription.xml declares them."""
     return list(LIBRARIES)
-
-
-def cmake_options_for(unzipdir: Path) -> dict[str, str]:
-    """The cmake_options that make fmpy.build.build_platform_binary(unzipdir, cmake_options=...)
-    link the libraries that unzipdir/sources/buildDescription.xml declares (<Library name=...>):
-    fmpy's CMake project compiles the declared source files but links no library, so without
-    them the rebuilt binary needs a host that has loaded libm itself."""
-    import xml.etree.ElementTree as ET
-    path = Path(unzipdir) / "sources" / "buildDescription.xml"
-    if not path.is_file():
-        raise RuntimeError(f"no {path}: not a source-code FMU (unpacked)")
-    names = [lib.get("name") for lib in ET.parse(path).getroot().iter("Library") if lib.get("name")]
-    if not names or platform.system() == "Windows":   # MSVC has no libm: the C runtime has it
-        return {}
-    return {"CMAKE_C_STANDARD_LIBRARIES:STRING": " ".join(f"-l{n}" for n in names)}
 
 
 def _run(cmd: list[str], verbose: bool) -> None:

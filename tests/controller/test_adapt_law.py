@@ -70,7 +70,7 @@ def lib(tmp_path_factory):
         pytest.skip("no C compiler (gcc or cc) on PATH")
     tmp = tmp_path_factory.mktemp("adapt_law")
     so = tmp / "libcontrol.so"
-    flags = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+    flags = ["-std=c99", "-O2", "-DTHROW_LIBM_LINKED", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
     subprocess.run([CC, *flags, "-shared", str(SRC / "control.c"), "-lm", "-o", str(so)], check=True,
                    capture_output=True, text=True)
     (tmp / "layout.c").write_text(_layout_program())

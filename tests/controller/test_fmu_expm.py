@@ -40,7 +40,7 @@ def expm_driver(tmp_path_factory):
     exe = d / "drv"
     cc = shlex.split(os.environ.get("CC", "cc"))
     srcs = [str(SRC / f) for f in ("predictor.c", "planner.c", "control.c", "observer.c", "linalg.c")]
-    subprocess.run(cc + ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-I", str(SRC),
+    subprocess.run(cc + ["-std=c99", "-O2", "-DTHROW_LIBM_LINKED", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-I", str(SRC),
                          "-o", str(exe), str(d / "drv.c"), *srcs, "-lm"], check=True)
 
     def run(mats):

@@ -69,7 +69,7 @@ def build(out_dir: str | Path | None = None) -> ctypes.CDLL:
     out_dir = Path(out_dir or tempfile.mkdtemp(prefix="cmaths_"))
     lib = out_dir / "libthrowmaths.so"
     cc = shlex.split(os.environ.get("CC", "cc"))
-    cmd = cc + ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+    cmd = cc + ["-std=c99", "-O2", "-DTHROW_LIBM_LINKED", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                 "-I", str(SRC), "-o", str(lib), *[str(SRC / f) for f in MATHS], "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     so = ctypes.CDLL(str(lib))

@@ -1,13 +1,17 @@
 """The FMUs as source-code FMUs: fmpy's own builder (fmpy.build.build_platform_binary, CMake,
 Release) compiles sources/ according to sources/buildDescription.xml, without anything from this
-repository. fmpy's CMake project compiles the declared source files but links none of the
-declared libraries (<Library name="m">), so the libraries go in as cmake_options
-(tools/build_fmu.py cmake_options_for): the rebuilt binary then names libm (NEEDED), loads with
-dlopen(RTLD_NOW) in a C host that has not loaded libm (tests/system/harness/dlopen_host.c, as the
-FMU Compliance Checker loads it), validates, and gives the same co-simulated throw as ours (bit
-for bit: no fast-math, no FMA on the default x86-64 target). Without the libraries it loads only
-in hosts that have libm already (Python): the negative control. The C host also sees that a
-fast-math build of tools/build_fmu.py leaves the host's floating-point mode alone."""
+repository and without options. fmpy's CMake project compiles the declared source files but links
+none of the declared libraries (<Library name="m">) and defines nothing we do not declare, so the
+rebuilt binary is not linked with libm and its maths calls (maths/libm.h) go through function
+pointers that fmi2Instantiate / fmi3InstantiateCoSimulation resolve with dlopen("libm.so.6"):
+it has no undefined maths symbol, loads with dlopen(RTLD_NOW) in a C host that has not loaded
+libm (tests/system/harness/dlopen_host.c, as the FMU Compliance Checker loads it), validates, and
+gives the same co-simulated throw as ours (bit for bit: the same libm functions, no fast-math, no
+FMA on the default x86-64 target). Our own build (tools/build_fmu.py: -lm, -DTHROW_LIBM_LINKED)
+calls libm directly and names it (NEEDED). Negative controls: the direct calls without -lm
+("undefined symbol" in the C host, what the FMU Compliance Checker reported before), and a
+libm that cannot be loaded (instantiation refused, the reason logged). The C host also sees that
+a fast-math build of tools/build_fmu.py leaves the host's floating-point mode alone."""
 from __future__ import annotations
 
 import re
@@ -35,16 +39,15 @@ pytestmark = [pytest.mark.skipif(shutil.which("cmake") is None or shutil.which("
               pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ELF and dlopen")]
 
 
-def _rebuild(version: int, folder: Path, with_libraries: bool) -> Path:
+def _rebuild(version: int, folder: Path, cmake_options: dict | None = None) -> Path:
     """Our FMU unpacked into folder without its binary, the binary rebuilt by fmpy from sources/
-    (with the libraries of its buildDescription.xml as cmake_options, or as fmpy does alone)."""
+    (as fmpy does alone, or with cmake_options)."""
     from fmpy.build import build_platform_binary
     unzipped = folder / "fmu"
     extract(str(build_fmu(fmi_version=version)), unzipdir=str(unzipped))
     shutil.rmtree(unzipped / "binaries")
-    options = builder().cmake_options_for(unzipped) if with_libraries else None
     (folder / "build").mkdir()
-    build_platform_binary(unzipped, build_dir=folder / "build", cmake_options=options)
+    build_platform_binary(unzipped, build_dir=folder / "build", cmake_options=cmake_options)
     return unzipped
 
 
@@ -54,11 +57,26 @@ def _library(unzipped: Path, version: int) -> Path:
     return lib
 
 
+# The libm functions the C calls (maths/libm.h); sincos: what the compiler makes of sin and cos
+# of the same argument in direct calls.
+LIBM_FUNCTIONS = {"acos", "atan2", "cbrt", "ceil", "cos", "expm1", "floor", "fmax", "fmin", "hypot",
+                  "log", "pow", "sin", "sincos", "sqrt"}
+
+
+def _undefined(lib: Path) -> set[str]:
+    """The undefined dynamic symbols of lib, without their versions (nm -u -D)."""
+    if shutil.which("nm") is None:
+        pytest.skip("no nm (binutils) to list the symbols")
+    r = subprocess.run(["nm", "-u", "-D", str(lib)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return {line.split()[-1].split("@")[0] for line in r.stdout.splitlines() if line.strip()}
+
+
 @pytest.fixture(scope="module", params=[2, 3], ids=["fmi2", "fmi3"])
 def rebuilt(request, tmp_path_factory):
-    """(FMI version, unpacked FMU with fmpy's binary linked with the declared libraries)."""
+    """(FMI version, unpacked FMU with the binary of fmpy's plain build)."""
     v = request.param
-    return v, _rebuild(v, tmp_path_factory.mktemp(f"rebuilt{v}"), with_libraries=True)
+    return v, _rebuild(v, tmp_path_factory.mktemp(f"rebuilt{v}"))
 
 
 @pytest.fixture(scope="module")
@@ -76,13 +94,14 @@ def host(tmp_path_factory) -> Path:
 
 
 def run_host(host: Path, library: Path, version: int, token: str, vrs) -> dict:
-    """The C host's report: libm_before, libm_after, mxcsr_changed (ints), ok or dlopen_error."""
+    """The C host's report: libm_before, libm_after, libm_end, mxcsr_changed (ints), ok or
+    dlopen_error."""
     r = subprocess.run([str(host), str(library), str(version), token, *map(str, vrs), str(STEPS)],
                        capture_output=True, text=True, timeout=120)
     out = {"returncode": r.returncode, "stdout": r.stdout, "stderr": r.stderr}
     for line in r.stdout.splitlines():
         key, _, rest = line.partition("=" if "=" in line.split(" ")[0] else " ")
-        out[key] = int(rest) if key in ("libm_before", "libm_after", "mxcsr_changed") else rest
+        out[key] = int(rest) if key in ("libm_before", "libm_after", "libm_end", "mxcsr_changed") else rest
     return out
 
 
@@ -92,46 +111,70 @@ def _token_and_torques(unzipped_or_fmu) -> tuple[str, tuple[int, int]]:
     return md.guid, (vr["tau1"], vr["tau2"])          # fmpy: guid is FMI 3's instantiationToken
 
 
-def test_the_build_description_libraries_become_cmake_options(rebuilt):
-    _, unzipped = rebuilt
-    assert builder().cmake_options_for(unzipped) == {"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"}
-    (unzipped / "sources" / "buildDescription.xml").rename(unzipped / "sources" / "moved.xml")
-    try:
-        with pytest.raises(RuntimeError, match="buildDescription.xml"):
-            builder().cmake_options_for(unzipped)
-    finally:
-        (unzipped / "sources" / "moved.xml").rename(unzipped / "sources" / "buildDescription.xml")
-
-
-def test_fmpy_source_build_names_libm_and_loads_in_a_c_host_without_it(rebuilt, host, tmp_path):
+def test_fmpy_plain_source_build_loads_in_a_c_host_without_libm(rebuilt, host, tmp_path):
+    """No cmake_options: the binary needs no libm symbol at load time, loads libm itself at
+    instantiation, and steps to the same torques (%.17g) as our build."""
     from fmu_helpers import fmu_binary, needed_libraries
     version, unzipped = rebuilt
     lib = _library(unzipped, version)
+    undefined = _undefined(lib)
+    assert not undefined & LIBM_FUNCTIONS, sorted(undefined & LIBM_FUNCTIONS)
+    assert {"dlopen", "dlsym"} <= undefined
     needed = needed_libraries(lib)
-    if needed is not None:
-        assert "libm.so.6" in needed, needed
     token, vrs = _token_and_torques(unzipped)
     theirs = run_host(host, lib, version, token, vrs)
     assert theirs["returncode"] == 0, theirs
-    assert theirs["libm_before"] == 0 and theirs["libm_after"] == 1   # the library brought libm in
+    assert theirs["libm_before"] == 0
+    if needed is not None:
+        assert "libm.so.6" not in needed, needed
+        assert theirs["libm_after"] == 0, theirs                      # loading brought no libm in
+    assert theirs["libm_end"] == 1, theirs                              # instantiation did
     assert theirs["ok"].startswith(f"steps={STEPS} ")
     ours = run_host(host, fmu_binary(build_fmu(fmi_version=version), tmp_path), version, token, vrs)
     assert ours["returncode"] == 0 and ours["libm_before"] == 0 and ours["libm_after"] == 1, ours
     assert theirs["ok"] == ours["ok"]                                  # the same torques, %.17g
 
 
-def test_without_the_declared_libraries_the_binary_needs_a_host_with_libm(host, tmp_path):
-    """Negative control: fmpy's plain build links no libm; the C host cannot load the binary
-    ("undefined symbol"), which is what the FMU Compliance Checker reported."""
+@pytest.mark.parametrize("version", [2, 3])
+def test_our_build_links_libm_and_calls_it_directly(version, host, tmp_path):
+    from fmu_helpers import fmu_binary, needed_libraries
+    lib = fmu_binary(build_fmu(fmi_version=version), tmp_path)
+    needed = needed_libraries(lib)
+    if needed is not None:
+        assert "libm.so.6" in needed, needed
+    undefined = _undefined(lib)
+    assert {"sin", "cos", "sqrt", "atan2"} <= undefined, sorted(undefined & LIBM_FUNCTIONS)
+    assert "dlopen" not in undefined and "dlsym" not in undefined
+
+
+def test_direct_maths_calls_without_libm_do_not_load_in_the_c_host(host, tmp_path):
+    """Negative control: fmpy's build told that libm is linked (THROW_LIBM_LINKED: direct calls)
+    when it is not: the C host cannot load the binary ("undefined symbol"), which is what the
+    FMU Compliance Checker reported before maths/libm.h."""
     from fmu_helpers import needed_libraries
-    unzipped = _rebuild(2, tmp_path, with_libraries=False)
+    unzipped = _rebuild(2, tmp_path, {"CMAKE_C_FLAGS:STRING": "-DTHROW_LIBM_LINKED"})
     lib = _library(unzipped, 2)
     needed = needed_libraries(lib)
     if needed is not None and "libm.so.6" in needed:
         pytest.skip("this fmpy links libm by itself")
+    assert _undefined(lib) & LIBM_FUNCTIONS
     token, vrs = _token_and_torques(unzipped)
     r = run_host(host, lib, 2, token, vrs)
     assert r["returncode"] == 3 and "undefined symbol" in r["dlopen_error"], r
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_libm_that_cannot_be_loaded_refuses_instantiation_with_the_reason(version, host, tmp_path):
+    """The run-time resolution pointed at a library that does not exist: the binary loads, the
+    instantiate function logs why and returns NULL (no crash, no later call)."""
+    from fmu_helpers import fmu_binary
+    fmu = builder().build(tmp_path / "nolibm.fmu", fmi_version=version,
+                          cflags=["-UTHROW_LIBM_LINKED", '-DTHROW_LIBM_SONAME="libthrow-no-libm.so.0"'])
+    token, vrs = _token_and_torques(fmu)
+    r = run_host(host, fmu_binary(fmu, tmp_path / "x"), version, token, vrs)
+    name = "fmi3InstantiateCoSimulation" if version == 3 else "fmi2Instantiate"
+    assert r["returncode"] == 4 and f"failed {name}" in r["stdout"], r
+    assert f"{name}: cannot load the C maths library libthrow-no-libm.so.0" in r["stderr"], r
 
 
 def test_fmpy_source_build_of_the_fmu_gives_the_same_throw(rebuilt, tmp_path):

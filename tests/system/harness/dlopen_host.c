@@ -9,6 +9,8 @@
      libm_before=0|1      libm.so.6 was already loaded before the dlopen (RTLD_NOLOAD probe)
      dlopen_error MESSAGE (and exit code 3) when the binary cannot be loaded
      libm_after=0|1       libm.so.6 is loaded after it (brought in by the binary's NEEDED)
+     libm_end=0|1         libm.so.6 is loaded after the FMI calls (a binary not linked with
+                          libm loads it at instantiation: maths/libm.h)
      mxcsr_changed=0|1    loading it changed the SSE control word (x86: flush-to-zero and
                           denormals-are-zero set by a crtfastmath.o constructor); -1 elsewhere
      ok steps=N tau1=T1 tau2=T2 (%.17g) after instantiate, initialize, N doSteps of 6 ms
@@ -143,6 +145,7 @@ int main(int argc, char **argv) {
     printf("mxcsr_changed=%d\n", HAVE_MXCSR ? control_word() != csr : -1);
     double tau[2] = { 0.0, 0.0 };
     const int rc = version == 3 ? run3(argv[3], vr, steps, tau) : run2(argv[3], vr, steps, tau);
+    printf("libm_end=%d\n", dlopen("libm.so.6", RTLD_NOW | RTLD_NOLOAD) != NULL);
     if (rc == 0)
         printf("ok steps=%ld tau1=%.17g tau2=%.17g\n", steps, tau[0], tau[1]);
     return rc;
