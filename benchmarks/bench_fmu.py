@@ -7,6 +7,9 @@ Prints
     dynamics, up to 9 candidates) and with the release between samples, the latency and the belt
     observer (which propagates its flexible-arm model every sample); and the time of
     exitInitializationMode in C (with the observer: its Kalman gain);
+  * the same for the FMU's defaults with libm linked (direct calls, our build) and resolved at
+    instantiation (function pointers of maths/libm.h: a build from sources/ without libm, as
+    fmpy's), runs alternated;
   * the median us of one fmpy cycle setReal(4 inputs) + doStep + getReal(tau1, tau2), through
     FMU2Slave's methods and through its raw ctypes functions (what cosim.master uses);
   * the median ms of exitInitializationMode with release_on_grid = 0, 1, 2 (the search for the

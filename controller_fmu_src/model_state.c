@@ -257,7 +257,8 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
         return 1;
     if (d->link_state_source == 0 && d->obs_on)
         PROBLEM("field obs_on = 1 although link_state_source = 0");
-    if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) || d->obs_innovation != lm_sqrt(d->obs_nis))
+    if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) ||
+        d->obs_innovation != lm_sqrt(d->obs_nis))
         PROBLEM("field obs_nis = %g is not a finite value >= 0 with obs_innovation its root",
                 d->obs_nis);
     if (d->link_state_source == 0 || !d->obs_on)

@@ -45,7 +45,8 @@ int flex_derivative(const FlexModel *m, const double x[OBS_NX], const double tau
     const double elbow = m->phi[1][3] * rel + m->phi[1][4] * sgn(rel);
     const double g1 = tau[0] + M12 * s * w2 * w2 - m->phi[0][3] * w1 - m->phi[0][4] * sgn(w1)
                       - m->phi[0][2] * lm_cos(x[FX_TH1]) + elbow + x[FX_F1];
-    const double g2 = belt - M12 * s * w1 * w1 - elbow - m->phi[1][2] * lm_cos(x[FX_TH2]) + x[FX_F2];
+    const double g2 = belt - M12 * s * w1 * w1 - elbow - m->phi[1][2] * lm_cos(x[FX_TH2])
+                      + x[FX_F2];
     xdot[FX_TH1] = w1;
     xdot[FX_TH2] = w2;
     xdot[FX_PHI] = x[FX_WPHI];

@@ -113,11 +113,16 @@ def test_the_fuzzer_sees_a_sanitizer_report(tmp_path):
 
 
 VALGRIND = shutil.which("valgrind")
+# The valgrind drivers are linked with -lm and say so (maths/libm.h: direct calls): without it the
+# maths are resolved with dlopen("libm.so.6") at instantiation, and the dynamic loader's own
+# bookkeeping of that dlopen stays "still reachable" until exit, which --errors-for-leak-kinds=all
+# counts. The sanitizer and thread drivers keep the run-time resolution (no define).
+LIBM_LINKED = "-DTHROW_LIBM_LINKED"
 
 
 @pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed (apt-get install valgrind)")
 def test_thousand_life_cycles_leak_nothing_under_valgrind(tmp_path):
-    exe = _compile("cycles_fmi2.c", tmp_path / "cycles", ["-g", "-O1"])
+    exe = _compile("cycles_fmi2.c", tmp_path / "cycles", ["-g", "-O1", LIBM_LINKED])
     r = subprocess.run([VALGRIND, "-q", "--leak-check=full", "--show-leak-kinds=all", "--errors-for-leak-kinds=all",
                         "--error-exitcode=1", str(exe), "1000"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr[-4000:]
@@ -127,7 +132,7 @@ def test_thousand_life_cycles_leak_nothing_under_valgrind(tmp_path):
 
 @pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed (apt-get install valgrind)")
 def test_valgrind_catches_a_deliberate_leak(tmp_path):
-    exe = _compile("cycles_fmi2.c", tmp_path / "cycles_leak", ["-g", "-O1", "-DLEAK_ON_PURPOSE"])
+    exe = _compile("cycles_fmi2.c", tmp_path / "cycles_leak", ["-g", "-O1", LIBM_LINKED, "-DLEAK_ON_PURPOSE"])
     r = subprocess.run([VALGRIND, "-q", "--leak-check=full", "--error-exitcode=1", str(exe), "3"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 1 and "definitely lost" in r.stderr
@@ -160,7 +165,8 @@ def test_the_leak_check_sees_instances_that_are_not_freed(tmp_path):
 @pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed (apt-get install valgrind)")
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmu_states_left_to_free_instance_leak_nothing_under_valgrind(tmp_path, version):
-    exe = _compile("states_held.c", tmp_path / f"states_vg{version}", ["-g", "-O1", f"-DFMI_VERSION={version}"],
+    exe = _compile("states_held.c", tmp_path / f"states_vg{version}", ["-g", "-O1", LIBM_LINKED,
+                                                                    f"-DFMI_VERSION={version}"],
                    shell=f"fmi{version}Functions.c")
     r = subprocess.run([VALGRIND, "-q", "--leak-check=full", "--show-leak-kinds=all", "--errors-for-leak-kinds=all",
                         "--error-exitcode=1", str(exe), "64"], capture_output=True, text=True, timeout=600)
