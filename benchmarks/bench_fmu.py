@@ -72,18 +72,23 @@ int main(int argc, char **argv) {
     const int reps = atoi(argv[1]);
     ModelInstance comp;
     memset(&comp, 0, sizeof comp);
-    model_set_defaults(&comp.d);
-    comp.d.t_c = atof(argv[2]);
-    comp.d.release_on_grid = 0;
-    comp.d.release_subsample = atoi(argv[3]);
-    comp.d.release_latency = atof(argv[4]);
-    comp.d.link_state_source = atoi(argv[5]);
-    comp.d.belt_identify = atoi(argv[6]);
-    comp.d.state = InitializationMode;
-    measure(&comp.d, in[0]);
-    double t_init = now_ns();
-    if (model_exit_initialization(&comp.d, &comp.log) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
-    t_init = now_ns() - t_init;
+    /* twice: a fresh instance (its first throw), then the same instance reset (every later
+       throw: what an instance keeps across throws, e.g. the bank's gains, is kept) */
+    double t_init = 0.0, t_init_reset = 0.0;
+    for (int pass = 0; pass < 2; pass++) {
+        model_set_defaults(&comp.d);
+        comp.d.t_c = atof(argv[2]);
+        comp.d.release_on_grid = 0;
+        comp.d.release_subsample = atoi(argv[3]);
+        comp.d.release_latency = atof(argv[4]);
+        comp.d.link_state_source = atoi(argv[5]);
+        comp.d.belt_identify = atoi(argv[6]);
+        comp.d.state = InitializationMode;
+        measure(&comp.d, in[0]);
+        double t0 = now_ns();
+        if (model_exit_initialization(&comp.d, &comp.log) != StatusOK) { fprintf(stderr, "init failed\n"); return 1; }
+        *(pass ? &t_init_reset : &t_init) = now_ns() - t0;
+    }
     const ModelData start = comp.d;
     const long k0 = comp.d.k_r - comp.d.n_mod_before;
     double *ordinary = malloc(sizeof(double) * reps), *window = malloc(sizeof(double) * reps);
@@ -110,14 +115,14 @@ int main(int argc, char **argv) {
     }
     qsort(ordinary, reps, sizeof(double), cmp);
     qsort(window, reps, sizeof(double), cmp);
-    printf("%.1f %.1f %ld %ld %.1f %d %g\n", ordinary[reps / 2], window[reps / 2], k0, n_window,
-           t_init / 1e3, comp.d.obs_on, (double)sink * 0.0);
+    printf("%.1f %.1f %ld %ld %.1f %d %.1f %g\n", ordinary[reps / 2], window[reps / 2], k0, n_window,
+           t_init / 1e3, comp.d.obs_on, t_init_reset / 1e3, (double)sink * 0.0);
     free(ordinary); free(window);
     return 0;
 }
 """
 # the C driver's configurations: release_subsample, release_latency, link_state_source, belt_identify
-CONFIGS = {"the paper's predictor": (0, 0.0, 0, 0), "all three (the FMU's defaults)": (1, 0.002, 1, 0),
+CONFIGS = {"the paper's predictor": (0, 0.0, 0, 0), "all three, belt_identify = 0": (1, 0.002, 1, 0),
            "all three, link encoder input": (1, 0.002, 2, 0),
            "all three + belt_identify = 1": (1, 0.002, 1, 1)}
 
@@ -152,7 +157,7 @@ def bench_c(t_c: float, inputs: str, config: tuple, reps: int = 3000) -> tuple:
         subprocess.run(cc + flags + incs + ["-o", str(exe), str(drv), *model_sources, "-lm"], check=True)
         args = [str(exe), str(reps), repr(t_c), *(repr(v) for v in config)]
         out = subprocess.run(args, input=inputs, capture_output=True, text=True, check=True).stdout.split()
-    return float(out[0]), float(out[1]), int(out[2]), int(out[3]), float(out[4]), int(out[5])
+    return float(out[0]), float(out[1]), int(out[2]), int(out[3]), float(out[4]), int(out[5]), float(out[6])
 
 
 def bench_fmpy(fmu: Path, t_c: float, n_throws: int = 15) -> tuple[float, float]:
@@ -220,15 +225,23 @@ def main() -> int:
     print("C, one control sample (model.c, -O2) replaying the inputs of a co-simulated throw,")
     print("median of 5 runs x 3000 throws (ordinary samples: k < k_r - n_mod_before):")
     worst = 0.0
+    per_throw_table = {}
     for label, config in CONFIGS.items():
         runs = [bench_c(t_c, inputs, config) for _ in range(5)]
         ordinary = statistics.median(r[0] for r in runs)
         window = statistics.median(r[1] for r in runs)
         init_us = statistics.median(r[4] for r in runs)
-        if not config[3]:      # the goal is the FMU's defaults and the link encoder; the bank is extra
+        reset_us = statistics.median(r[6] for r in runs)
+        per_throw = (ordinary * runs[0][2] + window * runs[0][3]) / 1e3 + reset_us
+        per_throw_table[label] = per_throw
+        if not config[3]:      # the goal: the observer and the link encoder; the bank is extra
             worst = max(worst, ordinary, window)
         print(f"  {label:32s} ordinary {ordinary:7.1f} ns, release window ({runs[0][3]} samples) "
-              f"{window:7.1f} ns, exitInitialization {init_us:7.1f} us{'' if runs[0][5] or not config[2] else ' (observer off!)'}")
+              f"{window:7.1f} ns, exitInitialization {init_us:7.1f} us (reset instance: {reset_us:7.1f} us), "
+              f"a throw (reset instance, samples to the release) {per_throw:7.1f} us"
+              f"{'' if runs[0][5] or not config[2] else ' (observer off!)'}")
+    print(f"  belt_identify = 1 costs {per_throw_table['all three + belt_identify = 1'] - per_throw_table['all three, belt_identify = 0']:.1f} us "
+          "per throw more than belt_identify = 0 (a reset instance)")
     print(f"  goal < 2000 ns per sample (without belt_identify): {'met' if worst < 2000 else 'NOT met'}")
     high, raw = bench_fmpy(fmu, t_c)
     print("fmpy, one setReal(4) + doStep + getReal(2) cycle, median over 15 x 200 samples:")

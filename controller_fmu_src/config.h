@@ -97,6 +97,7 @@ typedef struct {
     BeltBank bank;                /* belt_identify: the candidates; obs_x is its active one's */
     int bank_on;
     double belt_identified;       /* output: the belt of the observer the predictions use */
+    BankGainCache bank_cache;     /* the candidates' gains, designed once (kept across resets) */
 } ModelData;
 
 /* The FMU's sample counter stays below this (startTime + n Ts keeps its precision). */

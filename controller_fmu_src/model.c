@@ -16,7 +16,11 @@
 #include "variables.h"
 
 void model_set_defaults(ModelData *d) {
+    /* the bank's gains are a pure function of what they were designed for (belt_bank.h): an
+       instance keeps them across its throws, so a reset does not design them again */
+    const BankGainCache cache = d->bank_cache;
     memset(d, 0, sizeof *d);
+    d->bank_cache = cache.valid == 1 ? cache : d->bank_cache;
     var_set_starts(d);
     d->t_release = -1.0;
     d->state = Instantiated;

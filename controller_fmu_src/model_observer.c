@@ -105,33 +105,67 @@ static void observer_stop(ModelData *d, Logger *log, long long k, const char *wh
               d->phi[1][1], d->rotor2_inertia);
 }
 
-/* belt_identify in modes 1 and 2 (output_delay = 0): the bank of candidate belts, designed with
-   the observer's rigid model m, started from y; the observer's state is its active one's. */
-static Status bank_init(ModelData *d, Logger *log, const FlexModel *m,
-                        const double y[OBS_MAX_MEAS]) {
-    char why[300];
+/* The rigid model the bank's gains are designed with: the observer's model m with the link
+   inertias that enter the gain (M11, M12 of both joints, M22) rounded, in log, to the grid of
+   steps of BANK_GAIN_STEP about the nominal model phi_nom (the nominal model itself a grid
+   point), the other parameters the nominal ones (they do not enter the gain). A pure function of
+   m and phi_nom: throws whose estimates stay within a grid cell design the same gains, which the
+   instance keeps (bank_cache) instead of designing them again. */
+static void bank_gain_model(const FlexModel *m, const double phi_nom[2][N_PHI], FlexModel *g) {
+    static const int inertia[4][2] = { { 0, 0 }, { 0, 1 }, { 1, 0 }, { 1, 1 } };
+    *g = *m;
+    memcpy(g->phi, phi_nom, sizeof g->phi);
+    g->k_belt = 0.0;
+    for (int i = 0; i < 4; i++) {
+        const double x = m->phi[inertia[i][0]][inertia[i][1]];
+        const double x0 = phi_nom[inertia[i][0]][inertia[i][1]];
+        double q = x;
+        if (x > 0.0 && x0 > 0.0) {
+            const double step = log1p(BANK_GAIN_STEP);
+            q = x0 * exp(step * floor(log(x / x0) / step + 0.5));
+        }
+        g->phi[inertia[i][0]][inertia[i][1]] = q;
+    }
+}
+
+/* belt_identify in modes 1 and 2 (output_delay = 0): the bank of candidate belts, its gains
+   designed with bank_gain_model (kept across throws), its candidates propagated with the
+   observer's rigid model m, started from y; the observer's state is its active one's. With fewer
+   than 3 candidates the observer can model the bank is left out for this throw, with a warning
+   (the observer keeps belt_stiffness). */
+static void bank_init(ModelData *d, Logger *log, const FlexModel *m,
+                      const double y[OBS_MAX_MEAS]) {
+    double phi_nom[2][N_PHI];
+    FlexModel gain_model;
     memset(&d->bank, 0, sizeof d->bank);   /* bank_on = 0, belt_identified: observer_init */
     if (!d->belt_identify || d->mode == 0 || d->output_delay != 0)
-        return StatusOK;
-    const int valid = bank_start(&d->bank, m, observer_cos_elbow(d), d->Ts, d->obs_gain.n_meas,
-                                 d->belt_identify_lo,
+        return;
+    observer_nominal(d, phi_nom);
+    bank_gain_model(m, (const double(*)[N_PHI])phi_nom, &gain_model);
+    const int valid = bank_start(&d->bank, &d->bank_cache, &gain_model, m, observer_cos_elbow(d),
+                                 d->Ts, d->obs_gain.n_meas, d->belt_identify_lo,
                                  d->belt_identify_hi, d->belt_identify_points, y, d->omega_m);
     if (valid < 3) {
-        snprintf(why, sizeof why, "only %d of the %d candidate belts in [%.6g, %.6g] N m/rad can "
-                 "be modelled by the belt observer (at most %d RK4 substeps per sample, a valid "
-                 "link inertia); lower belt_identify_hi or set belt_identify = 0", valid,
-                 d->belt_identify_points, d->belt_identify_lo, d->belt_identify_hi,
-                 FLEX_MAX_SUBSTEPS);
-        return param_fail(log, "belt_identify_hi", d->belt_identify_hi, why);
+        memset(&d->bank, 0, sizeof d->bank);
+        model_log(log, StatusWarning, LOG_WARNING,
+                  "belt_identify = 1 is left out for this throw: only %d of the %d candidate "
+                  "belts in belt_identify_lo = %.6g to belt_identify_hi = %.6g N m/rad can be "
+                  "modelled by the belt observer with this rigid model (at most %d RK4 substeps "
+                  "per sample, a valid link inertia); the observer keeps belt_stiffness = %.6g",
+                  valid, d->belt_identify_points, d->belt_identify_lo, d->belt_identify_hi,
+                  FLEX_MAX_SUBSTEPS, d->belt_stiffness);
+        return;
     }
     d->bank_on = 1;
     memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
     d->belt_identified = d->bank.k[d->bank.active];
-    return StatusOK;
 }
 
 /* The belt observer's rigid model and gain (above) and its start at the measurement
-   of exitInitializationMode. */
+   of exitInitializationMode. When the nominal model cannot carry the observer either (a model
+   wrong in shape: a belt mode beyond FLEX_MAX_SUBSTEPS, a link inertia not positive) no
+   controller is refused for it: the observer is off for this throw, the predictions use the
+   motor encoders (trust bit 32), with one warning naming the reason. */
 Status observer_init(ModelData *d, Logger *log) {
     char msg[600];
     FlexModel m;
@@ -145,11 +179,24 @@ Status observer_init(ModelData *d, Logger *log) {
     d->obs_innovation = 0.0;
     d->obs_traj.n = 0;
     memset(d->obs_phi, 0, sizeof d->obs_phi);
+    memset(&d->bank, 0, sizeof d->bank);
     if (d->link_state_source == 0)
         return StatusOK;
+    if (d->belt_identify && d->mode >= 1 && d->output_delay != 0)
+        model_log(log, StatusWarning, LOG_WARNING,
+                  "belt_identify = 1 is not used with output_delay = 1 (the one-sample-ahead "
+                  "prediction's observer is designed for belt_stiffness = %.6g N m/rad): set "
+                  "belt_identify = 0, or calibrate belt_stiffness (cosim calibrate-belt)",
+                  d->belt_stiffness);
     if (!observer_design(d, d->obs_phi, &d->obs_gain, &d->obs_fallback, msg, sizeof msg)) {
-        model_log(log, StatusError, LOG_ERROR, "%s", msg);
-        return StatusError;
+        memset(d->obs_phi, 0, sizeof d->obs_phi);
+        memset(&d->obs_gain, 0, sizeof d->obs_gain);
+        d->obs_fallback = 0;
+        d->obs_warned = 1;
+        model_log(log, StatusWarning, LOG_WARNING,
+                  "the belt observer cannot model this robot with the nominal model (%s): it is "
+                  "off for this throw and the predictions use the motor encoders", msg);
+        return StatusOK;
     }
     if (d->obs_fallback)
         model_log(log, StatusWarning, LOG_WARNING,
@@ -160,7 +207,8 @@ Status observer_init(ModelData *d, Logger *log) {
     observer_measurement(d, y);
     observer_start(&m, d->obs_gain.n_meas, y, d->omega_m, d->obs_x);
     d->obs_on = 1;
-    return bank_init(d, log, &m, y);
+    bank_init(d, log, &m, y);
+    return StatusOK;
 }
 
 /* This sample's measurement into the observer; an overflow (absurd measurements) stops it. */
@@ -200,6 +248,7 @@ void observer_propagate(ModelData *d, Logger *log, long long k) {
     if (d->bank_on) {
         if (bank_propagate(&d->bank, &m, d->ctl.tau, d->Ts, &d->obs_traj)) {
             memcpy(d->obs_x, d->bank.x[d->bank.active], sizeof d->obs_x);
+            d->belt_identified = d->bank.k[d->bank.active];
             return;
         }
         observer_stop(d, log, k, "the identified belt's model is not valid with the current "

@@ -208,7 +208,7 @@ static int bank_problem(const ModelData *d, char *msg, size_t len) {
     const int want = d->belt_identify && d->mode >= 1 && d->output_delay == 0;
     if (flag_problem("bank_on", d->bank_on, 1, msg, len))
         return 1;
-    if (d->bank_on != want)
+    if (d->bank_on && !want)   /* 0 with want: left out for the throw (too few candidates) */
         PROBLEM("field bank_on = %d is not what belt_identify, mode and output_delay say",
                 d->bank_on);
     if (!d->bank_on) {
@@ -243,6 +243,26 @@ static int bank_problem(const ModelData *d, char *msg, size_t len) {
     return 0;
 }
 
+/* The bank's gain cache (kept across throws): a flag 0 or 1, a grid the bank can hold, finite
+   gains. (Its gains are not designed again: a key it does not match is designed afresh.) */
+static int bank_cache_problem(const ModelData *d, char *msg, size_t len) {
+    const BankGainCache *c = &d->bank_cache;
+    if (flag_problem("bank_cache.valid", c->valid, 1, msg, len))
+        return 1;
+    if (!c->valid)
+        return 0;
+    if (c->n < 2 || c->n > BANK_MAX)
+        PROBLEM("field bank_cache.n = %d is out of [2, %d]", c->n, BANK_MAX);
+    for (int i = 0; i < c->n; i++) {
+        int finite = !flag_problem("bank_cache.ok", c->ok[i], 1, msg, len);
+        for (int j = 0; j < OBS_NX * OBS_MAX_MEAS; j++)
+            finite &= num_is_finite(c->gain[i].K[j / OBS_MAX_MEAS][j % OBS_MAX_MEAS]) != 0;
+        if (!finite)
+            PROBLEM("field bank_cache candidate %d has a flag or gain that is not valid", i);
+    }
+    return 0;
+}
+
 /* The observer's state, gain and dense output: finite, sized as link_state_source says, its
    rigid model and gain the ones exitInitializationMode designs. */
 static int observer_problem(const ModelData *d, char *msg, size_t len) {
@@ -260,6 +280,8 @@ static int observer_problem(const ModelData *d, char *msg, size_t len) {
     if (!(num_is_finite(d->obs_nis) && d->obs_nis >= 0.0) || d->obs_innovation != sqrt(d->obs_nis))
         PROBLEM("field obs_nis = %g is not a finite value >= 0 with obs_innovation its root",
                 d->obs_nis);
+    if (bank_cache_problem(d, msg, len))
+        return 1;
     if (d->link_state_source == 0 || !d->obs_on)
         return 0;      /* off, or stopped (then its state is not used again in this throw) */
     const int design_ok = observer_design(d, phi, &g, &fallback, why, sizeof why);

@@ -308,10 +308,12 @@ ROWS: list[Var] = [
         "it stops the sample-to-sample torque chatter of high PD gains on a stiff belt (with "
         "adapt_robust, mode >= 1); 0 = this sample's rates (the paper's)", min=0.0, max=0.5),
     # the belt identified in the throw (docs/design.md section 6.6)
-    par("belt_identify", I, "", 0, "belt_identify", "Belt identification in the throw: 1 a bank of "
-        "belt observers over belt_identify_points candidate stiffnesses, the release prediction using "
-        "the one whose innovations are smallest so far (modes 1 and 2, link_state_source >= 1, "
-        "output_delay = 0); 0 the observer with belt_stiffness only (as before the extension)", min=0, max=1),
+    par("belt_identify", I, "", 1, "belt_identify", "Belt identification in the throw: 1 (default) a bank "
+        "of belt observers over belt_identify_points candidate stiffnesses (their gains designed once "
+        "with the nominal model), the release prediction using the one whose innovations are smallest "
+        "so far (modes 1 and 2, link_state_source >= 1, output_delay = 0; a warning with "
+        "output_delay = 1); 0 the observer with belt_stiffness only (as before the extension; the "
+        "presets nominal and paper)", min=0, max=1),
     par("belt_identify_lo", R, "N.m/rad", 40.0, "belt_identify_lo", "Softest candidate belt of the "
         "identification", min=0.0, max=1e6, gt=True),
     par("belt_identify_hi", R, "N.m/rad", 4000.0, "belt_identify_hi", "Stiffest candidate belt of the "

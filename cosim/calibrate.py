@@ -202,6 +202,9 @@ def _softest_minimum(values) -> int | None:
     return next(j for j in minima if values[j] <= MIN_RATIO * best)
 
 
+TRUST_OBSERVER_OFF = 32     # trust_flags: the belt observer off or on its fallback (model_landing.h)
+
+
 def _innovation_rms(ctl, params: dict, logs) -> float:
     """Replays each logged throw's encoder readings into the FMU with `params`; the rms of
     obs_innovation from sample SKIP to the release over all of them."""
@@ -211,6 +214,11 @@ def _innovation_rms(ctl, params: dict, logs) -> float:
         ctl.start_throw(params, inputs[0])
         for j in range(len(times)):
             ctl.sample(float(times[j]), inputs[j], float(theta2[j]) if link else 0.0)
+            if j == 0 and int(ctl.get(["trust_flags"])[0]) & TRUST_OBSERVER_OFF:
+                # the FMU does not refuse a model its observer cannot carry: it runs without it
+                raise ControllerError(f"Parameter belt_stiffness = {params['belt_stiffness']:.6g}: "
+                                      "the controller FMU's belt observer cannot model it with "
+                                      "this rigid model (it is off)")
             if j >= SKIP:
                 v = ctl.get(["obs_innovation"])[0]
                 acc += v * v

@@ -260,6 +260,8 @@ def build_ssp(out: Path | None = None, *, controller_fmu: Path | None = None,
             raise FileNotFoundError(f"build_ssp: {what} {p} does not exist (run `cosim build`)")
     ctl_params, plant_params = scenario_parameters(scenario, controller)
     ctl_params["output_delay"] = output_delay
+    if output_delay == 1:      # the bank is not offered there (the FMU would warn of it)
+        ctl_params["belt_identify"] = 0
     ctl_params.update(controller_overrides or {})
     components = [Component(CONTROLLER, ctl_fmu, ctl_params), Component(PLANT, arm_fmu, plant_params)]
     connections = name_to_name_connections(components[1], components[0])

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 
 from cosim import master
 from cosim.controller_fmu import ControllerError
@@ -109,11 +110,78 @@ def test_where_the_bank_does_not_apply_it_changes_nothing(fmu_file, controller):
 
 
 def test_bad_ranges_are_refused_naming_the_parameter(fmu_file):
-    for settings, words in (({"belt_identify_lo": 500.0, "belt_identify_hi": 800.0},
-                             "Parameter belt_identify_hi = 800: must be at least twice belt_identify_lo"),
-                            ({"belt_identify_lo": 2e5, "belt_identify_hi": 1e6},
-                             "Parameter belt_identify_hi = 1000000: only")):
-        with pytest.raises(ControllerError, match=words):
-            _throw(fmu_file, {}, settings)
+    with pytest.raises(ControllerError, match="Parameter belt_identify_hi = 800: must be at least "
+                                              "twice belt_identify_lo"):
+        _throw(fmu_file, {}, {"belt_identify_lo": 500.0, "belt_identify_hi": 800.0})
     with pytest.raises((ControllerError, ValueError), match="belt_identify_points"):
         _throw(fmu_file, {}, {"belt_identify_points": 40})
+
+
+def test_a_range_the_observer_cannot_model_leaves_the_bank_out_with_one_warning(fmu_file):
+    """Candidates the observer cannot model (2e5 to 1e6 N m/rad: far more than 32 RK4 substeps per
+    sample) are not a reason to refuse the controller, which does not need them: the throw runs
+    with the observer at belt_stiffness, bit for bit the throw with belt_identify = 0, and one
+    warning names belt_identify_hi and says why."""
+    scenario = load_scenario()
+    params = scenario.controller_parameters({**PRESETS["proposed"], "belt_identify_lo": 2e5,
+                                             "belt_identify_hi": 1e6})
+    with ControllerFMU(fmu_file) as ctl:
+        ctl.slave.setDebugLogging(True, [])
+        r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, 0), params)
+        warnings = [m for m in ctl.messages if "belt_identify = 1 is left out" in m]
+    assert len(warnings) == 1 and "only 0 of the 21" in warnings[0] and "belt_identify_hi = 1e+06" in warnings[0]
+    assert np.all(r.column("belt_identified") == 400.0)
+    off, _ = _throw(fmu_file, {}, {"belt_identify": 0})
+    assert np.array_equal(r.data, off.data)
+
+
+def test_identification_is_on_by_default_and_finds_an_unknown_belt(fmu_file):
+    """The FMU's default belt_identify is 1 (the proposed preset sets nothing): an 80 N m/rad belt
+    the controller takes for 400 is identified within a grid step by the release, as with
+    belt_identify = 1 given, bit for bit; the presets nominal and paper set it to 0."""
+    assert "belt_identify" not in PRESETS["proposed"]
+    assert PRESETS["nominal"]["belt_identify"] == 0 and PRESETS["paper"]["belt_identify"] == 0
+    start = {v.name: v.start for v in read_model_description(str(fmu_file)).modelVariables}
+    assert int(start["belt_identify"]) == 1
+    scenario = load_scenario(overrides={"plant": {"belt_stiffness_Nm_per_rad": 80.0}})
+    params = scenario.controller_parameters(PRESETS["proposed"])
+    assert "belt_identify" not in params
+    with ControllerFMU(fmu_file) as ctl:
+        r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, 0), params)
+    k_rel = int(np.flatnonzero(r.column("release"))[0])
+    assert abs(math.log(r.column("belt_identified")[k_rel] / 80.0)) <= math.log(1.26) + 0.01
+    given, _ = _throw(fmu_file, {"belt_stiffness_Nm_per_rad": 80.0})
+    assert np.array_equal(r.data, given.data)
+
+
+def test_the_gains_kept_across_throws_change_nothing(fmu_file):
+    """The bank's candidate gains are designed once per instance (for the nominal model, the
+    planned release configuration and the grid) and kept across resets: a throw on an instance
+    that has thrown before (the same design: the gains taken from its cache; then another
+    nominal model: designed again) is bit for bit the throw of a fresh instance."""
+    scenario = load_scenario(overrides={"plant": {"belt_stiffness_Nm_per_rad": 150.0}})
+    other = load_scenario(overrides={"plant": {"belt_stiffness_Nm_per_rad": 150.0},
+                                     "nominal_model": {"scale": 0.7}})
+    plans = [(scenario, 0), (scenario, 1), (other, 2), (scenario, 3)]
+    fresh = []
+    for sc, t in plans:
+        with ControllerFMU(fmu_file) as ctl:
+            fresh.append(master.run_throw(ctl, make_plant(sc, 1, t), sc.controller_parameters(PRESETS["proposed"])))
+    with ControllerFMU(fmu_file) as ctl:
+        for (sc, t), f in zip(plans, fresh):
+            r = master.run_throw(ctl, make_plant(sc, 1, t), sc.controller_parameters(PRESETS["proposed"]))
+            assert np.array_equal(r.data, f.data), t
+    assert len({round(float(f.target_error), 12) for f in fresh}) == 4     # four different throws
+
+
+def test_output_delay_with_identification_warns_naming_the_parameter(fmu_file):
+    """With output_delay = 1 the bank is not offered: belt_identify = 1 there is not silently
+    ignored, one warning per throw names it (and output_delay); the throw is the one with
+    belt_identify = 0."""
+    scenario = load_scenario()
+    params = scenario.controller_parameters({**PRESETS["proposed"], "output_delay": 1})
+    with ControllerFMU(fmu_file) as ctl:
+        ctl.slave.setDebugLogging(True, [])
+        master.run_throw(ctl, make_plant(scenario, 1, 0), params)
+        warnings = [m for m in ctl.messages if "belt_identify = 1 is not used with output_delay = 1" in m]
+    assert len(warnings) == 1

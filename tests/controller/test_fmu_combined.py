@@ -76,11 +76,17 @@ def test_carried_estimates_that_cannot_carry_the_observer_start_it_on_the_nomina
     assert r.flight["status"] == "hit" and abs(r.target_error) < 0.1
 
 
-def test_a_nominal_model_that_cannot_carry_the_observer_is_refused_naming_the_parameter(fmu_file):
-    """Only when the nominal model itself leaves the observer no link inertia is the throw refused
-    (naming rotor2_inertia); carried estimates alone never are."""
+def test_a_nominal_model_that_cannot_carry_the_observer_is_not_refused_but_named(fmu_file):
+    """When the nominal model itself leaves the observer no link inertia the throw is not refused
+    (no controller needs the observer to control): the observer is off for the throw, with one
+    warning naming rotor2_inertia; carried estimates the observer cannot carry fall back to the
+    nominal model."""
     base = load_scenario().controller_parameters({"mode": 2})
-    assert "Parameter rotor2_inertia" in init_error(fmu_file, {**base, "rotor2_inertia": 0.045})
+    for mode in (0, 2):
+        assert init_error(fmu_file, {**base, "mode": mode, "rotor2_inertia": 0.045}) == ""
+        with Controller(fmu_file, {**base, "mode": mode, "rotor2_inertia": 0.045}, plan_as_given=False) as c:
+            warned = [m for s, cat, m in c.messages if "belt observer cannot model this robot" in m]
+            assert len(warned) == 1 and "Parameter rotor2_inertia = 0.045" in warned[0] and c.get("trust_flags") & 32
     # the paper robot with the estimates of CARRIED_2500: the nominal model carries it
     with Controller(fmu_file, {**base, **CARRIED_2500}, plan_as_given=False) as c:
         assert "it uses the nominal model for this throw" in c.log_text()

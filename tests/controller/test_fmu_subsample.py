@@ -259,15 +259,13 @@ def test_link_encoder_input_is_read_only_with_link_state_source_2(fmu_file, t_c_
                                          ({"belt_stiffness": 9e5}, "belt_stiffness")])
 def test_observer_refuses_a_model_it_cannot_use_naming_the_parameter(fmu_file, t_c_grid, params, name):
     """rotor2_inertia at or above the initial M22 estimate (0.0408 kg m^2 here) leaves link 2 no
-    inertia; a belt of 9e5 N m/rad needs more than 32 RK4 substeps per sample. exitInitialization
-    fails and says which parameter; with link_state_source = 0 (no observer) both are accepted."""
-    from fmpy.fmi1 import FMICallException
-    c = Controller(fmu_file, initialize=False)
-    try:
-        with pytest.raises(FMICallException):
-            c.initialize(dict(WRONG, t_c=t_c_grid, link_state_source=1, **params))
-        assert f"Parameter {name}" in c.log_text(3)
-    finally:
-        c.close()
+    inertia; a belt of 9e5 N m/rad needs more than 32 RK4 substeps per sample. No controller is
+    refused for it (none controls with the observer): exitInitialization succeeds, the observer
+    is off for the throw (trust bit 32) and one warning says which parameter; with
+    link_state_source = 0 (no observer) both are accepted without one."""
+    with Controller(fmu_file, dict(WRONG, t_c=t_c_grid, link_state_source=1, **params)) as c:
+        warned = [m for s, cat, m in c.messages if "belt observer cannot model this robot" in m]
+        assert len(warned) == 1 and f"Parameter {name}" in warned[0] and c.get("trust_flags") & 32
+        assert c.log_text(3) == ""
     with Controller(fmu_file, dict(WRONG, t_c=t_c_grid, link_state_source=0, **params)) as ok:
         assert ok.get("k_r_plan") == 51

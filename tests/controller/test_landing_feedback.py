@@ -329,14 +329,14 @@ def test_landings_and_parameters_out_of_range_are_refused_or_bounded(ctl, fmu_fi
 def test_the_trust_flags_say_why(ctl):
     """Each reason sets its bit: estimates that move (the first throw from the 0.8 model) and the
     landing bias not yet known (the default prior); the observer innovation (a belt far softer
-    than the observer's); a saturated torque (tau_max2 at 1.2 times the plan's peak), which also
+    than the observer's, belt_identify = 0); a saturated torque (tau_max2 at 1.2 times the plan's peak), which also
     doubles e_y_pred_sd. A settled throw after carried landings has none of them, and its
     e_y_pred_sd is sqrt(landing_bias_sd^2 + R)."""
     params = SCENARIO.controller_parameters(PRESETS["proposed"])
     first = master.run_throw(ctl, slow_solenoid(0.002), params, record=False)
     assert first.landing["trust_flags"] == 2 + 8
     soft = ArmPlant(dataclasses.replace(SCENARIO.plant, belt_stiffness_Nm_per_rad=150.0))
-    r = master.run_throw(ctl, soft, params, record=False)
+    r = master.run_throw(ctl, soft, {**params, "belt_identify": 0}, record=False)   # taken for 400
     assert r.landing["trust_flags"] & 1
     peak = ctl.get(["tau_plan_max2"])[0]
     sat = master.run_throw(ctl, slow_solenoid(0.002), {**params, "tau_max2": 1.2 * peak}, record=False)
