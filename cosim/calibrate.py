@@ -218,7 +218,8 @@ def _innovation_rms(ctl, params: dict, logs) -> float:
                 # the FMU does not refuse a model its observer cannot carry: it runs without it
                 raise ControllerError(f"Parameter belt_stiffness = {params['belt_stiffness']:.6g}: "
                                       "the controller FMU's belt observer cannot model it with "
-                                      "this rigid model (it is off)")
+                                      "this rigid model (more than 32 RK4 substeps per sample, or "
+                                      "no valid link inertia: it is off)")
             if j >= SKIP:
                 v = ctl.get(["obs_innovation"])[0]
                 acc += v * v
