@@ -122,7 +122,7 @@ static void bank_gain_model(const FlexModel *m, const double phi_nom[2][N_PHI], 
         double q = x;
         if (x > 0.0 && x0 > 0.0) {
             const double step = log1p(BANK_GAIN_STEP);
-            q = x0 * exp(step * floor(log(x / x0) / step + 0.5));
+            q = x0 * lm_exp(step * lm_floor(lm_log(x / x0) / step + 0.5));
         }
         g->phi[inertia[i][0]][inertia[i][1]] = q;
     }

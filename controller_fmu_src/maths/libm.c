@@ -44,6 +44,7 @@ static void resolve(void) {
     RESOLVE(cbrt);
     RESOLVE(ceil);
     RESOLVE(cos);
+    RESOLVE(exp);
     RESOLVE(expm1);
     RESOLVE(floor);
     RESOLVE(fmax);

@@ -44,6 +44,7 @@ typedef struct {
     double (*cbrt)(double);
     double (*ceil)(double);
     double (*cos)(double);
+    double (*exp)(double);
     double (*expm1)(double);
     double (*floor)(double);
     double (*fmax)(double, double);
@@ -66,6 +67,7 @@ extern LibmFunctions libm_fn
 #define lm_cbrt(x) (libm_fn.cbrt(x))
 #define lm_ceil(x) (libm_fn.ceil(x))
 #define lm_cos(x) (libm_fn.cos(x))
+#define lm_exp(x) (libm_fn.exp(x))
 #define lm_expm1(x) (libm_fn.expm1(x))
 #define lm_floor(x) (libm_fn.floor(x))
 #define lm_fmax(x, y) (libm_fn.fmax((x), (y)))
@@ -83,6 +85,7 @@ extern LibmFunctions libm_fn
 #define lm_cbrt(x) cbrt(x)
 #define lm_ceil(x) ceil(x)
 #define lm_cos(x) cos(x)
+#define lm_exp(x) exp(x)
 #define lm_expm1(x) expm1(x)
 #define lm_floor(x) floor(x)
 #define lm_fmax(x, y) fmax((x), (y))

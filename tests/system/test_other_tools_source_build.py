@@ -59,7 +59,7 @@ def _library(unzipped: Path, version: int) -> Path:
 
 # The libm functions the C calls (maths/libm.h); sincos: what the compiler makes of sin and cos
 # of the same argument in direct calls.
-LIBM_FUNCTIONS = {"acos", "atan2", "cbrt", "ceil", "cos", "expm1", "floor", "fmax", "fmin", "hypot",
+LIBM_FUNCTIONS = {"acos", "atan2", "cbrt", "ceil", "cos", "exp", "expm1", "floor", "fmax", "fmin", "hypot",
                   "log", "pow", "sin", "sincos", "sqrt"}
 
 
