@@ -135,6 +135,8 @@ class ControllerFMU:
             c_int, c_bool = ctypes.c_int, ctypes.c_int
         self._v3 = self.fmi_version == 3
         self._lean = None            # the FMU's functions for sampler(), looked up once
+        self._set_plans: dict = {}   # set_values: the checked names and types -> their batches
+        self._get_plans: dict = {}   # get: a list of names -> its calls
         self._fresh = True
         self.Ts = float(self.variables["Ts"].start)
         # the raw ctypes functions for the hot loop (fmpy's wrappers cost a few us per call)
@@ -201,10 +203,19 @@ class ControllerFMU:
         by name, so the error names the first bad one as it would alone."""
         if not isinstance(values, dict):
             raise ValueError(f"controller parameters must be a dict name -> value, not {type(values).__name__}")
-        for name, value in values.items():
-            self._checked(name, value)
+        # The checks depend on the names and the values' types only: a throw's parameters
+        # (the same names and types every throw, other values) are checked and grouped once
+        key = tuple(zip(values, map(type, values.values())))
+        plan = self._set_plans.get(key)
+        if plan is None:
+            for name, value in values.items():
+                self._checked(name, value)
+            plan = self._set_plan(values)
+            if len(self._set_plans) >= 64:
+                self._set_plans.clear()
+            self._set_plans[key] = plan
         n0 = len(self.messages)
-        if self._set_batched(values):
+        if plan and self._set_batched(values, plan):
             return
         del self.messages[n0:]
         self._set_one_by_one(values)
@@ -220,26 +231,32 @@ class ControllerFMU:
             raise ValueError(problem)
         return v
 
-    def _set_batched(self, values: dict) -> bool:
+    def _set_plan(self, values: dict):
+        """For checked `values`: per type ("r", "i", "b"), the value references and the positions
+        of its values in `values`, in their order; None if a type cannot be set in one call."""
         groups = {"r": ([], []), "i": ([], []), "b": ([], [])}
-        try:
-            for name, value in values.items():
-                v = self.variables[name]
-                kind = "r" if v.type in REAL_TYPES else "i" if v.type in INT_TYPES else "b" if v.type in BOOL_TYPES else None
-                if kind is None:
-                    return False
-                vrs, vals = groups[kind]
-                vrs.append(v.valueReference)
-                vals.append(float(value) if kind == "r" else int(value) if kind == "i" else bool(value))
-        except (KeyError, TypeError, ValueError):
-            return False
+        for pos, name in enumerate(values):
+            v = self.variables[name]
+            kind = "r" if v.type in REAL_TYPES else "i" if v.type in INT_TYPES else "b" if v.type in BOOL_TYPES else None
+            if kind is None:
+                return None
+            groups[kind][0].append(v.valueReference)
+            groups[kind][1].append(pos)
+        return tuple((kind, vrs, pos) for kind, (vrs, pos) in groups.items() if vrs)
+
+    def _set_batched(self, values: dict, plan) -> bool:
+        items = list(values.values())
+        convert = {"r": float, "i": int, "b": bool}
         s = self.slave
         setters = {"r": s.setFloat64 if self._v3 else s.setReal, "i": s.setInt32 if self._v3 else s.setInteger,
                    "b": s.setBoolean}
         try:
-            for kind, (vrs, vals) in groups.items():
-                if vrs:
-                    setters[kind](vrs, vals)
+            batches = [(setters[kind], vrs, [convert[kind](items[i]) for i in pos]) for kind, vrs, pos in plan]
+        except (TypeError, ValueError):
+            return False
+        try:
+            for setter, vrs, vals in batches:
+                setter(vrs, vals)
         except FMICallException:
             return False
         return True
@@ -261,6 +278,44 @@ class ControllerFMU:
     def get(self, names):
         """Values of any variables by name (Real, Integer, Boolean), in the given order (one
         call per type)."""
+        key = tuple(names)
+        plan = self._get_plans.get(key)
+        if plan is None:
+            plan = self._get_plans[key] = self._get_plan(key)
+        c, out = self.slave.component, [None] * len(key)
+        for fn, vrs, n, buf, positions, as_bool in plan:
+            if (fn(c, vrs, n, buf, n) if self._v3 else fn(c, vrs, n, buf)) > 1:
+                return self._get_slow(names)        # the FMU refused: fmpy's call names the error
+            for i, value in zip(positions, buf):
+                out[i] = bool(value) if as_bool else value
+        return out
+
+    def _get_plan(self, names: tuple) -> tuple:
+        """get's calls for `names`: per type, the raw getter, the value references, their count,
+        a buffer and the names' positions (prebuilt once per list of names)."""
+        if len(self._get_plans) >= 64:
+            self._get_plans.clear()
+        by_type: dict = {}
+        for i, name in enumerate(names):
+            v = self.variables[name]
+            by_type.setdefault(v.type, []).append((i, v.valueReference))
+        c_int, c_bool = (ctypes.c_int32, ctypes.c_bool) if self._v3 else (ctypes.c_int, ctypes.c_int)
+        plan = []
+        for vtype, items in by_type.items():
+            if vtype in REAL_TYPES:
+                fn, ctype = self._raw["get_real"], ctypes.c_double
+            elif vtype in INT_TYPES:
+                fn, ctype = self._raw["get_int"], c_int
+            elif vtype in BOOL_TYPES:
+                fn, ctype = self._raw["get_bool"], c_bool
+            else:
+                raise ValueError(f"controller variable type {vtype} cannot be read")
+            n = len(items)
+            plan.append((fn, (ctypes.c_uint * n)(*[vr for _, vr in items]), n, (ctype * n)(),
+                         [i for i, _ in items], vtype in BOOL_TYPES))
+        return tuple(plan)
+
+    def _get_slow(self, names):
         s = self.slave
         getters = {"Real": getattr(s, "getReal", None), "Integer": getattr(s, "getInteger", None),
                    "Float64": getattr(s, "getFloat64", None), "Int32": getattr(s, "getInt32", None),
@@ -348,28 +403,25 @@ class ControllerFMU:
         tc, hc = ctypes.c_double(), ctypes.c_double(self.Ts)
         link, delay3 = self._n_in == 5, self._n_tau == 3
         messages = self.messages
-        if self._v3:
-            true, out = ctypes.c_bool(True), self._step_ref
-
-            def step(t):
-                tc.value = t
-                return max(set_real(c, vr_in, n_in, u, n_in), do_step(c, tc, hc, true, *out),
-                           get_real(c, vr_tau, n_tau, tau, n_tau), get_bool(c, vr_rel, one, rel, one))
+        v3 = self._v3
+        if v3:
+            true, out0, out1, out2, out3 = ctypes.c_bool(True), *self._step_ref
         else:
             true = ctypes.c_int(1)
-
-            def step(t):
-                tc.value = t
-                return max(set_real(c, vr_in, n_in, u), do_step(c, tc, hc, true),
-                           get_real(c, vr_tau, n_tau, tau), get_bool(c, vr_rel, one, rel))
 
         def sample(t, inputs, link_angle=0.0):
             if self.slave is None:
                 raise ControllerError("controller FMU: sampled after close()")
-            u[0], u[1], u[2], u[3] = inputs
+            u[0:4] = inputs
             if link:
                 u[4] = link_angle
-            status = step(t)
+            tc.value = t
+            if v3:
+                status = max(set_real(c, vr_in, n_in, u, n_in), do_step(c, tc, hc, true, out0, out1, out2, out3),
+                             get_real(c, vr_tau, n_tau, tau, n_tau), get_bool(c, vr_rel, one, rel, one))
+            else:
+                status = max(set_real(c, vr_in, n_in, u), do_step(c, tc, hc, true),
+                             get_real(c, vr_tau, n_tau, tau), get_bool(c, vr_rel, one, rel))
             if status > 1:
                 raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                       f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(messages[-5:]))

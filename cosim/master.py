@@ -125,14 +125,14 @@ class _Throw:
         """Steps 1-4 in the plant solver's post-step function at t_k, 5 the solver's own steps
         (one run_samples call for the throw); returns the samples done."""
         sample, sensors, flight_result = self.controller.sampler(), self.plant.sensors, self.plant.flight_result
-        Ts, record = self.Ts, self.record
+        Ts, record, link = self.Ts, self.record, self._link if self.link_encoder else None
 
         def on_sample(k):
             if k and flight_result().status not in ("held", "pending"):
                 return None
             t = k * Ts
             y = sensors()
-            u = sample(t, y, self._link())
+            u = sample(t, y, link()) if link else sample(t, y)
             if u[2] and self.released_at != self.released_at:
                 self.released_at = t + u[3]
             if record:

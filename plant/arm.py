@@ -132,6 +132,8 @@ def _hermite(p0, v0, p1, v1, dt, s):
 
 def _hermite_root(p0, v0, p1, v1, dt, level):
     """s in [0, 1] where the cubic Hermite of a scalar coordinate equals level (it brackets it)."""
+    # (in Python floats: the same IEEE operations as numpy's scalars, several times faster)
+    p0, v0, p1, v1, dt, level = float(p0), float(v0), float(p1), float(v1), float(dt), float(level)
     # coefficients of a s^3 + b s^2 + c s + d
     a = 2 * p0 + dt * v0 - 2 * p1 + dt * v1
     b = -3 * p0 - 2 * dt * v0 + 3 * p1 - dt * v1
@@ -819,18 +821,26 @@ class ArmPlant:
         return angle
 
     def _update_sensors(self, at_rest: bool = False) -> None:
-        q, v, i = self._q, self._v, self._iq
-        th1, phi = q[i], q[i] + q[i + 2]
+        i = self._iq
         if self._ideal_encoders:
-            self._sensors = (float(th1), float(phi), float(v[i]), float(v[i] + v[i + 2]))
+            q, v = self._q, self._v
+            self._sensors = (float(q[i]), float(q[i] + q[i + 2]), float(v[i]), float(v[i] + v[i + 2]))
             return
+        self._sensors_at(self._q.tolist(), self._v.tolist(),
+                         None if at_rest else self._sd.GetODE2Coordinates_tt().tolist())
+
+    def _sensors_at(self, q: list, v: list, a) -> None:
+        """_update_sensors for real encoders from the state as lists of floats (the same IEEE
+        operations as on numpy's scalars, a few times faster) and a: the accelerations (None: at
+        rest)."""
+        i = self._iq
+        th1, phi = q[i], q[i] + q[i + 2]
         # the drive's previous reading, a window w ago: backward Taylor step from the end state
         # with the accelerations of the last RK4 stage (plant/README.md, "sensors")
         w = self.config.encoder_rate_window_s
-        if at_rest:
+        if a is None:
             p1, p2 = th1, phi
         else:
-            a = self._sd.GetODE2Coordinates_tt()
             hw = 0.5 * w * w
             p1 = th1 - v[i] * w + a[i] * hw
             p2 = phi - (v[i] + v[i + 2]) * w + (a[i] + a[i + 2]) * hw
@@ -915,11 +925,18 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
     if p._hi != p._h_nominal:
         p._take_step(p._h_nominal)
     it, sd, mbs, tree = p._solver.it, p._sd, p._mbs, p._tree
-    get_q, get_v, set_parameter = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, mbs.SetObjectParameter
+    set_parameter = mbs.SetObjectParameter
+    # the solver's own state vectors, read in place (copy=False: views of the current
+    # configuration's coordinates, rates and accelerations, which the solver updates in place;
+    # one Python call each per run instead of three per segment, about 3 us a sample)
+    q_now = sd.GetODE2Coordinates(copy=False)
+    v_now = sd.GetODE2Coordinates_t(copy=False)
+    a_now = sd.GetODE2Coordinates_tt(copy=False)
     hi, t_origin, iq = p._hi, p._t0, p._iq
     ideal, rate_max = p._ideal_encoders, p._max_arm_rate
     h_chunk = m * p._h_nominal
     isfinite = math.isfinite
+    five = iq == 0 and p._ip == 3 and len(q_now) == 5 and rate_max <= MAX_RATE
     k = chunk_end = seg = left = 0
     t12 = (0.0, 0.0)
     detach_a = error = last_step = None
@@ -954,13 +971,25 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
         while True:
             n = p._n
             if n == chunk_end:
-                ql, vl = p._q.tolist(), p._v.tolist()
-                if not _state_within_bounds(ql, vl, iq, rate_max):
+                ql, vl = q_now.tolist(), v_now.tolist()
+                if five:
+                    # _state_within_bounds written out for the arm's five coordinates (the
+                    # tree's three, then the object's two): each one compared with its bound,
+                    # which no NaN passes and no inf; if it fails, _check_state decides
+                    q0, q1, q2, q3, q4 = ql
+                    v0, v1, v2, v3, v4 = vl
+                    if not (-rate_max <= v0 <= rate_max and -rate_max <= v1 <= rate_max
+                            and -rate_max <= v2 <= rate_max and -MAX_RATE <= v3 <= MAX_RATE
+                            and -MAX_RATE <= v4 <= MAX_RATE and -MAX_COORDINATE <= q0 <= MAX_COORDINATE
+                            and -MAX_COORDINATE <= q1 <= MAX_COORDINATE and -MAX_COORDINATE <= q2 <= MAX_COORDINATE
+                            and -MAX_COORDINATE <= q3 <= MAX_COORDINATE and -MAX_COORDINATE <= q4 <= MAX_COORDINATE):
+                        p._check_state(*t12)        # raises, naming the state
+                elif not _state_within_bounds(ql, vl, iq, rate_max):
                     p._check_state(*t12)            # raises, naming the state
                 if ideal:
                     p._sensors = (ql[iq], ql[iq] + ql[iq + 2], vl[iq], vl[iq] + vl[iq + 2])
                 else:
-                    p._update_sensors()
+                    p._sensors_at(ql, vl, a_now.tolist())
                 k += 1
                 if not start_chunk():
                     it.endTime = it.currentTime     # the solver's loop ends after this step
@@ -1010,7 +1039,7 @@ def _run_in_solver(p: ArmPlant, n_samples: int, m: int, on_sample) -> int:
             # the segment is done: what _advance and _detach do after their SolveSteps
             q_old, v_old = p._q, p._v
             p._n += seg
-            p._q, p._v = get_q(), get_v()
+            p._q, p._v = q_now.copy(), v_now.copy()
             if detach_a is not None:
                 p_a, v_a = detach_a
                 detach_a = None
