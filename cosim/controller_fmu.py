@@ -381,13 +381,15 @@ class ControllerFMU:
         self.sample(t, inputs, link_angle)
         return dict(zip(LANDING_OUTPUTS, self.get(LANDING_OUTPUTS)))
 
-    def sampler(self):
+    def sampler(self, exchange: bool = True):
         """`sample` as a function f(t, inputs, link_angle) -> (tau1, tau2, release,
         release_delay) for a master's hot loop (cosim.master.run_throw's in-solver path), the same
-        values: the FMU's four functions called without ctypes' argument conversion and without
-        releasing the GIL (ctypes.PyDLL on the loaded library; arguments prebuilt in the C
-        types of the FMI headers), about half the cost of `sample`. Valid until the next
-        start_throw (it takes the current Ts) or close."""
+        values: the FMU's four functions called without releasing the GIL (ctypes.PyDLL on the
+        loaded library), with arguments prebuilt in the C types of the FMI headers, and with
+        `exchange` (the default) all four from one C call (cosim/exchange.c, compiled on first
+        use; without a C compiler they are four ctypes calls, as with exchange=False): about a
+        fifth of the cost of `sample`. Valid until the next start_throw (it takes the current Ts)
+        or close."""
         fns = self._lean
         if fns is None:
             lib = ctypes.PyDLL(self.slave.dll._name, handle=self.slave.dll._handle)
@@ -395,6 +397,10 @@ class ControllerFMU:
             fns = self._lean = tuple(getattr(lib, p + n) for n in (
                 ("SetFloat64", "DoStep", "GetFloat64", "GetBoolean") if self._v3 else
                 ("SetReal", "DoStep", "GetReal", "GetBoolean")))
+        from cosim import exchange as exchange_c
+        lib = exchange_c.library() if exchange else None
+        if lib is not None:
+            return self._exchange_sampler(lib, fns)
         set_real, do_step, get_real, get_bool = fns
         c = ctypes.c_void_p(self.slave.component)
         u, vr_in, tau, vr_tau, rel, vr_rel = self._u, self._vr_in, self._tau, self._vr_tau, self._rel, self._vr_rel
@@ -422,6 +428,36 @@ class ControllerFMU:
             else:
                 status = max(set_real(c, vr_in, n_in, u), do_step(c, tc, hc, true),
                              get_real(c, vr_tau, n_tau, tau), get_bool(c, vr_rel, one, rel))
+            if status > 1:
+                raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
+                                      f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(messages[-5:]))
+            return tau[0], tau[1], bool(rel[0]), tau[2] if delay3 else 0.0
+        return sample
+
+    def _exchange_sampler(self, lib, fns):
+        """sampler() with cosim/exchange.c: one C call makes the four FMI calls."""
+        from cosim.exchange import Exchange
+        addr = ctypes.cast
+        x = Exchange(component=self.slave.component,
+                     set_real=addr(fns[0], ctypes.c_void_p).value, do_step=addr(fns[1], ctypes.c_void_p).value,
+                     get_real=addr(fns[2], ctypes.c_void_p).value, get_bool=addr(fns[3], ctypes.c_void_p).value,
+                     vr_in=ctypes.addressof(self._vr_in), n_in=self._n_in, u=ctypes.addressof(self._u),
+                     h=self.Ts, vr_tau=ctypes.addressof(self._vr_tau), n_tau=self._n_tau,
+                     tau=ctypes.addressof(self._tau), vr_rel=ctypes.addressof(self._vr_rel),
+                     rel=ctypes.addressof(self._rel))
+        if self._v3:       # doStep's three output flags (consecutive) and its lastSuccessfulTime
+            self._step_flags = (ctypes.c_bool * 3)()
+            x.step_out = ctypes.addressof(self._step_flags)
+            x.step_time = ctypes.addressof(self._step_out[3])
+        self._exchange = x              # kept alive with the instance (the pointers are its own)
+        call, xp = (lib.exchange_fmi3 if self._v3 else lib.exchange_fmi2), ctypes.addressof(x)
+        tau, rel, delay3, messages = self._tau, self._rel, self._n_tau == 3, self.messages
+
+        def sample(t, inputs, link_angle=0.0):
+            if self.slave is None:
+                raise ControllerError("controller FMU: sampled after close()")
+            y0, y1, y2, y3 = inputs
+            status = call(xp, t, y0, y1, y2, y3, link_angle)
             if status > 1:
                 raise ControllerError(f"controller FMU failed at t = {t:.4f} s with status "
                                       f"{STATUS_NAMES[min(status, 5)]}:\n  " + "\n  ".join(messages[-5:]))

@@ -109,23 +109,31 @@ def test_a_refused_throw_is_refused_alike(controller, scenario):
     assert errors[0] == errors[1]
 
 
-def test_the_lean_sampler_gives_what_sample_gives(controller, scenario):
-    params = scenario.controller_parameters(PRESETS["proposed"])
-    ref = master.run_throw(controller, make_plant(scenario, None, None), params)
+@pytest.mark.parametrize("link", [False, True], ids=["motor encoders", "link encoder"])
+def test_the_lean_sampler_gives_what_sample_gives(controller, scenario, link):
+    """sampler() with the C exchange (cosim/exchange.c, one call a sample) and without it (four
+    ctypes calls) gives what sample() gives, sample by sample, and leaves the FMU in the same state."""
+    from cosim import exchange
+    assert exchange.library() is not None, exchange.error()    # this machine compiles it: it is used
+    params = scenario.controller_parameters(dict(PRESETS["proposed"], **({"link_state_source": 2} if link else {})))
+    ref = master.run_throw(controller, make_plant(scenario, 3, 1), params)
     y = [tuple(r) for r in ref.data[:, 2:6]]
+    link_angles = [0.1 * k if link else 0.0 for k in range(len(y))]
     out = {}
-    for how in ("sample", "sampler"):
+    for how in ("sample", "exchange", "four calls"):
         controller.start_throw(params, y[0])
-        fn = controller.sample if how == "sample" else controller.sampler()
-        out[how] = [tuple(fn(k * controller.Ts, y[k], 0.0)) for k in range(len(y))]
+        fn = (controller.sample if how == "sample" else controller.sampler(exchange=how == "exchange"))
+        out[how] = [tuple(fn(k * controller.Ts, y[k], link_angles[k])) for k in range(len(y))]
         out[how + " outputs"] = controller.outputs().tolist()
-    assert out["sample"] == out["sampler"] and out["sample outputs"] == out["sampler outputs"]
-    assert any(s[2] for s in out["sampler"]) and any(s[3] for s in out["sampler"])   # released, with a delay
-    controller.start_throw(params, y[0])
-    fn = controller.sampler()
-    fn(0.0, y[0])
-    with pytest.raises(ControllerError, match="failed at t = 0.1000 s with status Error"):
-        fn(0.1, y[1])                       # not the FMU's time: the FMU's error, with its log
+    assert out["sample"] == out["exchange"] == out["four calls"]
+    assert out["sample outputs"] == out["exchange outputs"] == out["four calls outputs"]
+    assert any(s[2] for s in out["exchange"]) and any(s[3] for s in out["exchange"])   # released, with a delay
+    for ex in (True, False):
+        controller.start_throw(params, y[0])
+        fn = controller.sampler(exchange=ex)
+        fn(0.0, y[0])
+        with pytest.raises(ControllerError, match="failed at t = 0.1000 s with status Error"):
+            fn(0.1, y[1])                   # not the FMU's time: the FMU's error, with its log
 
 
 def test_parameters_set_in_one_call_per_type_report_the_first_bad_one_by_name(controller, scenario):
@@ -170,3 +178,17 @@ def test_a_sampler_used_after_close_is_an_error_not_a_crash(fmu_file, scenario):
     c.close()
     with pytest.raises(ControllerError, match="sampled after close"):
         fn(0.006, (0.0, 0.0, 0.0, 0.0))
+
+
+def test_without_a_compiler_the_sampler_makes_the_four_calls(fmu_file, scenario, tmp_path, monkeypatch):
+    """No C compiler for cosim/exchange.c (here: $CC fails, in an empty FMU folder): library() is
+    None with the reason, nothing half-written stays, and the sampler still samples."""
+    from cosim import exchange
+    monkeypatch.setattr(exchange, "_state", {})
+    monkeypatch.setenv("THROWING_ROBOT_FMU_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "false")
+    assert exchange.library() is None and "failed" in exchange.error()
+    assert list(tmp_path.iterdir()) == []
+    with ControllerFMU(fmu_file) as c:
+        c.start_throw(scenario.controller_parameters(PRESETS["proposed"]), (0.0, 0.0, 0.0, 0.0))
+        assert len(c.sampler()(0.0, (0.0, 0.0, 0.0, 0.0))) == 4
