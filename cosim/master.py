@@ -173,6 +173,8 @@ def carried(result: ThrowResult, estimates: bool = True) -> dict:
 
 
 def _as_dict(flight) -> dict:
-    d = dataclasses.asdict(flight)
+    # the fields as they are (numbers, None, the release state's tuple of floats): equal to
+    # dataclasses.asdict's, without its recursive deep copy of every value
+    d = {f.name: getattr(flight, f.name) for f in dataclasses.fields(flight)}
     d["status"] = flight.status
     return d
