@@ -23,14 +23,42 @@ on a process pool or a Dask cluster like any campaign. Writes to --out:
     python studies/robustness_map.py --controller adapt_nu=4   # an FMU parameter at every point
 
 Without --belt-known or --belt-calibrated the controllers run the FMU's defaults at every belt:
-the belt observer keeps its default 400 N m/rad; `--controller belt_identify=1` lets the proposed
-controller identify the belt in each throw instead (docs/design.md section 6.6). With --belt-known each (gains, mark) pair is one
+the proposed controller identifies the belt in each throw (belt_identify = 1, the FMU's default,
+docs/design.md section 6.6; the presets nominal and paper set 0); `--controller belt_identify=0`
+keeps the observer at its default 400 N m/rad (the FMU's defaults before the identification was
+on by default). With --belt-known each (gains, mark) pair is one
 campaign per belt, with [controller] belt_stiffness = that belt and belt_identify = 0.
 With --belt-calibrated each point is a campaign of its own, belt_stiffness the value
 cosim.calibrate.calibrate_belt finds on that robot (its belt, its object, the controller's
 nominal model at that scale; two throws of the nominal compensator at the paper's gains and mark,
 before the map runs; belt_identify = 0): what a user who calibrates the robot with its payload
 gets.
+
+The extended map (--extended) is a second, separate list of points: robots whose facts the
+controller is not told, at the FMU's defaults (nothing in [controller]; belt_identify = 1, landing
+feedback on, the FMU's release_latency its default 2 ms), on the paper scenario otherwise (belt
+400 N m/rad, 10 g, PD x1, the paper's mark). Four axes, each point a `Robot`:
+
+- solenoid latency the controller is not told: [disturbance] latency_mean_s (2, 5, 8 ms; its
+  0.5 ms jitter stays);
+- sensing quality: [disturbance] encoder_counts_per_rev and encoder_noise_rad (ENCODERS: 2^17
+  counts + 10 urad, the paper robot; 2^14, 2^12 counts; 2^17 counts + 0.5 mrad of noise);
+- the nominal model wrong in shape rather than scale: [nominal_model] one factor per rigid
+  parameter (SHAPES: link 1 heavy and link 2 light, the reverse, the coupling and friction
+  wrong; "x0.8" is the paper scenario's uniform model);
+- air drag on the object's flight: [plant] air_drag (the plant's quadratic drag, Cd 0.47, 30 mm).
+
+EXTENDED holds the points: the paper robot, each axis varied alone, and five combinations. Each
+point is one campaign (out/campaigns_extended/<name>.toml and folder) whose one-point
+[campaign.grid] has exactly the point's axis settings as keys, so results.parquet and
+summary.csv carry them; `throws` carried throws per controller (nominal, the paper's law,
+proposed). Writes robustness_extended.csv (one row per point and controller, with the mean |e|
+over the second half of the throws), robustness_extended.md (the table, the worst points, the
+goal per point as in the map) and robustness_extended.png (bars per point, log scale).
+
+    python studies/robustness_map.py --extended --workers 2            # the 15 points
+    python studies/robustness_map.py --extended --points base,lat8     # some of them
+    python studies/robustness_map.py --extended --replot               # the table and figure again
 """
 from __future__ import annotations
 
@@ -270,8 +298,8 @@ def belt_note(belt_mode: str, calibrations: dict | None = None) -> str:
         return ("the belt observer given the belt stiffness calibrated on each robot (its object and "
                 f"nominal model; cosim calibrate-belt; plant belt -> belt_stiffness, N m/rad: {vals})")
     return ("the belt not given to the controller (belt_stiffness and belt_identify as the run's "
-            "settings say: by default the observer keeps 400 N m/rad; belt_identify = 1 identifies it "
-            "in the throw)")
+            "settings say: by default the proposed controller identifies it in the throw, belt_identify = 1; "
+            "belt_identify = 0 keeps the observer at 400 N m/rad)")
 
 
 def markdown(points: list[PointResult], grid: Grid, belt_mode: str = "default",
@@ -383,12 +411,264 @@ def grid_of(points: list[PointResult], throws: int) -> Grid:
                 throws=throws)
 
 
+
+# --- the extended map (--extended) -------------------------------------------------------------
+# Robots whose facts the controller is not told, at the FMU's defaults (belt_identify = 1 and the
+# landing feedback on; the FMU's release_latency stays at its default 2 ms): the paper robot with
+# one fact changed at a time, and a few combinations. Belt 400 N m/rad, the 10 g object, PD x1 and
+# the paper's mark throughout (the grid above covers those).
+
+FMU_RELEASE_LATENCY_S = 0.002     # the FMU's release_latency default: what the controller assumes
+LATENCY_RANGE_S = (0.0, 0.1)      # plant.Disturbance latency_mean_s's allowed range
+# sensing quality: [disturbance] encoder_counts_per_rev, encoder_noise_rad
+ENCODERS = {"2^17+10urad": (2 ** 17, 1.0e-5),     # the paper robot (plant.Disturbance's defaults)
+            "2^14+10urad": (2 ** 14, 1.0e-5),
+            "2^12+10urad": (2 ** 12, 1.0e-5),
+            "2^17+0.5mrad": (2 ** 17, 5.0e-4)}
+# the nominal model (and the adaptive controllers' initial estimates) as factors on the true rigid
+# parameters: "x0.8" is the paper scenario's (every parameter 20 % light, wrong in scale only);
+# the others are wrong in shape, some parameters light, some heavy
+SHAPES = {"x0.8": {"scale": 0.8},
+          "L1heavy_L2light": {"M11": 1.3, "M12": 1.0, "M22": 0.7, "Mg1": 1.2, "Mg2": 0.8,
+                              "D1": 1.0, "D2": 0.6, "F1": 1.2, "F2": 0.6},
+          "L1light_L2heavy": {"M11": 0.7, "M12": 1.2, "M22": 1.3, "Mg1": 0.7, "Mg2": 1.3,
+                              "D1": 0.6, "D2": 1.2, "F1": 0.6, "F2": 1.3},
+          "coupling_friction": {"M11": 1.0, "M12": 0.5, "M22": 1.0, "Mg1": 1.1, "Mg2": 0.9,
+                                "D1": 1.6, "D2": 1.6, "F1": 0.5, "F2": 0.5}}
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One point of the extended map: the plant's solenoid latency (mean; its 0.5 ms jitter
+    stays), the encoders, the nominal model's shape and the object's air drag."""
+    name: str
+    latency_s: float = FMU_RELEASE_LATENCY_S
+    encoder: str = "2^17+10urad"
+    shape: str = "x0.8"
+    air_drag: bool = False
+
+    def __post_init__(self):
+        lo, hi = LATENCY_RANGE_S
+        if isinstance(self.latency_s, bool) or not isinstance(self.latency_s, (int, float)) \
+                or not lo <= self.latency_s <= hi:
+            raise ValueError(f"Robot {self.name!r}: latency_s = {self.latency_s!r}; allowed: [{lo}, {hi}] s")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"Robot {self.name!r}: encoder = {self.encoder!r}; allowed: {', '.join(ENCODERS)}")
+        if self.shape not in SHAPES:
+            raise ValueError(f"Robot {self.name!r}: shape = {self.shape!r}; allowed: {', '.join(SHAPES)}")
+        if not isinstance(self.air_drag, bool):
+            raise ValueError(f"Robot {self.name!r}: air_drag = {self.air_drag!r}; allowed: true, false")
+
+    def settings(self) -> dict:
+        """The dotted scenario keys this robot sets: exactly the four axes, nothing else."""
+        counts, noise = ENCODERS[self.encoder]
+        return {"disturbance.latency_mean_s": float(self.latency_s),
+                "disturbance.encoder_counts_per_rev": int(counts),
+                "disturbance.encoder_noise_rad": float(noise),
+                **{f"nominal_model.{k}": float(v) for k, v in SHAPES[self.shape].items()},
+                "plant.air_drag": self.air_drag}
+
+    def describe(self) -> str:
+        return (f"latency {self.latency_s * 1000:g} ms (FMU told {FMU_RELEASE_LATENCY_S * 1000:g} ms), "
+                f"encoders {self.encoder}, model {self.shape}, air drag {'on' if self.air_drag else 'off'}")
+
+
+EXTENDED = (
+    Robot("base"),
+    Robot("lat5", latency_s=0.005), Robot("lat8", latency_s=0.008),
+    Robot("enc14", encoder="2^14+10urad"), Robot("enc12", encoder="2^12+10urad"),
+    Robot("noise500u", encoder="2^17+0.5mrad"),
+    Robot("shapeA", shape="L1heavy_L2light"), Robot("shapeB", shape="L1light_L2heavy"),
+    Robot("shapeC", shape="coupling_friction"),
+    Robot("drag", air_drag=True),
+    Robot("lat5_drag_A", latency_s=0.005, shape="L1heavy_L2light", air_drag=True),
+    Robot("lat8_drag_B", latency_s=0.008, shape="L1light_L2heavy", air_drag=True),
+    Robot("lat5_enc14_C_drag", latency_s=0.005, encoder="2^14+10urad", shape="coupling_friction",
+          air_drag=True),
+    Robot("lat8_enc14_A_drag", latency_s=0.008, encoder="2^14+10urad", shape="L1heavy_L2light",
+          air_drag=True),
+    Robot("lat8_enc12_A_drag", latency_s=0.008, encoder="2^12+10urad", shape="L1heavy_L2light",
+          air_drag=True),
+)
+EXTENDED_BY_NAME = {r.name: r for r in EXTENDED}
+
+
+def parse_points(text: str) -> tuple:
+    """--points NAME,NAME,...: a subset of the extended map's robots."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in EXTENDED_BY_NAME]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"--points {text!r}: unknown point {', '.join(map(repr, unknown)) or '(none given)'}; "
+            f"allowed: a comma-separated list of {', '.join(EXTENDED_BY_NAME)}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"--points {text!r}: a point is named twice")
+    return tuple(EXTENDED_BY_NAME[n] for n in names)
+
+
+def extended_toml(robot: Robot, throws: int = 10, seed: int = 1,
+                  controllers: tuple = ("nominal", "paper", "proposed"), controller: dict | None = None) -> str:
+    """One robot's campaign file: the paper scenario (nothing in [controller]: the FMU's defaults,
+    told nothing of the robot) and a one-point grid whose keys are the robot's axis settings, so
+    that results.parquet and summary.csv carry them as columns. `controller` adds FMU parameters
+    (--controller)."""
+    if not (isinstance(throws, int) and not isinstance(throws, bool) and 1 <= throws <= 1000):
+        raise ValueError(f"throws = {throws!r}: an integer in [1, 1000]")
+    extra = [f"{k} = {_toml_value(v)}" for k, v in (controller or {}).items()]
+    return "\n".join([
+        f"# written by studies/robustness_map.py --extended: robot {robot.name} ({robot.describe()})",
+        *(["[controller]", *extra] if extra else []),
+        "[campaign]", "controllers = [" + ", ".join(f'"{c}"' for c in controllers) + "]",
+        f"throws_per_point = {throws}", f"seed = {seed}",
+        "[campaign.grid]",
+        *(f'"{k}" = [{_toml_value(v)}]' for k, v in robot.settings().items()),
+    ]) + "\n"
+
+
+@dataclass
+class RobotResult:
+    robot: Robot
+    by_controller: dict = field(default_factory=dict)   # controller -> summary dict
+    seed: int = 1                                        # the campaign's seed
+
+
+def run_extended(robots: tuple, out: Path, *, throws: int = 10, seed: int = 1,
+                 controllers: tuple = ("nominal", "paper", "proposed"), workers: int | None = None,
+                 resume: bool = False, force: bool = False, progress: bool = True,
+                 controller: dict | None = None) -> list[RobotResult]:
+    """One campaign per robot into out/campaigns_extended/<name>/; per controller its summary and
+    the mean |e| over the second half of the throws (mean_abs_late_m) and the most saturated
+    samples in a throw."""
+    from cosim.api import run_campaign
+    from cosim.store import read_parquet
+    results = []
+    for robot in robots:
+        folder = out / "campaigns_extended" / robot.name
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        toml = out / "campaigns_extended" / f"{robot.name}.toml"
+        toml.write_text(extended_toml(robot, throws, seed, controllers, controller))
+        res = run_campaign(toml, out=folder, workers=workers, resume=resume, force=force, progress=progress)
+        rows = read_parquet(folder / "results.parquet")
+        r = RobotResult(robot, seed=seed)
+        for s in res.summary:
+            c = s["controller"]
+            mine = [x for x in rows if x["controller"] == c]
+            late = [abs(x["target_error_m"]) for x in mine
+                    if x["throw"] >= throws // 2 and x["target_error_m"] is not None
+                    and math.isfinite(x["target_error_m"])]
+            r.by_controller[c] = dict(s, max_saturated=max((int(x.get("saturated_samples") or 0) for x in mine),
+                                                           default=0),
+                                      mean_abs_late_m=(sum(late) / len(late)) if late else math.nan)
+        results.append(r)
+    return results
+
+
+EXT_FIELDS = ("robot", "seed", "latency_s", "encoder", "encoder_counts_per_rev", "encoder_noise_rad", "nominal_shape",
+              "air_drag", "controller", "throws", "hits", "refused", "mean_abs_m", "mean_abs_late_m", "mean_m",
+              "std_m", "share_within_5cm", "max_saturated")
+_EXT_FLOATS = ("mean_abs_m", "mean_abs_late_m", "mean_m", "std_m", "share_within_5cm")
+
+
+def write_extended_csv(results: list[RobotResult], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=EXT_FIELDS)
+        w.writeheader()
+        for r in results:
+            counts, noise = ENCODERS[r.robot.encoder]
+            for c, s in r.by_controller.items():
+                w.writerow({"robot": r.robot.name, "seed": r.seed, "latency_s": r.robot.latency_s, "encoder": r.robot.encoder,
+                            "encoder_counts_per_rev": counts, "encoder_noise_rad": noise,
+                            "nominal_shape": r.robot.shape, "air_drag": r.robot.air_drag, "controller": c,
+                            **{k: s.get(k) for k in EXT_FIELDS[9:]}})
+
+
+def read_extended(out: Path) -> list[RobotResult]:
+    path = out / "robustness_extended.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"--replot --extended: no {path} (run the extended map into --out first)")
+    results: dict = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            robot = Robot(row["robot"], float(row["latency_s"]), row["encoder"], row["nominal_shape"],
+                          row["air_drag"] == "True")
+            s = {k: (float(v) if k in _EXT_FLOATS else int(v)) for k, v in row.items() if k in EXT_FIELDS[9:]}
+            results.setdefault(robot.name, RobotResult(robot, seed=int(row["seed"]))).by_controller[row["controller"]] = s
+    return list(results.values())
+
+
+def _shape_text(shape: str) -> str:
+    f = SHAPES[shape]
+    return f"all x{f['scale']:g}" if "scale" in f else " ".join(f"{k} x{v:g}" for k, v in f.items())
+
+
+def extended_markdown(results: list[RobotResult], throws: int) -> str:
+    fails = [r for r in results if verdict(r)]
+    pro = [r for r in results if "proposed" in r.by_controller]
+    worst = max(pro, key=lambda r: r.by_controller["proposed"]["mean_abs_m"], default=None)
+    worst_rel = max(pro, key=lambda r: r.by_controller["proposed"]["mean_abs_m"]
+                    - r.by_controller.get("nominal", {"mean_abs_m": math.inf})["mean_abs_m"], default=None)
+    seeds = ", ".join(str(x) for x in sorted({r.seed for r in results}))
+    lines = [f"# Extended robustness map: mean |e| over {throws} carried throws per point (m), seed {seeds}", "",
+             "The FMU's defaults (belt_identify = 1, landing feedback on, release_latency "
+             f"{FMU_RELEASE_LATENCY_S * 1000:g} ms), told nothing of the robot: belt 400 N m/rad, 10 g object, "
+             "PD x1, the paper's mark.", "",
+             f"{len(results)} points; the proposed controller misses the goal (no refused throw, every throw a "
+             f"hit, mean |e| <= {TARGET_M} m, at most {MARGIN_M} m worse than the nominal compensator) at "
+             f"{len(fails)}" + (": " + ", ".join(r.robot.name for r in fails) if fails else "") + ".", ""]
+    for title, r in (("worst proposed mean |e|", worst), ("worst against the nominal compensator", worst_rel)):
+        if r is not None:
+            lines.append(f"- {title}: {r.robot.name} ({r.robot.describe()}): proposed "
+                         f"{_m(r.by_controller['proposed'])} (throws {throws // 2 + 1}-{throws}: "
+                         f"{_m(r.by_controller['proposed'], 'mean_abs_late_m')}), nominal "
+                         f"{_m(r.by_controller.get('nominal'))}, paper's law {_m(r.by_controller.get('paper'))}")
+    lines += ["", "Nominal models: " + "; ".join(f"{k}: {_shape_text(k)}" for k in SHAPES) + ".", "",
+              "| point | latency (ms) | encoders | nominal model | air drag | nominal | paper's law | proposed "
+              f"| proposed, throws {throws // 2 + 1}-{throws} | proposed refused | proposed max sat. | verdict |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        s = r.by_controller.get("proposed", {})
+        lines.append(f"| {r.robot.name} | {r.robot.latency_s * 1000:g} | {r.robot.encoder} | {r.robot.shape} | "
+                     f"{'on' if r.robot.air_drag else 'off'} | {_m(r.by_controller.get('nominal'))} | "
+                     f"{_m(r.by_controller.get('paper'))} | {_m(s or None)} | {_m(s or None, 'mean_abs_late_m')} | "
+                     f"{s.get('refused', '-')} | {s.get('max_saturated', '-')} | {verdict(r) or 'ok'} |")
+    return "\n".join(lines) + "\n"
+
+
+def extended_figure(results: list[RobotResult], throws: int, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    names = [r.robot.name for r in results]
+    y = np.arange(len(results))
+    fig, ax = plt.subplots(figsize=(8.0, 0.42 * len(results) + 1.6), constrained_layout=True)
+    for k, (c, colour) in enumerate((("nominal", "tab:gray"), ("paper", "tab:orange"), ("proposed", "tab:blue"))):
+        v = [r.by_controller.get(c, {}).get("mean_abs_m", np.nan) for r in results]
+        if np.all(np.isnan(v)):
+            continue
+        ax.barh(y + (k - 1) * 0.27, v, height=0.27, color=colour, label=c)
+    ax.axvline(TARGET_M, color="red", lw=1, ls="--", label=f"goal {TARGET_M} m")
+    ax.set_yticks(y, names, fontsize=8)
+    for tick, r in zip(ax.get_yticklabels(), results):
+        if verdict(r):
+            tick.set_color("red")
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel(f"mean |e| over {throws} carried throws (m, log)")
+    ax.set_title("Extended robustness map, the FMU's defaults told nothing (red name: the proposed "
+                 "controller misses the goal)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="a 16-point grid instead of the full one")
-    ap.add_argument("--out", default="runs/robustness", help="output folder (default runs/robustness)")
+    ap.add_argument("--out", help="output folder (default runs/robustness; with --extended runs/robustness_extended)")
     ap.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     ap.add_argument("--throws", type=int, help="throws per point and controller (default 10)")
+    ap.add_argument("--seed", type=int, help="the campaigns' seed (default 1; every point draws its own from it)")
     ap.add_argument("--resume", action="store_true", help="complete interrupted campaigns")
     ap.add_argument("--force", action="store_true", help="overwrite earlier results in --out")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -402,10 +682,30 @@ def main(argv=None) -> int:
                            "robot (belt, object, nominal model)")
     ap.add_argument("--replot", action="store_true",
                     help="draw robustness.md and robustness.png again from --out's robustness.csv (no throws)")
+    ap.add_argument("--extended", action="store_true",
+                    help="the extended map instead: solenoid latency the FMU is not told, encoders, nominal "
+                         "models wrong in shape, air drag (robustness_extended.md/.csv/.png; default --out "
+                         "runs/robustness_extended)")
+    ap.add_argument("--points", type=parse_points, metavar="NAME,...",
+                    help="with --extended: only these points (" + ", ".join(EXTENDED_BY_NAME) + ")")
     args = ap.parse_args(argv)
+    if args.points is not None and not args.extended:
+        ap.error(f"--points {','.join(r.name for r in args.points)}: only with --extended")
+    if args.throws is not None and not 1 <= args.throws <= 1000:
+        ap.error(f"--throws {args.throws}: allowed: an integer in [1, 1000]")
+    if args.seed is not None and not 0 <= args.seed <= 2 ** 63 - 1:
+        ap.error(f"--seed {args.seed}: allowed: an integer in [0, 2**63 - 1]")
+    if args.extended:
+        for flag, given in (("--quick", args.quick), ("--belt-known", args.belt_known),
+                            ("--belt-calibrated", args.belt_calibrated)):
+            if given:
+                ap.error(f"{flag} with --extended: the extended map runs the FMU's defaults on its own points; "
+                         "allowed with it: --points, --throws, --seed, --controller, --workers, --out, --resume, --force, "
+                         "--replot, --no-progress")
+        return main_extended(args)
     belt_mode = "known" if args.belt_known else "calibrated" if args.belt_calibrated else "default"
     if args.replot:
-        out = Path(args.out)
+        out = Path(args.out or "runs/robustness")
         points, calibrations = read_results(out)
         if belt_mode == "calibrated" and calibrations is None:
             raise SystemExit(f"--replot --belt-calibrated: no {out / 'calibrations.csv'}")
@@ -418,7 +718,9 @@ def main(argv=None) -> int:
     grid = QUICK if args.quick else Grid()
     if args.throws is not None:
         grid = Grid(**{**grid.__dict__, "throws": args.throws})
-    out = Path(args.out)
+    if args.seed is not None:
+        grid = Grid(**{**grid.__dict__, "seed": args.seed})
+    out = Path(args.out or "runs/robustness")
     t0 = time.perf_counter()
     calibrations = belt_calibrations(grid) if belt_mode == "calibrated" else None
     if calibrations is not None:
@@ -433,6 +735,28 @@ def main(argv=None) -> int:
     heat_map(points, grid, out / "robustness.png", belt_mode, calibrations)
     print("\n".join(md.splitlines()[:8]))
     print(f"{grid.n_points} points in {time.perf_counter() - t0:.0f} s; table and heat map in {out}/")
+    return 0
+
+
+def main_extended(args) -> int:
+    out = Path(args.out or "runs/robustness_extended")
+    if args.replot:
+        results = read_extended(out)
+        throws = max(s["throws"] for r in results for s in r.by_controller.values())
+    else:
+        throws = 10 if args.throws is None else args.throws
+        t0 = time.perf_counter()
+        results = run_extended(args.points or EXTENDED, out, throws=throws, workers=args.workers,
+                               seed=1 if args.seed is None else args.seed,
+                               resume=args.resume, force=args.force, progress=not args.no_progress,
+                               controller=dict(args.controller))
+        write_extended_csv(results, out / "robustness_extended.csv")
+    md = extended_markdown(results, throws)
+    (out / "robustness_extended.md").write_text(md)
+    extended_figure(results, throws, out / "robustness_extended.png")
+    print("\n".join(md.splitlines()[:9]))
+    if not args.replot:
+        print(f"{len(results)} points in {time.perf_counter() - t0:.0f} s; table and figure in {out}/")
     return 0
 
 
