@@ -38,6 +38,8 @@ typedef struct {
     double adapt_bound_lo, adapt_bound_hi, adapt_M_margin, adapt_nu, adapt_dead_zone;
     double adapt_s_filter, adapt_leakage, release_rate_filter;
     double adapt_rate_blend;      /* weight of omega_k-1 in the robust law's feedback rates */
+    int rate_estimate;            /* 1: the law's rates from the encoder angles (rate filter) */
+    double rate_estimate_angle_sd, rate_estimate_accel_sd;  /* rad, rad/s^2: its noise model */
     double phi_nom_param[2][N_PHI];   /* 0 entries: the initial estimate phi0 */
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
     double q_m[2], omega_m[2];
@@ -57,6 +59,9 @@ typedef struct {
     long long n;                  /* samples done: the next one is at startTime + n * Ts */
     double phi[2][N_PHI];
     AdaptState adapt_state;       /* the robust law's filters */
+    RateFilterGains rate_gains;   /* rate_estimate: the filter's gains (exitInitializationMode) */
+    RateFilter rate_f;            /* rate_estimate: the filter's state */
+    double omega_law[2];          /* the rates the law uses: omega_m or the filter's */
     int adapt_skipped;            /* samples whose update was discarded (torque saturated) */
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
     long long k_release;

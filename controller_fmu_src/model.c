@@ -120,6 +120,8 @@ static Status plan(ModelData *d, Logger *log) {
 static void start_throw(ModelData *d) {
     memcpy(d->phi, d->phi_start, sizeof d->phi);
     memset(&d->adapt_state, 0, sizeof d->adapt_state);
+    memset(&d->rate_f, 0, sizeof d->rate_f);
+    memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
     d->adapt_skipped = 0;
     d->n = 0;
     d->time = d->startTime;
@@ -149,6 +151,16 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
     d->plan_ok = 0;
     if (model_validate(d, log) != StatusOK)
         return StatusError;
+    if (d->rate_estimate &&
+        !rate_filter_gains(d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts,
+                           &d->rate_gains)) {
+        model_log(log, StatusError, LOG_ERROR,
+                  "rate_estimate = 1: rate_estimate_angle_sd = %.6g rad and rate_estimate_accel_sd "
+                  "= %.6g rad/s^2 at Ts = %.6g s give no stable rate filter (tracking index "
+                  "accel_sd Ts^2 / angle_sd must be positive and finite)",
+                  d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts);
+        return StatusError;
+    }
     if (plan(d, log) != StatusOK)
         return StatusError;
     /* the start estimates and what the plan must allow: sample counts before k_r, a bounded
@@ -209,15 +221,15 @@ static void control(ModelData *d, long long k, int preview) {
     d->estimating = !preview && d->mode >= 1 && k < (long long)d->k_r - d->n_est_stop;
     if (d->mode == 0) {
         memcpy(d->phi, d->phi0, sizeof d->phi);
-        control_nominal(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m,
+        control_nominal(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_law,
                         (const double(*)[N_PHI])d->phi0, &d->ctl);
     } else if (d->adapt_robust) {
         AdaptState scratch = d->adapt_state; /* the preview leaves the filters alone */
         control_adaptive_robust(&d->gains, &d->adapt, preview ? &scratch : &d->adapt_state, d->qd,
-                                d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi, d->estimating,
+                                d->qd_dot, d->qd_ddot, d->q_m, d->omega_law, d->phi, d->estimating,
                                 &d->ctl);
     } else {
-        control_adaptive(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_m, d->phi,
+        control_adaptive(&d->gains, d->qd, d->qd_dot, d->qd_ddot, d->q_m, d->omega_law, d->phi,
                          d->estimating, &d->ctl);
     }
     if (d->ctl.update_rejected || d->ctl.update_skipped)
@@ -334,20 +346,37 @@ static void planned_release(ModelData *d, Logger *log, long k) {
 
 /* Before the release the observer takes this sample's measurement first; the control law
    stays on the motor encoders (the paper's). */
+/* The rates the law uses: the measured ones, or (rate_estimate, not with output_delay = 1) the
+   rate filter's from the encoder angles; the preview leaves the filter alone. */
+static void law_rates(ModelData *d, int preview) {
+    if (!d->rate_estimate || d->output_delay != 0) {
+        memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
+        return;
+    }
+    if (preview) {
+        if (!d->rate_f.started)
+            memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
+        return;
+    }
+    rate_filter_step(&d->rate_gains, d->Ts, &d->rate_f, d->q_m, d->omega_m, d->omega_law);
+}
+
 static void sample_law(ModelData *d, Logger *log, long long k, int preview) {
     if (!preview && d->obs_on && !d->released && d->output_delay == 0)
         observer_update(d, log, k);
+    law_rates(d, preview);
     control(d, k, preview);
     if (preview) {
         if (!d->released)
-            link_state(d, d->omega_m);
+            link_state(d, d->omega_law);
         return;
     }
+    memcpy(d->rate_f.a, d->qd_ddot, sizeof d->rate_f.a);
     count_and_warn(d, log, k);
     /* the rates the predictor extrapolates from without the observer: measured, low-passed by
        the robust law (release_rate_filter) */
     double omega[2];
-    adapt_filter_rates(&d->adapt, &d->adapt_state, d->omega_m, omega);
+    adapt_filter_rates(&d->adapt, &d->adapt_state, d->omega_law, omega);
     if (d->released)
         return;
     link_state(d, omega);

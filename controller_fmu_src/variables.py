@@ -411,6 +411,20 @@ ROWS: list[Var] = [
         "high, 2 estimates not settled, 4 torque saturated, 8 landing bias not converged, 16 the last "
         "landing contradicted its prediction, 32 observer on the nominal fallback or stopped, 64 no "
         "valid prediction at the release; frozen at release, bit 16 set by this throw's landing"),
+    # the rates from coarse encoders (docs/design.md section 6.7)
+    par("rate_estimate", I, "", 0, "rate_estimate", "Rates of the control law (and of the predictor "
+        "with link_state_source = 0): 1 estimated from the encoder angles by a per-joint "
+        "steady-state Kalman filter (angle and rate, driven by the reference acceleration; "
+        "rate_estimate_angle_sd, rate_estimate_accel_sd; not with output_delay = 1, whose lookahead "
+        "gives the rates); 0 (default) the measured rates omega1_m, omega2_m (the paper's)", min=0, max=1),
+    par("rate_estimate_angle_sd", R, "rad", 2e-5, "rate_estimate_angle_sd", "Standard deviation of "
+        "an encoder angle reading that the rate filter assumes (quantisation and noise; 4.4e-4 rad is "
+        "the quantisation of a 2^12-count encoder, 2 pi / 4096 / sqrt(12))", min=0.0, max=1.0,
+        gt=True),
+    par("rate_estimate_accel_sd", R, "rad/s2", 10.0, "rate_estimate_accel_sd", "Standard deviation "
+        "of the joint acceleration about the reference acceleration, held over a sample, that the "
+        "rate filter assumes (the paper robot: 4.4 rad/s^2 at joint 1, 15 at the rotor of joint 2)",
+        min=0.0, max=1e6, gt=True),
 ]
 
 

@@ -39,10 +39,11 @@ PAPER_GAMMAS = {f"gamma{j}_{p}": DEFAULT_GAMMAS[p] * PAPER_GAIN_SCALE
 # same rule does not improve its gains: mean |e| 5.2 mm at scale 0.24, 0.5, 1 and 2 over seeds
 # 1-16, measured before the landing feedback).
 PRESETS = {
-    "nominal": {"mode": 0, "landing_feedback": 0, "belt_identify": 0},
+    "nominal": {"mode": 0, "landing_feedback": 0, "belt_identify": 0, "rate_estimate": 0},
     "adaptive": {"mode": 1},
     "paper": {"mode": 2, "adapt_robust": False, "release_subsample": 0, "release_latency": 0.0,
               "link_state_source": 0, "release_rule": 1, "landing_feedback": 0, "belt_identify": 0,
+              "rate_estimate": 0,
               **PAPER_GAMMAS},
     "proposed": {"mode": 2},
 }

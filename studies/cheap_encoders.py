@@ -7,7 +7,11 @@ from the encoder angles) and without it (link_state_source = 0: the encoders' di
 low-passed by release_rate_filter). Carried series of 10 throws per seed, the experiment's
 disturbance; mean |e| over the 10 throws and over throws 6-10.
 
-    python studies/cheap_encoders.py [--seeds 1-3]
+    python studies/cheap_encoders.py [--seeds 1-3] [--told] [--raw]
+
+--told tells the controller its encoders' angle standard deviation (rate_estimate_angle_sd, the
+rate filter of the law: docs/design.md section 6.7); --raw runs the law on the drive's differenced
+rates (rate_estimate = 0, as before the filter).
 """
 from __future__ import annotations
 
@@ -24,15 +28,25 @@ if str(ROOT) not in sys.path:
 from cosim import api  # noqa: E402
 from cosim.scenario import parse_seeds  # noqa: E402
 
-SENSING = {"2^17 counts, 10 urad (the paper robot)": {},
-           "2^12 counts": {"encoder_counts_per_rev": 2 ** 12},
+SENSING = {"2^17 counts, 10 urad (the paper robot)": {"encoder_counts_per_rev": 2 ** 17, "encoder_noise_rad": 1e-5},
+           "2^12 counts": {"encoder_counts_per_rev": 2 ** 12, "encoder_noise_rad": 0.0},
            "2^12 counts + 0.5 mrad noise": {"encoder_counts_per_rev": 2 ** 12, "encoder_noise_rad": 5e-4}}
 ESTIMATION = {"observer state (default)": {}, "encoders differenced": {"link_state_source": 0}}
+
+
+def angle_sd(plant: dict) -> float:
+    """The standard deviation of an encoder reading: the quantisation's (a count / sqrt(12)) and the
+    noise's; what the controller is told with --told (rate_estimate_angle_sd)."""
+    return float(np.hypot(2 * np.pi / plant["encoder_counts_per_rev"] / np.sqrt(12), plant["encoder_noise_rad"]))
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1-3")
+    ap.add_argument("--told", action="store_true", help="tell the controller its encoders' angle standard "
+                    "deviation (rate_estimate_angle_sd; default: the FMU's, the paper robot's)")
+    ap.add_argument("--raw", action="store_true", help="the law on the drive's differenced rates "
+                    "(rate_estimate = 0, as before the rate filter)")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     print(f"proposed controller, 10 carried throws per seed, seeds {args.seeds}: mean |e| 1-10 / 6-10 (mm), refused")
@@ -40,8 +54,10 @@ def main() -> int:
         for est, params in ESTIMATION.items():
             e, late, refused = [], [], 0
             for seed in seeds:
+                told = {"rate_estimate_angle_sd": angle_sd(plant)} if args.told else {}
+                raw = {"rate_estimate": 0} if args.raw else {}
                 rs = api.simulate_throws({"disturbance": plant, "experiment": {"seed": seed}}, "proposed", throws=10,
-                                         throw_index=0, parameters=params)
+                                         throw_index=0, parameters={**params, **told, **raw})
                 errs = [abs(r.target_error) for r in rs]
                 e += errs
                 late += errs[5:]

@@ -241,6 +241,56 @@ static void filter_s(const ControlGains *g, const AdaptConfig *a, AdaptState *st
     }
 }
 
+/* Kalata's closed form of the steady-state alpha-beta gains for the tracking index
+   L = accel_sd Ts^2 / angle_sd (piecewise-constant white acceleration). */
+int rate_filter_gains(double angle_sd, double accel_sd, double Ts, RateFilterGains *g) {
+    g->alpha = 0.0;
+    g->beta = 0.0;
+    if (!(angle_sd > 0.0) || !(accel_sd > 0.0) || !(Ts > 0.0))
+        return 0;
+    const double L = accel_sd * Ts * Ts / angle_sd;
+    const double r = lm_sqrt(L * L + 8.0 * L);
+    const double alpha = -(L * L + 8.0 * L - (L + 4.0) * r) / 8.0;
+    const double beta = (L * L + 4.0 * L - L * r) / 4.0;
+    if (!num_is_finite(alpha) || !num_is_finite(beta) || !(alpha > 0.0) || !(alpha <= 1.0) ||
+        !(beta > 0.0) || !(beta < 2.0))
+        return 0;
+    g->alpha = alpha;
+    g->beta = beta;
+    return 1;
+}
+
+void rate_filter_step(const RateFilterGains *g, double Ts, RateFilter *f, const double y[2],
+                      const double w0[2], double w_out[2]) {
+    if (!f->started) {
+        for (int j = 0; j < 2; j++) {
+            f->q[j] = y[j];
+            f->w[j] = num_is_finite(w0[j]) ? w0[j] : 0.0;
+            w_out[j] = f->w[j];
+        }
+        f->started = 1;
+        f->settled = 0;
+        return;
+    }
+    int same = 1;
+    for (int j = 0; j < 2; j++) {
+        const double q = f->q[j] + Ts * f->w[j] + 0.5 * Ts * Ts * f->a[j];
+        const double w = f->w[j] + Ts * f->a[j];
+        const double nu = y[j] - q;
+        double qn = q + g->alpha * nu;
+        double wn = w + g->beta / Ts * nu;
+        if (!num_is_finite(qn) || !num_is_finite(wn)) { /* absurd angles: start again from them */
+            qn = num_is_finite(y[j]) ? y[j] : 0.0;
+            wn = 0.0;
+        }
+        same = same && qn == f->q[j] && wn == f->w[j];
+        f->q[j] = qn;
+        f->w[j] = wn;
+        w_out[j] = wn;
+    }
+    f->settled = same;
+}
+
 void adapt_filter_rates(const AdaptConfig *a, AdaptState *st, const double omega[2],
                         double omega_use[2]) {
     for (int j = 0; j < 2; j++) {

@@ -51,6 +51,28 @@ typedef struct {
                                   sample with the same rates sees the same blend) */
 } AdaptState;
 
+/* The rates estimated from the encoder angles (rate_estimate, docs/design.md section 6.7): per
+   joint a steady-state Kalman filter (alpha-beta) on angle and rate, driven by the reference
+   acceleration, white acceleration noise about it, the angle measured. */
+typedef struct {
+    double alpha, beta;        /* the steady-state gains (beta / Ts on the rate) */
+} RateFilterGains;
+
+typedef struct {
+    double q[2], w[2];         /* the estimated angles and rates */
+    double a[2];               /* the reference acceleration of the previous sample */
+    int started;               /* 0 before the first sample of the throw */
+    int settled;               /* 1: the last step left q and w unchanged */
+} RateFilter;
+
+/* The gains for an angle noise angle_sd (rad) and an acceleration noise accel_sd (rad/s^2, held
+   over a sample) at the sample time Ts: 0 when they are not positive and finite. */
+int rate_filter_gains(double angle_sd, double accel_sd, double Ts, RateFilterGains *g);
+/* One sample: the encoder angles y (and, in the first sample, the measured rates w0 to start
+   from) in, the estimated rates out. */
+void rate_filter_step(const RateFilterGains *g, double Ts, RateFilter *f, const double y[2],
+                      const double w0[2], double w_out[2]);
+
 double sgn(double x); /* sgn(0) = 0 */
 
 /* Per-joint regressors zeta_j(q, q', qr'') of Eq. 10 (docs/paper.md section 2). */
