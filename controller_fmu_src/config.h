@@ -38,8 +38,11 @@ typedef struct {
     double adapt_bound_lo, adapt_bound_hi, adapt_M_margin, adapt_nu, adapt_dead_zone;
     double adapt_s_filter, adapt_leakage, release_rate_filter;
     double adapt_rate_blend;      /* weight of omega_k-1 in the robust law's feedback rates */
-    int rate_estimate;            /* 1: the law's rates from the encoder angles (rate filter) */
+    int rate_estimate;            /* 1: the law's rates from the encoder angles (rate filter);
+                                     2: so once the encoders are found coarse (rate_noise_max) */
     double rate_estimate_angle_sd, rate_estimate_accel_sd;  /* rad, rad/s^2: its noise model */
+    double rate_noise_max;        /* rad/s: rate_estimate = 2 switches above this rate_noise */
+    int coarse_sensing_0;         /* carried: an earlier throw found the encoders coarse */
     double phi_nom_param[2][N_PHI];   /* 0 entries: the initial estimate phi0 */
     /* inputs: theta1_m, theta2_m, omega1_m, omega2_m */
     double q_m[2], omega_m[2];
@@ -62,6 +65,11 @@ typedef struct {
     RateFilterGains rate_gains;   /* rate_estimate: the filter's gains (exitInitializationMode) */
     RateFilter rate_f;            /* rate_estimate: the filter's state */
     double omega_law[2];          /* the rates the law uses: omega_m or the filter's */
+    double rate_noise_sum[2];     /* sum over the throw's samples of (omega_m - filter rate)^2 */
+    int rate_noise_n;             /* samples in it (before the release) */
+    double rate_noise;            /* output: rms of omega_m - filter rate, the larger joint */
+    int coarse_sensing;           /* 1: rate_estimate = 2 found the encoders coarse this throw */
+    int coarse_next;              /* output coarse_sensing: this throw's finding (carry it) */
     int adapt_skipped;            /* samples whose update was discarded (torque saturated) */
     int released, sat_warned, window_logged, predictor_warned, nonfinite_warned;
     long long k_release;

@@ -6,6 +6,7 @@
 #include <limits.h>
 #include <string.h>
 
+#include "finite.h"
 #include "model_adapt.h"
 #include "model_check.h"
 #include "model_landing.h"
@@ -122,6 +123,11 @@ static void start_throw(ModelData *d) {
     memset(&d->adapt_state, 0, sizeof d->adapt_state);
     memset(&d->rate_f, 0, sizeof d->rate_f);
     memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
+    memset(d->rate_noise_sum, 0, sizeof d->rate_noise_sum);
+    d->rate_noise_n = 0;
+    d->rate_noise = 0.0;
+    d->coarse_sensing = 0;
+    d->coarse_next = d->rate_estimate == 2 && d->coarse_sensing_0;
     d->adapt_skipped = 0;
     d->n = 0;
     d->time = d->startTime;
@@ -155,10 +161,10 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
         !rate_filter_gains(d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts,
                            &d->rate_gains)) {
         model_log(log, StatusError, LOG_ERROR,
-                  "rate_estimate = 1: rate_estimate_angle_sd = %.6g rad and rate_estimate_accel_sd "
+                  "rate_estimate = %d: rate_estimate_angle_sd = %.6g rad and rate_estimate_accel_sd "
                   "= %.6g rad/s^2 at Ts = %.6g s give no stable rate filter (tracking index "
                   "accel_sd Ts^2 / angle_sd must be positive and finite)",
-                  d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts);
+                  d->rate_estimate, d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts);
         return StatusError;
     }
     if (plan(d, log) != StatusOK)
@@ -173,6 +179,14 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
     if (observer_init(d, log) != StatusOK || lookahead_init(d, log) != StatusOK) {
         d->plan_ok = 0;
         return StatusError;
+    }
+    if (d->coarse_next && d->output_delay == 0) { /* an earlier throw found the encoders coarse */
+        d->coarse_sensing = 1;
+        d->obs_on = 0;
+        d->bank_on = 0;
+        model_log(log, StatusOK, LOG_EVENTS,
+                  "coarse_sensing_0: an earlier throw found the encoders coarse; this throw's law "
+                  "uses the rate filter's rates and the predictions the motor encoders");
     }
     model_sample(d, log, 0, 1);
     lookahead_start(&d->ahead, d->ctl.tau);
@@ -344,27 +358,72 @@ static void planned_release(ModelData *d, Logger *log, long k) {
     apply_release(d, log, k, &r);
 }
 
-/* Before the release the observer takes this sample's measurement first; the control law
-   stays on the motor encoders (the paper's). */
-/* The rates the law uses: the measured ones, or (rate_estimate, not with output_delay = 1) the
-   rate filter's from the encoder angles; the preview leaves the filter alone. */
-static void law_rates(ModelData *d, int preview) {
+/* The rates the law uses (docs/design.md section 6.7): the measured ones, or (rate_estimate = 1,
+   not with output_delay = 1) the rate filter's from the encoder angles, or (rate_estimate = 2,
+   the default) the measured ones until the measured rates scatter about the filter's by more
+   than rate_noise_max (rms over the throw's samples so far, at least RATE_NOISE_MIN_SAMPLES,
+   the larger joint): coarse or noisy encoders. From that sample to the end of the throw the law
+   uses the filter's rates and the predictions the motor encoders (the belt observer, designed
+   for fine encoders, stops), one warning, bit 128 of trust_flags. The finding is an output
+   (coarse_sensing, from the throw's samples before the release) that the next throw takes as
+   coarse_sensing_0: a throw started coarse runs so from its first sample, and a throw whose
+   rates no longer scatter says coarse_sensing = false. The preview leaves the filter alone. */
+#define RATE_NOISE_MIN_SAMPLES 8
+
+static int rate_filter_used(const ModelData *d) {
+    return d->output_delay == 0 && (d->rate_estimate == 1 || d->coarse_sensing);
+}
+
+static void sensing_check(ModelData *d, Logger *log, long long k, const double w[2]) {
+    double worst = 0.0;
+    for (int j = 0; j < 2; j++) {
+        const double r = d->omega_m[j] - w[j];
+        d->rate_noise_sum[j] += num_is_finite(r) ? r * r : 0.0;
+        worst = lm_fmax(worst, d->rate_noise_sum[j]);
+    }
+    d->rate_noise_n++;
+    d->rate_noise = lm_sqrt(worst / d->rate_noise_n);
+    if (d->rate_noise_n < RATE_NOISE_MIN_SAMPLES)
+        return;
+    d->coarse_next = d->rate_noise > d->rate_noise_max;
+    if (d->coarse_sensing || !d->coarse_next)
+        return;
+    d->coarse_sensing = 1;
+    d->obs_on = 0;
+    d->bank_on = 0;
+    model_log(log, StatusWarning, LOG_WARNING,
+              "sample %lld: the measured rates scatter by %.3g rad/s rms about the rate filter's "
+              "(rate_noise_max = %.3g rad/s): coarse or noisy encoders; for the rest of the throw "
+              "the control law uses the filter's rates and the predictions the motor encoders "
+              "(trust_flags bit 128)", k, d->rate_noise, d->rate_noise_max);
+}
+
+static void law_rates(ModelData *d, Logger *log, long long k, int preview) {
     if (!d->rate_estimate || d->output_delay != 0) {
         memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
         return;
     }
     if (preview) {
-        if (!d->rate_f.started)
+        if (!d->rate_f.started || !rate_filter_used(d))
             memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
         return;
     }
-    rate_filter_step(&d->rate_gains, d->Ts, &d->rate_f, d->q_m, d->omega_m, d->omega_law);
+    if (!rate_filter_used(d) && d->released) { /* nothing uses the filter any more */
+        memcpy(d->omega_law, d->omega_m, sizeof d->omega_law);
+        return;
+    }
+    const int first = !d->rate_f.started;
+    double w[2];
+    rate_filter_step(&d->rate_gains, d->Ts, &d->rate_f, d->q_m, d->omega_m, w);
+    if (d->rate_estimate == 2 && !first && !d->released)
+        sensing_check(d, log, k, w);
+    memcpy(d->omega_law, rate_filter_used(d) ? w : d->omega_m, sizeof d->omega_law);
 }
 
 static void sample_law(ModelData *d, Logger *log, long long k, int preview) {
     if (!preview && d->obs_on && !d->released && d->output_delay == 0)
         observer_update(d, log, k);
-    law_rates(d, preview);
+    law_rates(d, log, k, preview);
     control(d, k, preview);
     if (preview) {
         if (!d->released)

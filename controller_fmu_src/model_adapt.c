@@ -176,6 +176,19 @@ static int run_problem(const ModelData *d, char *msg, size_t len) {
             finite_problem("omega_law", d->omega_law[j], msg, len))
             return 1;
     }
+    for (int j = 0; j < 2; j++) {
+        if (finite_problem("rate_noise_sum", d->rate_noise_sum[j], msg, len))
+            return 1;
+    }
+    if (finite_problem("rate_noise", d->rate_noise, msg, len))
+        return 1;
+    if (d->rate_noise_n < 0 || (d->coarse_sensing != 0 && d->coarse_sensing != 1) ||
+        (d->coarse_next != 0 && d->coarse_next != 1) ||
+        (d->coarse_sensing && d->rate_estimate != 2)) {
+        snprintf(msg, len, "field rate_noise_n = %d or coarse_sensing = %d (rate_estimate = %d) is "
+                 "not valid", d->rate_noise_n, d->coarse_sensing, d->rate_estimate);
+        return 1;
+    }
     if ((d->rate_f.started != 0 && d->rate_f.started != 1) ||
         (d->rate_f.settled != 0 && d->rate_f.settled != 1)) {
         snprintf(msg, len, "field rate_f.started = %d or rate_f.settled = %d is not 0 or 1",

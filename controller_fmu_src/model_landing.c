@@ -106,6 +106,8 @@ void landing_trust(ModelData *d) {
             f *= 2.0;
         }
     }
+    if (d->coarse_sensing)
+        flags |= TRUST_COARSE_SENSING;
     d->trust_settle = settle_measure(d);
     if (d->trust_settle > d->trust_settle_tol) {
         flags |= TRUST_NOT_SETTLED;

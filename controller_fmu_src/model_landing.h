@@ -18,9 +18,10 @@ typedef enum {
     TRUST_LANDING_UNSURE = 8,     /* the bias is known worse than a landing's scatter */
     TRUST_CONTRADICTED = 16,      /* the last landing contradicted its prediction */
     TRUST_OBS_FALLBACK = 32,      /* the observer runs on the nominal model (the fallback) */
-    TRUST_NO_PREDICTION = 64      /* the release had no valid prediction */
+    TRUST_NO_PREDICTION = 64,     /* the release had no valid prediction */
+    TRUST_COARSE_SENSING = 128    /* the encoders found coarse (rate_estimate = 2, rate_noise) */
 } TrustFlag;
-#define TRUST_MASK 127
+#define TRUST_MASK 255
 /* e_y_pred_sd never exceeds this (m). */
 #define TRUST_SD_MAX 100.0
 

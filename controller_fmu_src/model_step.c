@@ -16,13 +16,13 @@
 /* After sample k, is every further sample with the same inputs the same as k? The throw is
    over: released, the estimates frozen for good, the plan in its final hold, and the rates the
    robust law blends (adapt_rate_blend) the same in sample k as in k-1, and the rate filter
-   (rate_estimate) at rest. */
+   (when the law uses it) at rest. */
 static int steady(const ModelData *d, long long k) {
     if (!d->released)
         return 0;
     if (d->adapt.rate_blend > 0.0 && !d->adapt_state.rates_settled)
         return 0;
-    if (d->rate_estimate && d->output_delay == 0 && !d->rate_f.settled)
+    if (d->output_delay == 0 && (d->rate_estimate == 1 || d->coarse_sensing) && !d->rate_f.settled)
         return 0;
     if (d->mode >= 1 && k < (long long)d->k_r - d->n_est_stop)
         return 0;

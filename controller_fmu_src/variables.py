@@ -410,13 +410,17 @@ ROWS: list[Var] = [
     out("trust_flags", I, "", "trust_flags", "Why not to trust e_y_pred, bits: 1 observer innovation "
         "high, 2 estimates not settled, 4 torque saturated, 8 landing bias not converged, 16 the last "
         "landing contradicted its prediction, 32 observer on the nominal fallback or stopped, 64 no "
-        "valid prediction at the release; frozen at release, bit 16 set by this throw's landing"),
+        "valid prediction at the release, 128 coarse encoders (rate_estimate = 2); frozen at "
+        "release, bit 16 set by this throw's landing"),
     # the rates from coarse encoders (docs/design.md section 6.7)
-    par("rate_estimate", I, "", 0, "rate_estimate", "Rates of the control law (and of the predictor "
-        "with link_state_source = 0): 1 estimated from the encoder angles by a per-joint "
-        "steady-state Kalman filter (angle and rate, driven by the reference acceleration; "
-        "rate_estimate_angle_sd, rate_estimate_accel_sd; not with output_delay = 1, whose lookahead "
-        "gives the rates); 0 (default) the measured rates omega1_m, omega2_m (the paper's)", min=0, max=1),
+    par("rate_estimate", I, "", 2, "rate_estimate", "Rates of the control law: 0 the measured rates "
+        "omega1_m, omega2_m (the paper's; the presets nominal and paper); 1 estimated from the encoder "
+        "angles by a per-joint steady-state Kalman filter (angle and rate, driven by the reference "
+        "acceleration; rate_estimate_angle_sd, rate_estimate_accel_sd; also the predictor's with "
+        "link_state_source = 0); 2 (default) the measured rates until they scatter about the filter's "
+        "by more than rate_noise_max (coarse or noisy encoders), then for the rest of the throw the "
+        "filter's, with the predictions from the motor encoders (trust_flags bit 128); 1 and 2 not "
+        "with output_delay = 1, whose lookahead gives the rates", min=0, max=2),
     par("rate_estimate_angle_sd", R, "rad", 2e-5, "rate_estimate_angle_sd", "Standard deviation of "
         "an encoder angle reading that the rate filter assumes (quantisation and noise; 4.4e-4 rad is "
         "the quantisation of a 2^12-count encoder, 2 pi / 4096 / sqrt(12))", min=0.0, max=1.0,
@@ -425,6 +429,18 @@ ROWS: list[Var] = [
         "of the joint acceleration about the reference acceleration, held over a sample, that the "
         "rate filter assumes (the paper robot: 4.4 rad/s^2 at joint 1, 15 at the rotor of joint 2)",
         min=0.0, max=1e6, gt=True),
+    par("rate_noise_max", R, "rad/s", 0.2, "rate_noise_max", "rate_estimate = 2: the rms of the "
+        "measured rates about the rate filter's (rate_noise; at least 8 samples of the throw) above "
+        "which the encoders count as coarse (the paper robot: 0.05 rad/s; 2^14 counts 0.3, 2^12 counts "
+        "1.2)", min=0.0, max=1e6, gt=True),
+    par("coarse_sensing_0", B, "", False, "coarse_sensing_0", "rate_estimate = 2: an earlier throw "
+        "found the encoders coarse (carried: the previous throw's coarse_sensing); the throw then uses "
+        "the rate filter and the motor encoders from its first sample"),
+    out("coarse_sensing", B, "", "coarse_next", "rate_estimate = 2: this throw found the encoders "
+        "coarse (rate_noise above rate_noise_max; coarse_sensing_0 until 8 samples are in; carry it to "
+        "coarse_sensing_0)"),
+    out("rate_noise", R, "rad/s", "rate_noise", "rate_estimate = 2: rms of the measured rates about the "
+        "rate filter's over the throw's samples so far, the larger joint (frozen at release)"),
 ]
 
 

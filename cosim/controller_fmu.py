@@ -31,6 +31,10 @@ LANDING_INPUTS = ("target_error", "hit")
 LANDING_CARRIED = ("landing_bias", "landing_bias_sd", "landing_scatter", "landing_contradicted",
                    "landing_last_residual", "landing_count")
 LANDING_OUTPUTS = LANDING_CARRIED + ("landing_residual", "landing_updated", "e_y_pred_sd", "trust_flags")
+# the sensing check (rate_estimate = 2, docs/design.md section 6.7): its finding, carried to the
+# next throw's coarse_sensing_0 like the landing state, and the rates' scatter it is based on
+SENSING_CARRIED = ("coarse_sensing",)
+SENSING_OUTPUTS = SENSING_CARRIED + ("rate_noise",)
 
 
 class Sample(NamedTuple):
@@ -146,6 +150,7 @@ class ControllerFMU:
         self.has_link_input = LINK_INPUT in self.variables
         self.has_release_delay = "release_delay" in self.variables
         self.has_landing = all(n in self.variables for n in LANDING_INPUTS + LANDING_OUTPUTS)
+        self.has_sensing = all(n in self.variables for n in SENSING_OUTPUTS)
         self._n_in = 5 if self.has_link_input else 4
         self._vr_in = self._vr_array(INPUTS + ((LINK_INPUT,) if self.has_link_input else ()))
         self._u = (ctypes.c_double * self._n_in)()
@@ -379,7 +384,8 @@ class ControllerFMU:
         sample time) so that the FMU learns from it, and return the landing outputs by name."""
         self.set_values({"target_error": float(target_error) if hit else 0.0, "hit": bool(hit)})
         self.sample(t, inputs, link_angle)
-        return dict(zip(LANDING_OUTPUTS, self.get(LANDING_OUTPUTS)))
+        names = LANDING_OUTPUTS + (SENSING_OUTPUTS if self.has_sensing else ())
+        return dict(zip(names, self.get(names)))
 
     def sampler(self, exchange: bool = True):
         """`sample` as a function f(t, inputs, link_angle) -> (tau1, tau2, release,

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.controller_fmu import ESTIMATES, LANDING_CARRIED, ControllerFMU, ThrowRefused
+from cosim.controller_fmu import ESTIMATES, LANDING_CARRIED, SENSING_CARRIED, ControllerFMU, ThrowRefused
 from cosim import master
 from cosim.scenario import load_scenario
 from cosim.trace import ThrowResult
@@ -193,8 +193,11 @@ LANDING_COLUMNS = {"e_y_pred_sd": "predicted_sd_m", "trust_flags": "trust_flags"
                    "landing_residual": "landing_residual_m", "landing_updated": "landing_updated",
                    "landing_bias": "landing_bias_m", "landing_bias_sd": "landing_bias_sd_m",
                    "landing_scatter": "landing_scatter_m", "landing_contradicted": "landing_contradicted",
-                   "landing_last_residual": "landing_last_residual_m", "landing_count": "landing_count"}
-_LANDING_KINDS = {"trust_flags": int, "landing_updated": bool, "landing_contradicted": bool, "landing_count": int}
+                   "landing_last_residual": "landing_last_residual_m", "landing_count": "landing_count",
+                   "coarse_sensing": "coarse_sensing", "rate_noise": "rate_noise_rad_per_s"}
+_LANDING_KINDS = {"trust_flags": int, "landing_updated": bool, "landing_contradicted": bool, "landing_count": int,
+                  "coarse_sensing": bool}
+_CARRIED = LANDING_CARRIED + SENSING_CARRIED
 
 
 def _landing_columns(landing: dict) -> dict:
@@ -211,11 +214,12 @@ def carried_estimates(series: Series, row: dict) -> dict:
     """What the next throw starts from: the final estimates of this throw, for the adaptive
     controllers (nothing for the nominal compensator: its model never changes), and the landing
     state the FMU learnt (each output of LANDING_CARRIED as the parameter of that name with "_0",
-    for every controller). A refused throw passes on what it was given."""
+    for every controller; and coarse_sensing_0, the sensing check's finding). A refused throw
+    passes on what it was given."""
     out = {}
     if series.preset.get("mode", 2) != 0 and row.get(f"final_{ESTIMATES[0]}") is not None:
         out = {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
-    for name in LANDING_CARRIED:
+    for name in _CARRIED:
         value = row.get(LANDING_COLUMNS[name])
         if value is not None and not (isinstance(value, float) and math.isnan(value)):
             kind = _LANDING_KINDS.get(name, float)
@@ -231,7 +235,7 @@ def refused_row(task: ThrowTask, message: str) -> dict:
            "predicted_error_m": math.nan, "target_error_m": math.nan, "flight_status": "refused",
            "hit": False, "saturated_samples": 0}
     row.update(_landing_columns({}))
-    row.update({LANDING_COLUMNS[k]: task.carried[f"{k}_0"] for k in LANDING_CARRIED if f"{k}_0" in task.carried})
+    row.update({LANDING_COLUMNS[k]: task.carried[f"{k}_0"] for k in _CARRIED if f"{k}_0" in task.carried})
     row.update({f"final_{k}": task.carried.get(f"{k}_0") for k in ESTIMATES})
     row["error"] = message
     return row
