@@ -157,18 +157,18 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
     d->plan_ok = 0;
     if (model_validate(d, log) != StatusOK)
         return StatusError;
+    if (plan(d, log) != StatusOK)
+        return StatusError;
     if (d->rate_estimate &&
         !rate_filter_gains(d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts,
                            &d->rate_gains)) {
         model_log(log, StatusError, LOG_ERROR,
-                  "rate_estimate = %d: rate_estimate_angle_sd = %.6g rad and rate_estimate_accel_sd "
-                  "= %.6g rad/s^2 at Ts = %.6g s give no stable rate filter (tracking index "
-                  "accel_sd Ts^2 / angle_sd must be positive and finite)",
+                  "rate_estimate = %d: rate_estimate_angle_sd = %.6g rad and "
+                  "rate_estimate_accel_sd = %.6g rad/s^2 at Ts = %.6g s give no stable rate "
+                  "filter (tracking index accel_sd Ts^2 / angle_sd must be positive and finite)",
                   d->rate_estimate, d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts);
         return StatusError;
     }
-    if (plan(d, log) != StatusOK)
-        return StatusError;
     /* the start estimates and what the plan must allow: sample counts before k_r, a bounded
        motion, the torque limits */
     if (adapt_start(d, log) != StatusOK)
@@ -362,27 +362,33 @@ static void planned_release(ModelData *d, Logger *log, long k) {
    not with output_delay = 1) the rate filter's from the encoder angles, or (rate_estimate = 2,
    the default) the measured ones until the measured rates scatter about the filter's by more
    than rate_noise_max (rms over the throw's samples so far, at least RATE_NOISE_MIN_SAMPLES,
-   the larger joint): coarse or noisy encoders. From that sample to the end of the throw the law
-   uses the filter's rates and the predictions the motor encoders (the belt observer, designed
-   for fine encoders, stops), one warning, bit 128 of trust_flags. The finding is an output
-   (coarse_sensing, from the throw's samples before the release) that the next throw takes as
-   coarse_sensing_0: a throw started coarse runs so from its first sample, and a throw whose
-   rates no longer scatter says coarse_sensing = false. The preview leaves the filter alone. */
+   the smaller of the two joints'): coarse or noisy encoders. From that sample to the end of
+   the throw the law uses the filter's rates and the predictions the motor encoders (the belt
+   observer, designed for fine encoders, stops), one warning, bit 128 of trust_flags. The
+   finding is an output (coarse_sensing, from the throw's samples before the release) that the
+   next throw takes as coarse_sensing_0: a throw started coarse runs so from its first sample,
+   and a throw whose rates no longer scatter says coarse_sensing = false. The preview leaves
+   the filter alone. */
 #define RATE_NOISE_MIN_SAMPLES 8
 
 static int rate_filter_used(const ModelData *d) {
     return d->output_delay == 0 && (d->rate_estimate == 1 || d->coarse_sensing);
 }
 
+#define RATE_NOISE_CAP 1e6 /* rad/s: a larger difference counts as this (the sums stay finite) */
+
 static void sensing_check(ModelData *d, Logger *log, long long k, const double w[2]) {
-    double worst = 0.0;
     for (int j = 0; j < 2; j++) {
         const double r = d->omega_m[j] - w[j];
-        d->rate_noise_sum[j] += num_is_finite(r) ? r * r : 0.0;
-        worst = lm_fmax(worst, d->rate_noise_sum[j]);
+        const double m = r < 0.0 ? -r : r;
+        const double c = num_is_finite(m) ? lm_fmin(m, RATE_NOISE_CAP) : RATE_NOISE_CAP;
+        d->rate_noise_sum[j] += c * c;
     }
     d->rate_noise_n++;
-    d->rate_noise = lm_sqrt(worst / d->rate_noise_n);
+    /* the smaller joint: both motors have encoders of one kind, while a motion the filter does
+       not follow (the belt's mode at the elbow's rotor under a shaking law) is at one joint */
+    const double least = lm_fmin(d->rate_noise_sum[0], d->rate_noise_sum[1]);
+    d->rate_noise = lm_sqrt(least / d->rate_noise_n);
     if (d->rate_noise_n < RATE_NOISE_MIN_SAMPLES)
         return;
     d->coarse_next = d->rate_noise > d->rate_noise_max;

@@ -248,10 +248,12 @@ int rate_filter_gains(double angle_sd, double accel_sd, double Ts, RateFilterGai
     g->beta = 0.0;
     if (!(angle_sd > 0.0) || !(accel_sd > 0.0) || !(Ts > 0.0))
         return 0;
+    /* in the forms without cancellation: alpha = ((L + 4) r - L^2 - 8 L) / 8, beta = (L^2 + 4 L
+       - L r) / 4, r = sqrt(L^2 + 8 L) */
     const double L = accel_sd * Ts * Ts / angle_sd;
     const double r = lm_sqrt(L * L + 8.0 * L);
-    const double alpha = -(L * L + 8.0 * L - (L + 4.0) * r) / 8.0;
-    const double beta = (L * L + 4.0 * L - L * r) / 4.0;
+    const double alpha = 2.0 * (L * L + 8.0 * L) / ((L + 4.0) * r + L * L + 8.0 * L);
+    const double beta = 4.0 * L / (L + 4.0 + r);
     if (!num_is_finite(alpha) || !num_is_finite(beta) || !(alpha > 0.0) || !(alpha <= 1.0) ||
         !(beta > 0.0) || !(beta < 2.0))
         return 0;

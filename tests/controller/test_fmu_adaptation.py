@@ -143,7 +143,7 @@ def test_paper_law_is_bit_identical_to_the_fmu_before_the_robust_law(fmu_file, c
     rec = json.loads((DATA / "paper_law_throws.json").read_text())[case]
     inputs = np.array([[float.fromhex(x) for x in row] for row in rec["inputs"]])
     # the FMU of the recording had neither the robust law nor the release extensions
-    paper = {"adapt_robust": False, "release_subsample": 0, "link_state_source": 0}
+    paper = {"adapt_robust": False, "release_subsample": 0, "link_state_source": 0, "rate_estimate": 0}
     out = _replay(fmu_file, {"release_latency": 0.0, **rec["parameters"], **paper}, inputs)
     tau = np.array([[float.fromhex(x) for x in row] for row in rec["tau"]])
     first = np.flatnonzero((out["tau1"] != tau[:, 0]) | (out["tau2"] != tau[:, 1]))

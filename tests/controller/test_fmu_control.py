@@ -36,7 +36,8 @@ GAINS = {"Lambda1": 17.0, "Lambda2": 23.0, "KD1": 2.5, "KD2": 0.8,
          "gamma1_M12": 2e-4, "gamma1_M11": 3e-4, "gamma1_Mg1": 2e-2, "gamma1_D1": 4e-3, "gamma1_F1": 5e-3,
          "gamma2_M12": 1.5e-4, "gamma2_M22": 2.5e-4, "gamma2_Mg2": 1e-2, "gamma2_D2": 3e-3, "gamma2_F2": 2e-3,
          "lambda_pen1": 900.0, "lambda_pen2": 1300.0, "tau_max1": 1e6, "tau_max2": 1e6, "n_est_stop": 5,
-         "adapt_robust": False}   # the paper's law: the robust one is tested in test_fmu_adaptation.py
+         "adapt_robust": False,   # the paper's law: the robust one is tested in test_fmu_adaptation.py
+         "rate_estimate": 0}      # the measured rates (the random inputs' rates are not their angles')
 
 
 def run_adaptive_trace(fmu_file, mode, n_samples=70, seed=0, zero_rate_every=7):
