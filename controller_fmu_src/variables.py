@@ -440,7 +440,7 @@ ROWS: list[Var] = [
         "coarse (rate_noise above rate_noise_max; coarse_sensing_0 until 8 samples are in; carry it to "
         "coarse_sensing_0)"),
     out("rate_noise", R, "rad/s", "rate_noise", "rate_estimate = 2: rms of the measured rates about the "
-        "rate filter's over the throw's samples so far, the larger joint (frozen at release)"),
+        "rate filter's over the throw's samples so far, the smaller of the two joints' (frozen at release)"),
 ]
 
 
