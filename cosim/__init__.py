@@ -11,12 +11,13 @@ the sample period, runs the paper experiment and campaigns, writes traces, table
     design = cosim.plan(x_e=-2.2)                  # design maps and release point for a mark
     cosim.build()                                  # the FMUs and the SSP into fmus/
 
-The modules, in layers: each imports only from the layers above it (tests/cosim/test_layers.py
+The modules, in layers: each imports only from the layers above it (tests/system/test_import_layers.py
 checks it, and that there is no import circle):
 
     files                 atomic writes
     presets, scenario,    controller presets; the settings (TOML, checks, the paper scenario's
     fmus                  defaults in data/paper.toml); where the FMUs are, built on demand
+    exchange              the C function that makes a sample's four FMI calls in one (exchange.c)
     trajectory, maps      the throwing trajectory (Eq. 15-18); the design maps (Figs. 4-7)
     controller_fmu, trace the controller FMU in fmpy (and the FMU's check of the settings); the
                           record of a throw (columns, units, CSV)
@@ -40,6 +41,7 @@ __all__ = ["simulate_throw", "simulate_throws", "run_experiment", "run_campaign"
 LAYERS = (
     ("files",),
     ("presets", "scenario", "fmus"),
+    ("exchange",),
     ("trajectory",),
     ("maps",),
     ("controller_fmu", "trace"),

@@ -118,7 +118,8 @@ def test_the_lean_sampler_gives_what_sample_gives(controller, scenario, link):
     params = scenario.controller_parameters(dict(PRESETS["proposed"], **({"link_state_source": 2} if link else {})))
     ref = master.run_throw(controller, make_plant(scenario, 3, 1), params)
     y = [tuple(r) for r in ref.data[:, 2:6]]
-    link_angles = [0.1 * k if link else 0.0 for k in range(len(y))]
+    # the link encoder reads the plant's link-2 angle (the recorded throw's true theta2)
+    link_angles = [float(a) for a in ref.column("theta2")] if link else [0.0] * len(y)
     out = {}
     for how in ("sample", "exchange", "four calls"):
         controller.start_throw(params, y[0])

@@ -66,7 +66,8 @@ def test_ssp_validates_against_the_ssp_schema_and_connects_name_to_name(ssp):
 def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
     """Each component's bound set is named 'paper_scenario' and holds, value for value (17 digits:
     the same doubles), what cosim.ssp.scenario_parameters gives: the controller's parameters of
-    the SSP's preset with output_delay = 1, and every plant parameter."""
+    the SSP's preset with output_delay = 1 (and belt_identify = 0, which it needs), and every plant
+    parameter."""
     ctl, arm = scenario_parameters()
     got = {}
     for comp in find_components(read_ssd(str(ssp), validate=True).system):
@@ -75,7 +76,7 @@ def test_the_parameter_sets_are_the_paper_scenario_exactly(ssp):
         assert values.name == PARAMETER_SET
         got[comp.name] = {p.name: p.value for p in values.parameters}
     convert = {float: float, int: int, bool: lambda s: s == "true"}
-    ctl = {**ctl, "output_delay": 1}
+    ctl = {**ctl, "output_delay": 1, "belt_identify": 0}   # the bank is not offered with output_delay 1
     for name, want in ((CONTROLLER, ctl), (PLANT, arm)):
         assert set(got[name]) == set(want)
         for key, value in want.items():

@@ -42,27 +42,32 @@ def test_gauss_seidel_loop_of_both_fmus_equals_cosim_throw_in_every_sample(fmus,
     assert loop.saturated_samples == ref.saturated_samples == 0
 
 
-def test_jacobi_loop_applies_the_torque_one_sample_late_and_the_controller_misses(
+def test_jacobi_loop_applies_the_torque_one_sample_late_and_the_controller_shakes(
         fmus, params):
     """Jacobi order: the plant applies at sample k the controller's torque of sample k-1. With
     that delay the controller (output_delay = 0: no compensation) goes unstable: KD2 acts on the
     0.01 kg m^2 rotor behind the belt, KD2 / J = 100 1/s against 6 ms of delay. Measured with
-    this sample's rates in the feedback (adapt_rate_blend = 0): 85 saturated samples before the
-    outcome, the object lands; with the default blend 44 saturated samples, e2 up to 2.2 rad
-    and a hit at e = -0.415 m; the Gauss-Seidel loop has 0 saturated samples and hits at
-    e = -0.027 m. Bounds: at least 50 (blend 0) and 20 (default) saturated samples, no hit
-    within 0.2 m."""
+    this sample's measured rates in the feedback (adapt_rate_blend = 0, rate_estimate = 0): 85
+    saturated samples before the outcome, e2 up to 2.1 rad, the object lands without a hit; with
+    the default rate_estimate its sensing check takes the shaking for noisy encoders and switches
+    to the rate filter: 43 saturated samples and a hit at e = -0.35 m; with the default blend 58
+    saturated samples, e2 up to 2.2 rad, and a hit near the mark (-0.006 m: the release search
+    finds a release that lands, from a throw that is far off its reference). The Gauss-Seidel loop
+    has 0 saturated samples. Bounds: at least 50 (blend 0), 20 (blend 0, the sensing check) and 20
+    (default) saturated samples, e2 beyond 1 rad, no hit within 0.2 m with blend 0."""
     ctl, arm = params
-    loop = run_loop(*fmus, {**ctl, "adapt_rate_blend": 0.0}, arm, "jacobi")
+    loop = run_loop(*fmus, {**ctl, "adapt_rate_blend": 0.0, "rate_estimate": 0}, arm, "jacobi")
     tau = np.column_stack([loop.ctl("tau1"), loop.ctl("tau2")])
     assert np.array_equal(loop.applied[1:, :2], tau[:-1])
     assert not loop.hit
     assert loop.arm("flight_status")[-1] in (3, 4)            # landed or away
     assert loop.saturated_samples >= 50
     assert np.max(np.abs(loop.ctl("e2"))) > 1.0
+    checked = run_loop(*fmus, {**ctl, "adapt_rate_blend": 0.0}, arm, "jacobi")
+    assert checked.saturated_samples >= 20 and np.max(np.abs(checked.ctl("e2"))) > 1.0
+    assert not checked.hit or abs(checked.target_error) > 0.2
     blended = run_loop(*fmus, ctl, arm, "jacobi")
     assert blended.saturated_samples >= 20 and np.max(np.abs(blended.ctl("e2"))) > 1.0
-    assert not blended.hit or abs(blended.target_error) > 0.2
 
 
 def test_jacobi_loop_with_output_delay_1_hits_within_2_cm_of_the_gauss_seidel_throw(fmus, params):
