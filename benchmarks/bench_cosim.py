@@ -110,6 +110,7 @@ def main():
     import plant as plant_pkg
     scenario = load_scenario()
     params = scenario.controller_parameters(PRESETS["proposed"])
+    no_bank = dict(params, belt_identify=0)     # where the time goes: the belt bank's share
     try:
         import mujoco  # noqa: F401
         have_mujoco = True
@@ -158,6 +159,8 @@ def main():
                  "plant alone (replayed torques, per sample)": plant_alone,
                  "plant alone (replayed torques, one solver call)": plant_alone_in_solver,
                  "co-simulated throw, no trace": cosim(False),
+                 "co-simulated throw, no trace, belt_identify = 0": lambda: master.run_throw(
+                     controller, plant, no_bank, record=False),
                  "co-simulated throw, no trace, per-sample master": cosim(False, False),
                  "co-simulated throw, full trace": cosim(True)}
         if have_mujoco:
