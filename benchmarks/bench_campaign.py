@@ -55,9 +55,9 @@ def _count_worker_cpu():
     shutdown = executor._Pool.shutdown
 
     def counting(self):
-        for p in list(getattr(self.pool, "_processes", {}).values()):
+        for w in list(getattr(self, "_workers", [])):
             try:
-                t = psutil.Process(p.pid).cpu_times()
+                t = psutil.Process(w.proc.pid).cpu_times()
                 WORKER_CPU.append(t.user + t.system)
             except psutil.Error:
                 pass

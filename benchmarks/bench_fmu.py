@@ -255,7 +255,7 @@ def main() -> int:
     print(f"  belt_identify = 1 costs {per_throw_table['all three + belt_identify = 1'] - per_throw_table['all three, belt_identify = 0']:.1f} us "
           "per throw more than belt_identify = 0 (a reset instance)")
     print(f"  goal < 2000 ns per sample (without belt_identify): {'met' if worst < 2000 else 'NOT met'}")
-    config = CONFIGS["all three (the FMU's defaults)"]
+    config = CONFIGS["all three + belt_identify = 1"]   # the FMU's defaults
     print("C, the FMU's defaults, libm linked (ours) vs resolved at instantiation (a build from sources/")
     print("without libm, maths/libm.h), runs alternated, median of 5 runs x 3000 throws:")
     runs = {True: [], False: []}
