@@ -153,6 +153,14 @@ static void link_state(ModelData *d, const double omega_m[2]) {
     d->omega_obs[1] = d->obs_on ? d->obs_x[FX_W2] : omega_m[1];
 }
 
+/* From here to the end of the throw: the filter's rates in the law, the motor encoders in the
+   predictions (the belt observer, and its bank, stop). */
+static void use_coarse_sensing(ModelData *d) {
+    d->coarse_sensing = 1;
+    d->obs_on = 0;
+    d->bank_on = 0;
+}
+
 Status model_exit_initialization(ModelData *d, Logger *log) {
     d->plan_ok = 0;
     if (model_validate(d, log) != StatusOK)
@@ -181,9 +189,7 @@ Status model_exit_initialization(ModelData *d, Logger *log) {
         return StatusError;
     }
     if (d->coarse_next && d->output_delay == 0) { /* an earlier throw found the encoders coarse */
-        d->coarse_sensing = 1;
-        d->obs_on = 0;
-        d->bank_on = 0;
+        use_coarse_sensing(d);
         model_log(log, StatusOK, LOG_EVENTS,
                   "coarse_sensing_0: an earlier throw found the encoders coarse; this throw's law "
                   "uses the rate filter's rates and the predictions the motor encoders");
@@ -394,9 +400,7 @@ static void sensing_check(ModelData *d, Logger *log, long long k, const double w
     d->coarse_next = d->rate_noise > d->rate_noise_max;
     if (d->coarse_sensing || !d->coarse_next)
         return;
-    d->coarse_sensing = 1;
-    d->obs_on = 0;
-    d->bank_on = 0;
+    use_coarse_sensing(d);
     model_log(log, StatusWarning, LOG_WARNING,
               "sample %lld: the measured rates scatter by %.3g rad/s rms about the rate filter's "
               "(rate_noise_max = %.3g rad/s): coarse or noisy encoders; for the rest of the throw "

@@ -162,48 +162,6 @@ static int finite_problem(const char *name, double value, char *msg, size_t len)
     return 1;
 }
 
-/* The rate filter (rate_estimate) and the sensing check: finite, flags 0 or 1, the gains the
-   design of rate_estimate_angle_sd and rate_estimate_accel_sd. */
-static int rate_filter_problem(const ModelData *d, char *msg, size_t len) {
-    for (int j = 0; j < 2; j++) {
-        if (finite_problem("rate_f.q", d->rate_f.q[j], msg, len) ||
-            finite_problem("rate_f.w", d->rate_f.w[j], msg, len) ||
-            finite_problem("rate_f.a", d->rate_f.a[j], msg, len) ||
-            finite_problem("omega_law", d->omega_law[j], msg, len))
-            return 1;
-    }
-    for (int j = 0; j < 2; j++) {
-        if (finite_problem("rate_noise_sum", d->rate_noise_sum[j], msg, len))
-            return 1;
-    }
-    if (finite_problem("rate_noise", d->rate_noise, msg, len))
-        return 1;
-    if (d->rate_noise_n < 0 || (d->coarse_sensing != 0 && d->coarse_sensing != 1) ||
-        (d->coarse_next != 0 && d->coarse_next != 1) ||
-        (d->coarse_sensing && d->rate_estimate != 2)) {
-        snprintf(msg, len, "field rate_noise_n = %d, coarse_sensing = %d or coarse_next = %d "
-                 "(rate_estimate = %d) is not valid", d->rate_noise_n, d->coarse_sensing,
-                 d->coarse_next, d->rate_estimate);
-        return 1;
-    }
-    if ((d->rate_f.started != 0 && d->rate_f.started != 1) ||
-        (d->rate_f.settled != 0 && d->rate_f.settled != 1)) {
-        snprintf(msg, len, "field rate_f.started = %d or rate_f.settled = %d is not 0 or 1",
-                 d->rate_f.started, d->rate_f.settled);
-        return 1;
-    }
-    RateFilterGains g;
-    if (d->rate_estimate &&
-        (!rate_filter_gains(d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts, &g) ||
-         g.alpha != d->rate_gains.alpha || g.beta != d->rate_gains.beta)) {
-        snprintf(msg, len, "field rate_gains (%g, %g) is not the rate filter's design for "
-                 "rate_estimate_angle_sd and rate_estimate_accel_sd", d->rate_gains.alpha,
-                 d->rate_gains.beta);
-        return 1;
-    }
-    return 0;
-}
-
 static int run_problem(const ModelData *d, char *msg, size_t len) {
     for (int j = 0; j < 2; j++) {
         if (finite_problem("adapt_state.s_f", d->adapt_state.s_f[j], msg, len) ||
@@ -211,8 +169,6 @@ static int run_problem(const ModelData *d, char *msg, size_t len) {
             finite_problem("adapt_state.omega_prev", d->adapt_state.omega_prev[j], msg, len))
             return 1;
     }
-    if (rate_filter_problem(d, msg, len))
-        return 1;
     if ((d->adapt_state.have_prev != 0 && d->adapt_state.have_prev != 1) ||
         (d->adapt_state.rates_settled != 0 && d->adapt_state.rates_settled != 1)) {
         snprintf(msg, len, "field adapt_state.have_prev = %d or adapt_state.rates_settled = %d is "

@@ -3,6 +3,7 @@
    fields are model_adapt.c's. */
 #include "model_state.h"
 
+#include <limits.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -383,6 +384,36 @@ static int release_problem(const ModelData *d, char *msg, size_t len) {
     return 0;
 }
 
+/* The rate filter (rate_estimate) and the sensing check: finite, flags 0 or 1, coarse only with
+   rate_estimate = 2, the gains the design of rate_estimate_angle_sd and rate_estimate_accel_sd. */
+static int rate_filter_problem(const ModelData *d, char *msg, size_t len) {
+    for (int j = 0; j < 2; j++) {
+        if (finite_problem("rate_f.q", d->rate_f.q[j], msg, len) ||
+            finite_problem("rate_f.w", d->rate_f.w[j], msg, len) ||
+            finite_problem("rate_f.a", d->rate_f.a[j], msg, len) ||
+            finite_problem("omega_law", d->omega_law[j], msg, len) ||
+            finite_problem("rate_noise_sum", d->rate_noise_sum[j], msg, len))
+            return 1;
+    }
+    if (finite_problem("rate_noise", d->rate_noise, msg, len) ||
+        flag_problem("rate_noise_n", d->rate_noise_n, INT_MAX, msg, len) ||
+        flag_problem("coarse_sensing", d->coarse_sensing, 1, msg, len) ||
+        flag_problem("coarse_next", d->coarse_next, 1, msg, len) ||
+        flag_problem("rate_f.started", d->rate_f.started, 1, msg, len) ||
+        flag_problem("rate_f.settled", d->rate_f.settled, 1, msg, len))
+        return 1;
+    if (d->coarse_sensing && d->rate_estimate != 2)
+        PROBLEM("field coarse_sensing = 1 although rate_estimate = %d", d->rate_estimate);
+    RateFilterGains g;
+    if (d->rate_estimate &&
+        (!rate_filter_gains(d->rate_estimate_angle_sd, d->rate_estimate_accel_sd, d->Ts, &g) ||
+         g.alpha != d->rate_gains.alpha || g.beta != d->rate_gains.beta))
+        PROBLEM("field rate_gains (%g, %g) is not the rate filter's design for "
+                "rate_estimate_angle_sd and rate_estimate_accel_sd", d->rate_gains.alpha,
+                d->rate_gains.beta);
+    return 0;
+}
+
 int model_state_problem(const ModelData *d, char *msg, size_t len) {
     if (mode_problem(d, msg, len) || values_problem(d, msg, len) || outputs_problem(d, msg, len))
         return 1;
@@ -391,5 +422,5 @@ int model_state_problem(const ModelData *d, char *msg, size_t len) {
     if (plan_problem(d, msg, len) || time_problem(d, msg, len))
         return 1;
     return release_problem(d, msg, len) || adapt_state_problem(d, msg, len) ||
-           landing_state_problem(d, msg, len);
+           rate_filter_problem(d, msg, len) || landing_state_problem(d, msg, len);
 }

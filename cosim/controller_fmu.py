@@ -35,6 +35,7 @@ LANDING_OUTPUTS = LANDING_CARRIED + ("landing_residual", "landing_updated", "e_y
 # next throw's coarse_sensing_0 like the landing state, and the rates' scatter it is based on
 SENSING_CARRIED = ("coarse_sensing",)
 SENSING_OUTPUTS = SENSING_CARRIED + ("rate_noise",)
+CARRIED = LANDING_CARRIED + SENSING_CARRIED    # every output carried to its "_0" parameter
 
 
 class Sample(NamedTuple):

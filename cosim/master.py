@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from cosim.controller_fmu import ESTIMATES, INPUTS, LANDING_CARRIED, SENSING_CARRIED, ControllerError, ControllerFMU, ThrowRefused
+from cosim.controller_fmu import CARRIED, ESTIMATES, INPUTS, ControllerError, ControllerFMU, ThrowRefused
 from cosim.scenario import check_number
 from cosim.trace import PLANT_COLUMNS, ThrowResult, _plant_row
 
@@ -169,7 +169,7 @@ def carried(result: ThrowResult, estimates: bool = True) -> dict:
     (landing_*_0, when the FMU has landing feedback) and the sensing check's finding
     (coarse_sensing_0)."""
     out = {f"{k}_0": v for k, v in result.final_estimates.items()} if estimates else {}
-    out.update({f"{k}_0": result.landing[k] for k in LANDING_CARRIED + SENSING_CARRIED if k in result.landing})
+    out.update({f"{k}_0": result.landing[k] for k in CARRIED if k in result.landing})
     return out
 
 

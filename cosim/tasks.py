@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.controller_fmu import ESTIMATES, LANDING_CARRIED, SENSING_CARRIED, ControllerFMU, ThrowRefused
+from cosim.controller_fmu import CARRIED, ESTIMATES, ControllerFMU, ThrowRefused
 from cosim import master
 from cosim.scenario import load_scenario
 from cosim.trace import ThrowResult
@@ -197,7 +197,6 @@ LANDING_COLUMNS = {"e_y_pred_sd": "predicted_sd_m", "trust_flags": "trust_flags"
                    "coarse_sensing": "coarse_sensing", "rate_noise": "rate_noise_rad_per_s"}
 _LANDING_KINDS = {"trust_flags": int, "landing_updated": bool, "landing_contradicted": bool, "landing_count": int,
                   "coarse_sensing": bool}
-_CARRIED = LANDING_CARRIED + SENSING_CARRIED
 
 
 def _landing_columns(landing: dict) -> dict:
@@ -213,13 +212,13 @@ def _landing_columns(landing: dict) -> dict:
 def carried_estimates(series: Series, row: dict) -> dict:
     """What the next throw starts from: the final estimates of this throw, for the adaptive
     controllers (nothing for the nominal compensator: its model never changes), and the landing
-    state the FMU learnt (each output of LANDING_CARRIED as the parameter of that name with "_0",
+    state the FMU learnt (each output of CARRIED as the parameter of that name with "_0",
     for every controller; and coarse_sensing_0, the sensing check's finding). A refused throw
     passes on what it was given."""
     out = {}
     if series.preset.get("mode", 2) != 0 and row.get(f"final_{ESTIMATES[0]}") is not None:
         out = {f"{k}_0": row[f"final_{k}"] for k in ESTIMATES}
-    for name in _CARRIED:
+    for name in CARRIED:
         value = row.get(LANDING_COLUMNS[name])
         if value is not None and not (isinstance(value, float) and math.isnan(value)):
             kind = _LANDING_KINDS.get(name, float)
@@ -235,7 +234,7 @@ def refused_row(task: ThrowTask, message: str) -> dict:
            "predicted_error_m": math.nan, "target_error_m": math.nan, "flight_status": "refused",
            "hit": False, "saturated_samples": 0}
     row.update(_landing_columns({}))
-    row.update({LANDING_COLUMNS[k]: task.carried[f"{k}_0"] for k in _CARRIED if f"{k}_0" in task.carried})
+    row.update({LANDING_COLUMNS[k]: task.carried[f"{k}_0"] for k in CARRIED if f"{k}_0" in task.carried})
     row.update({f"final_{k}": task.carried.get(f"{k}_0") for k in ESTIMATES})
     row["error"] = message
     return row

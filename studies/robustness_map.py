@@ -380,6 +380,14 @@ def write_calibrations(calibrations: dict, path: Path) -> None:
             w.writerow([belt, mass, scale, repr(float(k))])
 
 
+_FLOATS = ("mean_abs_m", "mean_m", "std_m", "share_within_5cm")   # the summary's float columns
+
+
+def _summary(row: dict, fields: tuple, floats: tuple = _FLOATS) -> dict:
+    """A controller's summary from a CSV row: the given columns, floats or ints."""
+    return {k: (float(v) if k in floats else int(v)) for k, v in row.items() if k in fields}
+
+
 def read_results(out: Path) -> tuple[list[PointResult], dict | None]:
     """The points of robustness.csv in `out` (and calibrations.csv when there is one): what
     --replot draws again without running a throw."""
@@ -391,8 +399,7 @@ def read_results(out: Path) -> tuple[list[PointResult], dict | None]:
         for r in csv.DictReader(f):
             key = (float(r["belt_Nm_per_rad"]), float(r["object_mass_kg"]), float(r["model_scale"]),
                    float(r["gain_factor"]), r["mark"])
-            s = {k: (float(v) if k in ("mean_abs_m", "mean_m", "std_m", "share_within_5cm") else int(v))
-                 for k, v in r.items() if k in FIELDS[6:]}
+            s = _summary(r, FIELDS[6:])
             points.setdefault(key, PointResult(*key)).by_controller[r["controller"]] = s
     calibrations = None
     cal = out / "calibrations.csv"
@@ -566,7 +573,7 @@ def run_extended(robots: tuple, out: Path, *, throws: int = 10, seed: int = 1,
 EXT_FIELDS = ("robot", "seed", "latency_s", "encoder", "encoder_counts_per_rev", "encoder_noise_rad", "nominal_shape",
               "air_drag", "controller", "throws", "hits", "refused", "mean_abs_m", "mean_abs_late_m", "mean_m",
               "std_m", "share_within_5cm", "max_saturated")
-_EXT_FLOATS = ("mean_abs_m", "mean_abs_late_m", "mean_m", "std_m", "share_within_5cm")
+_EXT_FLOATS = _FLOATS + ("mean_abs_late_m",)
 
 
 def write_extended_csv(results: list[RobotResult], path: Path) -> None:
@@ -591,7 +598,7 @@ def read_extended(out: Path) -> list[RobotResult]:
         for row in csv.DictReader(f):
             robot = Robot(row["robot"], float(row["latency_s"]), row["encoder"], row["nominal_shape"],
                           row["air_drag"] == "True")
-            s = {k: (float(v) if k in _EXT_FLOATS else int(v)) for k, v in row.items() if k in EXT_FIELDS[9:]}
+            s = _summary(row, EXT_FIELDS[9:], _EXT_FLOATS)
             results.setdefault(robot.name, RobotResult(robot, seed=int(row["seed"]))).by_controller[row["controller"]] = s
     return list(results.values())
 

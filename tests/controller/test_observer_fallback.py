@@ -9,11 +9,7 @@ and still lands near the mark."""
 import numpy as np
 import pytest
 
-from cosim import master
-from cosim.controller_fmu import ControllerFMU
-from cosim.presets import PRESETS
-from cosim.scenario import load_scenario
-from cosim.tasks import make_plant
+from fmu_helpers import logged_throws
 
 SHAPES = {"substeps": ({"scale": 0.8, "M22": 0.539}, "needs more than 32 RK4 substeps"),
           "link inertia": ({"scale": 0.8, "M22": 0.5}, "Parameter rotor2_inertia = 0.01")}
@@ -21,17 +17,7 @@ OBSERVER_OFF = 32
 
 
 def _throws(fmu_file, shape, controller, n=1, extra=None):
-    scenario = load_scenario(overrides={"nominal_model": shape})
-    params = scenario.controller_parameters({**PRESETS[controller], **(extra or {})})
-    with ControllerFMU(fmu_file) as ctl:
-        ctl.slave.setDebugLogging(True, [])
-        rows = []
-        for t in range(n):
-            n0 = len(ctl.messages)
-            r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, t), params)
-            rows.append((r, ctl.messages[n0:]))
-            params = {**params, **master.carried(r, estimates=controller == "proposed")}
-    return rows
+    return logged_throws(fmu_file, {"nominal_model": shape}, controller, n, extra)
 
 
 @pytest.mark.parametrize("shape", SHAPES)

@@ -12,11 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import api, master
-from cosim.controller_fmu import ControllerFMU
-from cosim.presets import PRESETS
-from cosim.scenario import load_scenario
-from cosim.tasks import make_plant
+from cosim import api
+from fmu_helpers import logged_throws
 
 COARSE = {"disturbance": {"encoder_counts_per_rev": 2 ** 12, "encoder_noise_rad": 0.0}, "experiment": {"seed": 1}}
 FINE = {"experiment": {"seed": 1}}
@@ -38,17 +35,7 @@ def _torque_jumps(r) -> float:
 
 def _logged(fmu_file, scenario, preset="proposed", n=1, extra=None):
     """n carried throws with the FMU's log on: (result, messages of that throw) per throw."""
-    sc = load_scenario(overrides={k: v for k, v in scenario.items() if k != "experiment"})
-    params = sc.controller_parameters({**PRESETS[preset], **(extra or {})})
-    with ControllerFMU(fmu_file) as ctl:
-        ctl.slave.setDebugLogging(True, [])
-        rows = []
-        for t in range(n):
-            n0 = len(ctl.messages)
-            r = master.run_throw(ctl, make_plant(sc, 1, t), params)
-            rows.append((r, ctl.messages[n0:]))
-            params = {**params, **master.carried(r, estimates=preset != "nominal")}
-    return rows
+    return logged_throws(fmu_file, {k: v for k, v in scenario.items() if k != "experiment"}, preset, n, extra)
 
 
 def _switches(log):

@@ -1,8 +1,8 @@
 """Helpers for the FMU's tests: a raw fmpy harness around the controller FMU (Controller), the
 FMU's own files (fmu_xml, fmu_source), a rigid arm simulated here for closed loops (closed_loop,
 TRUE_PHI), the t_c that puts the plan on the sample grid, and a numpy re-implementation of the
-release predictor (predict, target_error, rises_once). Imported by the test files; not a test
-file itself."""
+release predictor (predict, target_error, rises_once); carried co-simulated throws with the FMU's
+log on (logged_throws). Imported by the test files; not a test file itself."""
 from __future__ import annotations
 
 import shutil
@@ -311,3 +311,25 @@ def rises_once(release):
     edges = np.flatnonzero(np.diff(np.concatenate([[0], release.astype(int)])) == 1)
     assert len(edges) == 1 and np.all(release[edges[0]:])
     return int(edges[0])
+
+
+def logged_throws(fmu_file, overrides: dict, preset: str = "proposed", n: int = 1, extra: dict | None = None):
+    """n carried throws of the scenario with these overrides (cosim.master.run_throw on the
+    seeded disturbed plant), the FMU's log on: (result, the messages of that throw) per throw;
+    the estimates carried except for the nominal compensator, the landing state always."""
+    from cosim import master
+    from cosim.controller_fmu import ControllerFMU
+    from cosim.presets import PRESETS
+    from cosim.scenario import load_scenario
+    from cosim.tasks import make_plant
+    scenario = load_scenario(overrides=overrides)
+    params = scenario.controller_parameters({**PRESETS[preset], **(extra or {})})
+    with ControllerFMU(fmu_file) as ctl:
+        ctl.slave.setDebugLogging(True, [])
+        rows = []
+        for t in range(n):
+            n0 = len(ctl.messages)
+            r = master.run_throw(ctl, make_plant(scenario, scenario.experiment.seed, t), params)
+            rows.append((r, ctl.messages[n0:]))
+            params = {**params, **master.carried(r, estimates=preset != "nominal")}
+    return rows
